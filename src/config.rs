@@ -1,0 +1,214 @@
+//! Scene JSON: serde types that mirror the file (unknown fields are refused), and the checks that
+//! turn a parsed file into a [`crate::scene::Scene`] or one clear sentence naming the JSON path.
+
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// A config problem: where in the JSON it is and what to do about it.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("{file}: `{path}`: {message}")]
+pub struct ConfigError {
+    pub file: String,
+    pub path: String,
+    pub message: String,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SceneConfig {
+    pub name: String,
+    pub dt: f64,
+    /// Accept a dt that resolves the shortest contact with fewer than 8 steps.
+    #[serde(default)]
+    pub allow_coarse_dt: bool,
+    #[serde(default)]
+    pub gravity: GravityConfig,
+    /// A uniform field added to every free particle (m/s^2), e.g. a lab floor's g. Default none.
+    #[serde(default)]
+    pub external_acceleration: Option<[f64; 3]>,
+    pub contact: ContactConfig,
+    pub species: Vec<SpeciesConfig>,
+    pub particles: ParticlesConfig,
+    #[serde(default)]
+    pub protocol: Vec<ProtocolStep>,
+    #[serde(default)]
+    pub output: OutputConfig,
+    /// Contact-history slots per particle; 24 is enough for a 1:2 size ratio.
+    #[serde(default = "default_slots")]
+    pub max_contacts_per_particle: u32,
+}
+
+fn default_slots() -> u32 {
+    24
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GravityConfig {
+    #[serde(default = "yes")]
+    pub enabled: bool,
+    #[serde(rename = "G", default = "default_g")]
+    pub g: f64,
+}
+
+impl Default for GravityConfig {
+    fn default() -> Self {
+        Self { enabled: true, g: default_g() }
+    }
+}
+
+fn yes() -> bool {
+    true
+}
+fn default_g() -> f64 {
+    6.674e-11
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ContactConfig {
+    /// Off: particles pass through each other (gravity-only tests).
+    #[serde(default = "yes")]
+    pub enabled: bool,
+    #[serde(default)]
+    pub k_n: f64,
+    #[serde(default = "two_sevenths")]
+    pub k_t_over_k_n: f64,
+    #[serde(default = "default_eps")]
+    pub eps_n: f64,
+    #[serde(default = "default_eps")]
+    pub eps_t: f64,
+    #[serde(default)]
+    pub mu_s: f64,
+    #[serde(default)]
+    pub mu_r: f64,
+    #[serde(default)]
+    pub mu_t: f64,
+    #[serde(default = "default_rolling")]
+    pub rolling_model: String,
+    #[serde(default = "default_beta")]
+    pub beta: f64,
+}
+
+fn two_sevenths() -> f64 {
+    2.0 / 7.0
+}
+fn default_eps() -> f64 {
+    1.0
+}
+fn default_rolling() -> String {
+    "constant_torque".into()
+}
+fn default_beta() -> f64 {
+    0.5
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SpeciesConfig {
+    pub name: String,
+    /// How many a generator makes; ignored by `list` and `file`.
+    #[serde(default)]
+    pub count: u32,
+    pub radius: f64,
+    pub density: f64,
+}
+
+/// Exactly one of `generator`, `file`, `list`.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticlesConfig {
+    pub generator: Option<String>,
+    pub side: Option<f64>,
+    pub seed: Option<u64>,
+    pub file: Option<String>,
+    pub list: Option<Vec<ListEntry>>,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ListEntry {
+    pub species: String,
+    pub pos: [f64; 3],
+    #[serde(default)]
+    pub vel: [f64; 3],
+    #[serde(default)]
+    pub spin: [f64; 3],
+    /// A fixed particle never moves and acts with infinite mass (walls, floors, anvils).
+    #[serde(default)]
+    pub fixed: bool,
+}
+
+#[derive(Debug, Clone, Deserialize, serde::Serialize, PartialEq)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum ProtocolStep {
+    Settle(SettleStep),
+    Shake(ShakeStep),
+}
+
+#[derive(Debug, Clone, Deserialize, serde::Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SettleStep {
+    pub steps: u64,
+}
+
+#[derive(Debug, Clone, Deserialize, serde::Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct ShakeStep {
+    /// Largest speed drawn (m/s); each particle gets a uniform speed in [0, v_max].
+    pub v_max: f64,
+    pub cycles: u64,
+    pub settle_steps: u64,
+    pub seed: u64,
+}
+
+#[derive(Debug, Clone, Deserialize, serde::Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct OutputConfig {
+    #[serde(default = "default_sample")]
+    pub sample_every: u64,
+    #[serde(default)]
+    pub snapshot_every: u64,
+    #[serde(default)]
+    pub checkpoint_every: u64,
+}
+
+fn default_sample() -> u64 {
+    1000
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        Self { sample_every: default_sample(), snapshot_every: 0, checkpoint_every: 0 }
+    }
+}
+
+/// Parse JSON text; a syntax or type error names the JSON path where it happened.
+pub fn parse_scene(text: &str, file: &str) -> Result<SceneConfig, ConfigError> {
+    let de = &mut serde_json::Deserializer::from_str(text);
+    serde_path_to_error::deserialize(de).map_err(|e| ConfigError {
+        file: file.to_string(),
+        path: display_path(&e.path().to_string()),
+        message: format!("{}; see README.md, section \"Scene JSON\", for the format", e.inner()),
+    })
+}
+
+fn display_path(p: &str) -> String {
+    if p.is_empty() || p == "." {
+        "(top level)".into()
+    } else {
+        p.to_string()
+    }
+}
+
+/// Read and parse a scene file; relative particle files resolve against its folder.
+pub fn load_scene_file(path: &Path) -> Result<(SceneConfig, PathBuf), ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+        file: path.display().to_string(),
+        path: "(file)".into(),
+        message: format!("cannot read the scene file ({e}); check the path"),
+    })?;
+    let cfg = parse_scene(&text, &path.display().to_string())?;
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    Ok((cfg, dir))
+}

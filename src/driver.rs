@@ -1,0 +1,322 @@
+//! The thin host driver: walks the protocol (settle, shake cycles), decides when to step, when to
+//! shake and when to read back (samples, snapshots, checkpoints), and writes the run directory.
+
+use crate::config::ProtocolStep;
+use crate::engine::{self, Diagnostics, Engine, EngineChoice, Ensemble};
+use crate::io::{checkpoint, run_dir::RunDir, snapshot};
+use crate::scene::{Particles, Scene};
+use anyhow::{bail, Context, Result};
+use glam::DVec3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use std::io::Write;
+use std::path::PathBuf;
+
+/// A shake at the start of a segment: new random velocities for every free particle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shake {
+    pub cycle: u64,
+    pub v_max: f64,
+    pub seed: u64,
+}
+
+/// A stretch of steps the protocol runs without interruption, maybe preceded by a shake.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Segment {
+    pub start: u64,
+    pub steps: u64,
+    pub shake: Option<Shake>,
+}
+
+pub fn schedule(scene: &Scene) -> Vec<Segment> {
+    let mut out = Vec::new();
+    let mut t = 0;
+    for p in &scene.protocol {
+        match p {
+            ProtocolStep::Settle(s) => {
+                out.push(Segment { start: t, steps: s.steps, shake: None });
+                t += s.steps;
+            }
+            ProtocolStep::Shake(s) => {
+                for cycle in 0..s.cycles {
+                    out.push(Segment { start: t, steps: s.settle_steps, shake: Some(Shake { cycle, v_max: s.v_max, seed: s.seed }) });
+                    t += s.settle_steps;
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Shake velocities for scene k: isotropic direction, speed uniform on [0, v_max]. The stream is
+/// keyed by (seed, cycle), so a resumed run draws exactly what the uninterrupted one drew.
+/// Directions come from rejection sampling in the unit ball (no transcendentals: portable bits).
+pub fn shake_velocities(particles: &Particles, shake: &Shake) -> Vec<DVec3> {
+    let mut rng = ChaCha8Rng::seed_from_u64(shake.seed);
+    rng.set_stream(shake.cycle);
+    (0..particles.len())
+        .map(|i| {
+            if particles.fixed[i] {
+                return DVec3::ZERO;
+            }
+            let dir = loop {
+                let v = DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+                let r2 = v.length_squared();
+                if r2 > 1e-12 && r2 <= 1.0 {
+                    break v / r2.sqrt();
+                }
+            };
+            dir * (shake.v_max * rng.random::<f64>())
+        })
+        .collect()
+}
+
+pub struct RunRequest {
+    pub scenes: Vec<Scene>,
+    /// The parsed config of each scene, recorded in the manifest and compared on resume.
+    pub configs: Vec<serde_json::Value>,
+    pub engine: EngineChoice,
+    pub out: PathBuf,
+    pub resume: bool,
+    pub force: bool,
+    pub progress: bool,
+}
+
+pub struct RunOutcome {
+    pub engine: String,
+    pub steps: u64,
+    pub final_diagnostics: Vec<Diagnostics>,
+    pub wall_seconds: f64,
+}
+
+pub const SERIES_HEADER: &str = "scene,name,step,time,kinetic_translational,kinetic_rotational,gravitational,spring,dissipated,total_energy,px,py,pz,lx,ly,lz,contacts,max_overlap_fraction,slot_overflows";
+
+fn series_row(d: &Diagnostics, name: &str) -> String {
+    let [px, py, pz] = d.momentum;
+    let [lx, ly, lz] = d.angular_momentum;
+    format!(
+        "{},{name},{},{},{},{},{},{},{},{},{px},{py},{pz},{lx},{ly},{lz},{},{},{}",
+        d.scene,
+        d.step,
+        d.time,
+        d.kinetic_translational,
+        d.kinetic_rotational,
+        d.gravitational,
+        d.spring,
+        d.dissipated,
+        d.total_energy(),
+        d.contacts,
+        d.max_overlap_fraction,
+        d.slot_overflows
+    )
+}
+
+/// Scenes batched into one ensemble must step in lock-step: same segments, same cadence.
+fn common_schedule(scenes: &[Scene]) -> Result<Vec<Segment>> {
+    let first = schedule(&scenes[0]);
+    for s in &scenes[1..] {
+        let other = schedule(s);
+        let same = other.len() == first.len() && other.iter().zip(&first).all(|(a, b)| a.start == b.start && a.steps == b.steps && a.shake.is_some() == b.shake.is_some());
+        if !same {
+            bail!("scene \"{}\" has a different protocol shape from \"{}\"; scenes run together need the same step counts", s.name, scenes[0].name);
+        }
+        if s.output != scenes[0].output {
+            bail!("scene \"{}\" has a different \"output\" cadence from \"{}\"; scenes run together share it", s.name, scenes[0].name);
+        }
+    }
+    Ok(first)
+}
+
+fn manifest(req: &RunRequest, engine: &str, status: &str, step: u64) -> serde_json::Value {
+    serde_json::json!({
+        "rubblepile_version": env!("CARGO_PKG_VERSION"),
+        "status": status,
+        "engine": engine,
+        "step": step,
+        "dt": req.scenes[0].dt,
+        "scenes": req.scenes.iter().map(|s| serde_json::json!({"name": s.name, "particles": s.particles.len()})).collect::<Vec<_>>(),
+        "configs": req.configs,
+    })
+}
+
+/// Newest checkpoint that reads back cleanly; a corrupted newest falls back to the one before.
+fn load_latest_checkpoint(dir: &RunDir) -> Result<engine::EngineState> {
+    let mut why = Vec::new();
+    for path in dir.list_checkpoints() {
+        match checkpoint::load(&path) {
+            Ok(st) => {
+                if !why.is_empty() {
+                    eprintln!("warning: skipped unreadable checkpoints: {}", why.join("; "));
+                }
+                return Ok(st);
+            }
+            Err(e) => why.push(e),
+        }
+    }
+    if why.is_empty() {
+        bail!("{} has no checkpoint to resume from; start it again with --force", dir.root.display());
+    }
+    bail!("no readable checkpoint in {}: {}", dir.checkpoints().display(), why.join("; "))
+}
+
+/// Keep the series rows up to and including `step` (what the checkpoint had seen).
+fn truncate_series(path: &std::path::Path, step: u64) -> Result<()> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut out = String::new();
+    for (i, line) in text.lines().enumerate() {
+        let keep = i == 0 || line.split(',').nth(2).and_then(|s| s.parse::<u64>().ok()).is_some_and(|s| s <= step);
+        if keep {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    checkpoint::write_atomic(path, out.as_bytes()).with_context(|| format!("cannot rewrite {}", path.display()))
+}
+
+fn is_due(step: u64, every: u64) -> bool {
+    every > 0 && step % every == 0
+}
+
+pub fn run(req: RunRequest) -> Result<RunOutcome> {
+    let segments = common_schedule(&req.scenes)?;
+    let total: u64 = segments.iter().map(|s| s.steps).sum();
+    let out = req.scenes[0].output.clone();
+    let ensemble = Ensemble::new(req.scenes.clone()).map_err(anyhow::Error::msg)?;
+
+    let dir = if req.resume { RunDir::open(&req.out).map_err(anyhow::Error::msg)? } else { RunDir::create(&req.out, req.force).map_err(anyhow::Error::msg)? };
+    if req.resume {
+        let old = dir.read_manifest().map_err(anyhow::Error::msg)?;
+        if old["configs"] != serde_json::Value::Array(req.configs.clone()) {
+            bail!("the config differs from the one {} was started with; resume with the same config, or start anew with --force", req.out.display());
+        }
+    }
+
+    let mut eng = engine::create(req.engine, ensemble.clone())?;
+    let label = eng.label();
+    let mut series;
+    let mut skip_sample_at = None;
+    if req.resume {
+        let st = load_latest_checkpoint(&dir)?;
+        eng.set_state(&st)?;
+        truncate_series(&dir.series(), st.step)?;
+        series = std::fs::OpenOptions::new().append(true).open(dir.series())?;
+        skip_sample_at = Some(st.step);
+        eprintln!("resuming {} at step {} of {total}", req.out.display(), st.step);
+    } else {
+        series = std::fs::File::create(dir.series())?;
+        writeln!(series, "{SERIES_HEADER}")?;
+    }
+    dir.write_manifest(&manifest(&req, &label, "running", eng.step_count())).map_err(anyhow::Error::msg)?;
+
+    let bar = progress_bar(req.progress, total, eng.step_count());
+    let t0 = std::time::Instant::now();
+    let result = run_loop(&mut *eng, &ensemble, &segments, &out, &dir, &mut series, total, skip_sample_at, &bar);
+    bar.finish_and_clear();
+    let step = eng.step_count();
+    match result {
+        Ok(diag) => {
+            dir.write_manifest(&manifest(&req, &label, "complete", step)).map_err(anyhow::Error::msg)?;
+            Ok(RunOutcome { engine: label, steps: step, final_diagnostics: diag, wall_seconds: t0.elapsed().as_secs_f64() })
+        }
+        Err(e) => {
+            let mut m = manifest(&req, &label, "failed", step);
+            m["error"] = serde_json::Value::String(format!("{e:#}"));
+            let _ = dir.write_manifest(&m);
+            Err(e.context(format!("the run stopped at step {step}; the last checkpoint in {} is still valid", dir.checkpoints().display())))
+        }
+    }
+}
+
+fn progress_bar(show: bool, total: u64, at: u64) -> indicatif::ProgressBar {
+    if !show {
+        return indicatif::ProgressBar::hidden();
+    }
+    let bar = indicatif::ProgressBar::new(total);
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} steps ({per_sec}, eta {eta})")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    bar.set_position(at);
+    bar
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_loop(
+    eng: &mut dyn Engine,
+    e: &Ensemble,
+    segments: &[Segment],
+    out: &crate::config::OutputConfig,
+    dir: &RunDir,
+    series: &mut std::fs::File,
+    total: u64,
+    skip_sample_at: Option<u64>,
+    bar: &indicatif::ProgressBar,
+) -> Result<Vec<Diagnostics>> {
+    let mut last = Vec::new();
+    loop {
+        let step = eng.step_count();
+        let resumed_here = skip_sample_at == Some(step);
+        let end = step >= total;
+        if !resumed_here && (is_due(step, out.sample_every) || end) {
+            last = eng.diagnostics()?;
+            for d in &last {
+                writeln!(series, "{}", series_row(d, &e.scenes[d.scene].name))?;
+            }
+            series.flush()?;
+        }
+        if !resumed_here && (is_due(step, out.snapshot_every) || step == 0 || end) {
+            write_snapshots(eng, e, dir)?;
+        }
+        if !resumed_here && step > 0 && (is_due(step, out.checkpoint_every) || end) {
+            let st = eng.state()?;
+            checkpoint::save(&dir.checkpoint_path(step), &st).with_context(|| "cannot write a checkpoint")?;
+            dir.prune_checkpoints();
+        }
+        if end {
+            return Ok(last);
+        }
+        let seg = segments.iter().rev().find(|s| s.start <= step).expect("segments start at 0");
+        if seg.start == step {
+            if seg.shake.is_some() {
+                apply_shakes(eng, e, step)?;
+            }
+        }
+        let mut next = seg.start + seg.steps;
+        for every in [out.sample_every, out.snapshot_every, out.checkpoint_every] {
+            if every > 0 {
+                next = next.min((step / every + 1) * every);
+            }
+        }
+        eng.advance(next - step)?;
+        bar.set_position(next);
+    }
+}
+
+/// The shakes of the segment starting at `step`: every scene uses its own v_max and seed.
+fn apply_shakes(eng: &mut dyn Engine, e: &Ensemble, step: u64) -> Result<()> {
+    let mut vel = Vec::with_capacity(e.len());
+    for s in &e.scenes {
+        let shake = schedule(s).into_iter().find(|g| g.start == step).and_then(|g| g.shake).expect("schedules were checked to match");
+        vel.extend(shake_velocities(&s.particles, &shake));
+    }
+    eng.set_velocities(&vel)?;
+    Ok(())
+}
+
+fn write_snapshots(eng: &mut dyn Engine, e: &Ensemble, dir: &RunDir) -> Result<()> {
+    let st = eng.state()?;
+    for (k, s) in e.scenes.iter().enumerate() {
+        let r = e.scene_range(k);
+        let p = Particles {
+            species: s.particles.species.clone(),
+            pos: st.pos[r.clone()].to_vec(),
+            vel: st.vel[r.clone()].to_vec(),
+            spin: st.spin[r].to_vec(),
+            fixed: s.particles.fixed.clone(),
+        };
+        let path = dir.snapshot_path(&s.name, st.step);
+        std::fs::write(&path, snapshot::to_csv(s, &p)).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    Ok(())
+}

@@ -1,0 +1,55 @@
+//! Leapfrog kick-drift-kick with predicted velocities (physics.md sec. 7), the CPU twin of
+//! `shaders/integrate.wgsl`. Fixed particles never move.
+
+use crate::engine::{EngineState, Ensemble};
+use glam::DVec3;
+
+/// Half-step and predicted velocities made by the first kick, read by the force evaluation.
+#[derive(Debug, Clone, Default)]
+pub struct Predicted {
+    pub vel_half: Vec<DVec3>,
+    pub spin_half: Vec<DVec3>,
+    pub vel_pred: Vec<DVec3>,
+    pub spin_pred: Vec<DVec3>,
+}
+
+impl Predicted {
+    pub fn new(n: usize) -> Self {
+        let z = vec![DVec3::ZERO; n];
+        Predicted { vel_half: z.clone(), spin_half: z.clone(), vel_pred: z.clone(), spin_pred: z }
+    }
+    /// Before the first force evaluation the "predicted" state is the initial one.
+    pub fn at_rest_of(&mut self, st: &EngineState) {
+        self.vel_half.copy_from_slice(&st.vel);
+        self.vel_pred.copy_from_slice(&st.vel);
+        self.spin_half.copy_from_slice(&st.spin);
+        self.spin_pred.copy_from_slice(&st.spin);
+    }
+}
+
+/// v_{n+1/2} = v_n + dt/2 a_n, r_{n+1} = r_n + dt v_{n+1/2}, v_pred = v_n + dt a_n.
+pub fn kick_drift(e: &Ensemble, st: &mut EngineState, p: &mut Predicted) {
+    let h = 0.5 * e.dt;
+    for i in 0..e.len() {
+        if e.inv_mass[i] == 0.0 {
+            continue;
+        }
+        p.vel_half[i] = st.vel[i] + h * st.acc[i];
+        p.spin_half[i] = st.spin[i] + h * st.spin_acc[i];
+        st.pos[i] += e.dt * p.vel_half[i];
+        p.vel_pred[i] = p.vel_half[i] + h * st.acc[i];
+        p.spin_pred[i] = p.spin_half[i] + h * st.spin_acc[i];
+    }
+}
+
+/// v_{n+1} = v_{n+1/2} + dt/2 a_{n+1}.
+pub fn kick(e: &Ensemble, st: &mut EngineState, p: &Predicted) {
+    let h = 0.5 * e.dt;
+    for i in 0..e.len() {
+        if e.inv_mass[i] == 0.0 {
+            continue;
+        }
+        st.vel[i] = p.vel_half[i] + h * st.acc[i];
+        st.spin[i] = p.spin_half[i] + h * st.spin_acc[i];
+    }
+}

@@ -1,0 +1,207 @@
+//! The f64 CPU reference engine: plain, readable, deterministic. One module per GPU kernel with
+//! the same name and loop shape. Threads split particles into fixed contiguous blocks and every
+//! per-particle sum runs in a fixed order, so results are bit-identical for any thread count.
+
+pub mod contacts;
+pub mod gravity;
+pub mod grid;
+pub mod integrate;
+
+use super::{Engine, EngineError, EngineState, Ensemble, Slot};
+use contacts::{particle_contacts, ContactInputs, ParticleContacts};
+use glam::DVec3;
+use grid::Grid;
+use integrate::Predicted;
+
+/// Below this many particles threads cost more than they save.
+const PARALLEL_MIN: usize = 256;
+
+pub struct CpuEngine {
+    e: Ensemble,
+    st: EngineState,
+    grid: Grid,
+    pred: Predicted,
+    grav: Vec<DVec3>,
+    new_slots: Vec<Slot>,
+    sums: Vec<Result<ParticleContacts, EngineError>>,
+    threads: usize,
+}
+
+impl CpuEngine {
+    /// Build the engine and evaluate the initial forces (a dry run: histories are not kept).
+    pub fn new(e: Ensemble) -> Result<Self, EngineError> {
+        let st = e.initial_state();
+        let mut eng = Self::with_state(e, st);
+        eng.pred.at_rest_of(&eng.st);
+        eng.evaluate()?;
+        eng.st.slots.fill(Slot::EMPTY);
+        eng.st.dissipated.fill(0.0);
+        Ok(eng)
+    }
+
+    fn with_state(e: Ensemble, st: EngineState) -> Self {
+        let n = e.len();
+        let threads = std::thread::available_parallelism().map(|t| t.get()).unwrap_or(1).min(16);
+        CpuEngine {
+            grid: Grid::new(&e),
+            pred: Predicted::new(n),
+            grav: vec![DVec3::ZERO; n],
+            new_slots: st.slots.clone(),
+            sums: Vec::new(),
+            threads: if n >= PARALLEL_MIN { threads } else { 1 },
+            e,
+            st,
+        }
+    }
+
+    /// The grid as last binned (for the GPU-versus-CPU integer tests).
+    pub fn grid(&self) -> &Grid {
+        &self.grid
+    }
+
+    /// Forces at the current positions with the predicted velocities: gravity, contacts,
+    /// then accelerations. Histories, dissipation and peaks are updated.
+    fn evaluate(&mut self) -> Result<(), EngineError> {
+        let e = &self.e;
+        let step = self.st.step;
+        grid::bin(e, &self.st.pos, &mut self.grid);
+
+        let pos = &self.st.pos;
+        par_items(self.threads, &mut self.grav, 1, |i, a| a[0] = gravity::acceleration(e, pos, i));
+
+        let inputs = ContactInputs {
+            e,
+            step,
+            pos,
+            vel_pred: &self.pred.vel_pred,
+            spin_pred: &self.pred.spin_pred,
+            spin_half: &self.pred.spin_half,
+            grid: &self.grid,
+            old_slots: &self.st.slots,
+        };
+        let ms = e.max_slots;
+        let mut sums: Vec<Result<ParticleContacts, EngineError>> = std::mem::take(&mut self.sums);
+        sums.clear();
+        sums.resize_with(e.len(), || Ok(ParticleContacts::default()));
+        par_pairs(self.threads, &mut self.new_slots, ms, &mut sums, |i, slots, out| {
+            *out = particle_contacts(&inputs, i, slots);
+        });
+
+        let mut first_error = None;
+        for (i, r) in sums.iter().enumerate() {
+            match r {
+                Ok(c) => {
+                    let free = e.inv_mass[i] > 0.0;
+                    let ext = e.scenes[e.scene_of[i] as usize].external_acceleration;
+                    self.st.acc[i] = if free { c.force * e.inv_mass[i] + self.grav[i] + ext } else { DVec3::ZERO };
+                    self.st.spin_acc[i] = c.torque * e.inv_inertia[i];
+                    self.st.dissipated[i] += c.dissipated;
+                    self.st.peak_overlap[i] = self.st.peak_overlap[i].max(c.peak_overlap);
+                    if c.overflow > 0 {
+                        self.st.overflow[i] += 1;
+                        if first_error.is_none() {
+                            let (k, local) = e.locate(i);
+                            first_error = Some(EngineError::SlotOverflow {
+                                scene: e.scenes[k].name.clone(),
+                                step,
+                                particle: local,
+                                contacts: ms + c.overflow,
+                                slots: ms,
+                            });
+                        }
+                    }
+                }
+                Err(err) => {
+                    first_error.get_or_insert_with(|| err.clone());
+                }
+            }
+        }
+        self.sums = sums;
+        std::mem::swap(&mut self.st.slots, &mut self.new_slots);
+        first_error.map_or(Ok(()), Err)
+    }
+
+    fn check_finite(&self) -> Result<(), EngineError> {
+        let bad = (0..self.e.len()).find(|&i| !(self.st.pos[i].is_finite() && self.st.vel[i].is_finite() && self.st.spin[i].is_finite()));
+        match bad {
+            None => Ok(()),
+            Some(i) => {
+                let (k, local) = self.e.locate(i);
+                Err(EngineError::NonFinite { scene: self.e.scenes[k].name.clone(), step: self.st.step, particle: local })
+            }
+        }
+    }
+}
+
+/// Run `f(i, a_i)` over items split into contiguous per-thread blocks; `a` holds `per` entries
+/// per item.
+fn par_items<A: Send>(threads: usize, a: &mut [A], per: usize, f: impl Fn(usize, &mut [A]) + Sync) {
+    let mut none: Vec<()> = vec![(); a.len() / per];
+    par_pairs(threads, a, per, &mut none, |i, ai, _| f(i, ai));
+}
+
+/// Like `par_items`, with one result slot per item as well.
+fn par_pairs<A: Send, R: Send>(threads: usize, a: &mut [A], per: usize, r: &mut [R], f: impl Fn(usize, &mut [A], &mut R) + Sync) {
+    let n = r.len();
+    if threads <= 1 || n < 2 {
+        for (i, (ai, ri)) in a.chunks_mut(per).zip(r.iter_mut()).enumerate() {
+            f(i, ai, ri);
+        }
+        return;
+    }
+    let block = n.div_ceil(threads);
+    std::thread::scope(|s| {
+        for (b, (ab, rb)) in a.chunks_mut(block * per).zip(r.chunks_mut(block)).enumerate() {
+            let f = &f;
+            s.spawn(move || {
+                for (k, (ai, ri)) in ab.chunks_mut(per).zip(rb.iter_mut()).enumerate() {
+                    f(b * block + k, ai, ri);
+                }
+            });
+        }
+    });
+}
+
+impl Engine for CpuEngine {
+    fn label(&self) -> String {
+        format!("cpu (f64 reference, {} threads)", self.threads)
+    }
+    fn ensemble(&self) -> &Ensemble {
+        &self.e
+    }
+    fn step_count(&self) -> u64 {
+        self.st.step
+    }
+    fn advance(&mut self, steps: u64) -> Result<(), EngineError> {
+        for _ in 0..steps {
+            integrate::kick_drift(&self.e, &mut self.st, &mut self.pred);
+            self.st.step += 1;
+            let forces = self.evaluate();
+            integrate::kick(&self.e, &mut self.st, &self.pred);
+            forces?;
+            self.check_finite()?;
+        }
+        Ok(())
+    }
+    fn state(&mut self) -> Result<EngineState, EngineError> {
+        Ok(self.st.clone())
+    }
+    fn set_state(&mut self, state: &EngineState) -> Result<(), EngineError> {
+        state.check_shape(&self.e)?;
+        let fresh = Self::with_state(self.e.clone(), state.clone());
+        *self = fresh;
+        Ok(())
+    }
+    fn set_velocities(&mut self, vel: &[DVec3]) -> Result<(), EngineError> {
+        for (i, v) in vel.iter().enumerate() {
+            if self.e.inv_mass[i] > 0.0 {
+                self.st.vel[i] = *v;
+            }
+        }
+        Ok(())
+    }
+    fn reset_peaks(&mut self) -> Result<(), EngineError> {
+        self.st.peak_overlap.fill(0.0);
+        Ok(())
+    }
+}

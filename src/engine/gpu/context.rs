@@ -1,0 +1,54 @@
+//! Adapter discovery and choice. The instance honours wgpu's environment variables
+//! (WGPU_BACKEND, WGPU_ADAPTER_NAME, ...).
+
+/// Which adapters the engine may run on.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum AdapterPolicy {
+    /// Any adapter, software ones (Mesa lavapipe) included: `--engine gpu`, CI.
+    Any,
+    /// Only real GPUs: `--engine auto` falls back to the CPU engine otherwise.
+    HardwareOnly,
+}
+
+pub fn instance() -> wgpu::Instance {
+    wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
+}
+
+pub fn is_software(info: &wgpu::AdapterInfo) -> bool {
+    info.device_type == wgpu::DeviceType::Cpu
+}
+
+/// One line per adapter for `rubblepile info`.
+pub fn describe(info: &wgpu::AdapterInfo) -> String {
+    format!("{} ({:?}, {:?}, driver {} {})", info.name, info.backend, info.device_type, info.driver, info.driver_info)
+}
+
+/// All adapters wgpu can see.
+pub fn adapters() -> Vec<wgpu::Adapter> {
+    pollster::block_on(instance().enumerate_adapters(wgpu::Backends::all()))
+}
+
+/// The adapter the engine would use and why, or why there is none.
+pub fn choose_adapter(policy: AdapterPolicy) -> Result<wgpu::Adapter, String> {
+    let all = adapters();
+    if all.is_empty() {
+        return Err("no GPU adapter found (on Debian, `apt-get install mesa-vulkan-drivers libvulkan1` gives a software one)".into());
+    }
+    let f64_ok = |a: &wgpu::Adapter| a.features().contains(wgpu::Features::SHADER_F64);
+    let pick = all
+        .iter()
+        .filter(|a| f64_ok(a))
+        .filter(|a| policy == AdapterPolicy::Any || !is_software(&a.get_info()))
+        .min_by_key(|a| match a.get_info().device_type {
+            wgpu::DeviceType::DiscreteGpu => 0,
+            wgpu::DeviceType::IntegratedGpu => 1,
+            wgpu::DeviceType::VirtualGpu => 2,
+            wgpu::DeviceType::Other => 3,
+            wgpu::DeviceType::Cpu => 4,
+        });
+    match pick {
+        Some(a) => Ok(a.clone()),
+        None if policy == AdapterPolicy::HardwareOnly => Err("no hardware GPU adapter with SHADER_F64 found".into()),
+        None => Err("no adapter has SHADER_F64, which the engine needs for positions".into()),
+    }
+}

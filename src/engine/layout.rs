@@ -1,0 +1,129 @@
+//! How an ensemble of scenes is laid out in flat arrays, and the uniform grid both engines bin into.
+
+use super::{EngineState, Slot};
+use crate::physics::pair::PairConstants;
+use crate::scene::Scene;
+use glam::DVec3;
+
+/// Cells per axis of each scene's grid. Cell coordinates wrap modulo this, so a scene's grid has a
+/// fixed size whatever its extent; far-apart particles that alias into one cell fail the distance
+/// test and cost only a comparison.
+pub const GRID_DIM: u32 = 16;
+pub const CELLS_PER_SCENE: u32 = GRID_DIM * GRID_DIM * GRID_DIM;
+/// Offset that makes cell coordinates positive before truncation, so truncation is floor.
+/// A multiple of GRID_DIM, so wrapping is unchanged. Positions must satisfy |x| < 2^20 cells.
+pub const CELL_OFFSET: f64 = 1_048_576.0;
+/// Cells are this much wider than the largest contact distance: binning then never misses a
+/// contact because of rounding.
+pub const CELL_MARGIN: f64 = 1.01;
+
+/// Several independent scenes advanced together with one dt.
+#[derive(Debug, Clone)]
+pub struct Ensemble {
+    pub dt: f64,
+    pub scenes: Vec<Scene>,
+    /// First particle id of each scene, plus the total at the end.
+    pub offsets: Vec<usize>,
+    pub max_slots: usize,
+    // Per-particle constants in ensemble order.
+    pub scene_of: Vec<u32>,
+    pub radius: Vec<f64>,
+    pub mass: Vec<f64>,
+    pub inv_mass: Vec<f64>,
+    pub inv_inertia: Vec<f64>,
+    /// Per-scene 1 / cell size.
+    pub inv_cell: Vec<f64>,
+    pub pair: Vec<Option<PairConstants>>,
+}
+
+impl Ensemble {
+    /// Scenes must share dt; the ensemble uses the largest slot count any scene asks for.
+    pub fn new(scenes: Vec<Scene>) -> Result<Self, String> {
+        let first = scenes.first().ok_or("an ensemble needs at least one scene")?;
+        let dt = first.dt;
+        if let Some(s) = scenes.iter().find(|s| s.dt != dt) {
+            return Err(format!(
+                "scene \"{}\" has dt = {} but scene \"{}\" has dt = {}; an ensemble shares one dt",
+                s.name, s.dt, first.name, dt
+            ));
+        }
+        let max_slots = scenes.iter().map(|s| s.max_slots as usize).max().unwrap_or(24);
+        let mut e = Ensemble {
+            dt,
+            offsets: vec![0],
+            max_slots,
+            scene_of: vec![],
+            radius: vec![],
+            mass: vec![],
+            inv_mass: vec![],
+            inv_inertia: vec![],
+            inv_cell: vec![],
+            pair: vec![],
+            scenes: vec![],
+        };
+        for (k, s) in scenes.iter().enumerate() {
+            for i in 0..s.particles.len() {
+                let sp = &s.species[s.particles.species[i] as usize];
+                let fixed = s.particles.fixed[i];
+                e.scene_of.push(k as u32);
+                e.radius.push(sp.radius);
+                e.mass.push(sp.mass);
+                e.inv_mass.push(if fixed { 0.0 } else { 1.0 / sp.mass });
+                e.inv_inertia.push(if fixed { 0.0 } else { 1.0 / sp.inertia });
+            }
+            e.offsets.push(e.scene_of.len());
+            e.inv_cell.push(1.0 / (2.0 * s.max_radius() * CELL_MARGIN));
+            e.pair.push(s.material.map(|m| PairConstants::new(m, dt)));
+        }
+        e.scenes = scenes;
+        Ok(e)
+    }
+
+    pub fn len(&self) -> usize {
+        self.scene_of.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.scene_of.is_empty()
+    }
+    pub fn scene_range(&self, k: usize) -> std::ops::Range<usize> {
+        self.offsets[k]..self.offsets[k + 1]
+    }
+    pub fn total_cells(&self) -> usize {
+        self.scenes.len() * CELLS_PER_SCENE as usize
+    }
+
+    /// Wrapped integer cell coordinates of a position in scene k. f64 multiply, add and
+    /// truncation are exact on every backend, so CPU and GPU agree to the bit.
+    pub fn cell_coords(&self, k: usize, x: DVec3) -> [u32; 3] {
+        let f = |c: f64| ((c * self.inv_cell[k] + CELL_OFFSET) as i64 as u32) % GRID_DIM;
+        [f(x.x), f(x.y), f(x.z)]
+    }
+
+    pub fn cell_id(&self, k: usize, c: [u32; 3]) -> u32 {
+        k as u32 * CELLS_PER_SCENE + (c[0] * GRID_DIM + c[1]) * GRID_DIM + c[2]
+    }
+
+    /// The state at step 0: the scenes' initial conditions, no forces evaluated yet.
+    pub fn initial_state(&self) -> EngineState {
+        let n = self.len();
+        let gather = |f: fn(&Scene) -> &Vec<DVec3>| self.scenes.iter().flat_map(|s| f(s).iter().copied()).collect::<Vec<_>>();
+        EngineState {
+            step: 0,
+            pos: gather(|s| &s.particles.pos),
+            vel: gather(|s| &s.particles.vel),
+            spin: gather(|s| &s.particles.spin),
+            acc: vec![DVec3::ZERO; n],
+            spin_acc: vec![DVec3::ZERO; n],
+            slots: vec![Slot::EMPTY; n * self.max_slots],
+            dissipated: vec![0.0; n],
+            peak_overlap: vec![0.0; n],
+            overflow: vec![0; n],
+        }
+    }
+
+    /// Which scene and local index a global particle id belongs to.
+    pub fn locate(&self, i: usize) -> (usize, usize) {
+        let k = self.scene_of[i] as usize;
+        (k, i - self.offsets[k])
+    }
+}

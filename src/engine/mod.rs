@@ -1,0 +1,139 @@
+//! The Engine trait and the state both engines exchange. An engine advances an *ensemble*: several
+//! independent scenes in one set of arrays, each scene a contiguous range of particle ids.
+
+pub mod cpu;
+pub mod diagnostics;
+pub mod gpu;
+pub mod layout;
+
+pub use diagnostics::Diagnostics;
+pub use layout::Ensemble;
+
+use crate::physics::pair::History;
+use glam::DVec3;
+
+/// Partner id of an empty contact slot.
+pub const NO_PARTNER: u32 = u32::MAX;
+
+/// One contact-history slot of a particle: which partner, and what the contact remembers.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Slot {
+    pub partner: u32,
+    pub history: History,
+}
+
+impl Slot {
+    pub const EMPTY: Slot = Slot {
+        partner: NO_PARTNER,
+        history: History { s: DVec3::ZERO, n_old: DVec3::ZERO, theta_r: DVec3::ZERO, theta_t: 0.0 },
+    };
+}
+
+/// Everything needed to continue a run bit for bit: what a checkpoint holds.
+/// Per-particle arrays are in ensemble order; `slots` holds `max_slots` entries per particle.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EngineState {
+    pub step: u64,
+    pub pos: Vec<DVec3>,
+    pub vel: Vec<DVec3>,
+    pub spin: Vec<DVec3>,
+    /// Accelerations from the last force evaluation (the first half-kick of the next step uses them).
+    pub acc: Vec<DVec3>,
+    pub spin_acc: Vec<DVec3>,
+    pub slots: Vec<Slot>,
+    /// Energy dissipated so far, half of each contact's share per side.
+    pub dissipated: Vec<f64>,
+    /// Largest overlap over the smaller radius since the last diagnostics read.
+    pub peak_overlap: Vec<f64>,
+    /// Steps in which the particle had more contacts than slots.
+    pub overflow: Vec<u32>,
+}
+
+impl EngineState {
+    /// A state restored from a file must fit the ensemble it is loaded into.
+    pub fn check_shape(&self, e: &Ensemble) -> Result<(), EngineError> {
+        let n = e.len();
+        let ok = [self.pos.len(), self.vel.len(), self.spin.len(), self.acc.len(), self.spin_acc.len(), self.dissipated.len(), self.peak_overlap.len(), self.overflow.len()]
+            .iter()
+            .all(|&l| l == n)
+            && self.slots.len() == n * e.max_slots;
+        if ok {
+            Ok(())
+        } else {
+            Err(EngineError::StateMismatch(format!("the state holds {} particles and {} slots, the ensemble needs {n} and {}", self.pos.len(), self.slots.len(), n * e.max_slots)))
+        }
+    }
+}
+
+/// A fault found while stepping; the state stays at the step where it happened.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EngineError {
+    #[error("scene \"{scene}\", step {step}: particles {i} and {j} are at the same position, so their contact normal is undefined; move them apart in the initial conditions")]
+    Coincident { scene: String, step: u64, i: usize, j: usize },
+    #[error("scene \"{scene}\", step {step}: particle {particle} has {contacts} contacts but only {slots} history slots; raise \"max_contacts_per_particle\"")]
+    SlotOverflow { scene: String, step: u64, particle: usize, contacts: usize, slots: usize },
+    #[error("scene \"{scene}\", step {step}: particles {i} and {j} overlap by {:.0}% of the smaller radius (limit 50%); lower dt or the impact speed, or raise k_n", fraction * 100.0)]
+    DeepOverlap { scene: String, step: u64, i: usize, j: usize, fraction: f64 },
+    #[error("scene \"{scene}\", step {step}: particle {particle} has a non-finite position or velocity; the run is unstable (lower dt)")]
+    NonFinite { scene: String, step: u64, particle: usize },
+    #[error("the saved state does not fit this scene: {0}; resume with the config the run started with")]
+    StateMismatch(String),
+    #[error("GPU engine: {0}")]
+    Gpu(String),
+}
+
+/// Both engines implement this; the driver and the tests only talk to it.
+pub trait Engine {
+    /// Engine and adapter, for manifests and logs.
+    fn label(&self) -> String;
+    fn ensemble(&self) -> &Ensemble;
+    fn step_count(&self) -> u64;
+    /// Advance every scene by `steps` steps.
+    fn advance(&mut self, steps: u64) -> Result<(), EngineError>;
+    /// Read the complete state (a readback on the GPU).
+    fn state(&mut self) -> Result<EngineState, EngineError>;
+    /// Replace the complete state (resume from a checkpoint).
+    fn set_state(&mut self, state: &EngineState) -> Result<(), EngineError>;
+    /// Replace the velocities of all particles (shakes); positions, spins and histories stay.
+    fn set_velocities(&mut self, vel: &[DVec3]) -> Result<(), EngineError>;
+    /// Forget peak overlaps (called after each sample so peaks are per sample interval).
+    fn reset_peaks(&mut self) -> Result<(), EngineError>;
+
+    /// Per-scene diagnostics of the current state; resets the overlap peaks.
+    fn diagnostics(&mut self) -> Result<Vec<Diagnostics>, EngineError> {
+        let st = self.state()?;
+        let d = diagnostics::compute(self.ensemble(), &st);
+        self.reset_peaks()?;
+        Ok(d)
+    }
+}
+
+/// Which engine the user asked for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EngineChoice {
+    /// GPU on a hardware adapter, otherwise the CPU engine.
+    Auto,
+    /// GPU engine on any adapter, software ones included.
+    Gpu,
+    /// The f64 CPU reference engine.
+    Cpu,
+}
+
+/// Build the engine the user asked for; `auto` says in one line what it chose and why.
+pub fn create(choice: EngineChoice, ensemble: Ensemble) -> Result<Box<dyn Engine>, EngineError> {
+    match choice {
+        EngineChoice::Cpu => Ok(Box::new(cpu::CpuEngine::new(ensemble)?)),
+        EngineChoice::Gpu => Ok(Box::new(gpu::GpuEngine::new(ensemble, gpu::AdapterPolicy::Any)?)),
+        EngineChoice::Auto => match gpu::GpuEngine::new(ensemble.clone(), gpu::AdapterPolicy::HardwareOnly) {
+            Ok(e) => {
+                eprintln!("engine: auto chose the GPU engine on {}", e.label());
+                Ok(Box::new(e))
+            }
+            Err(why) => {
+                eprintln!("engine: auto chose the CPU engine ({why})");
+                Ok(Box::new(cpu::CpuEngine::new(ensemble)?))
+            }
+        },
+    }
+}

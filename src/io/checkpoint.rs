@@ -1,0 +1,146 @@
+//! Checkpoints: the complete engine state in a small binary format with a checksum, written
+//! atomically (temporary file, fsync, rename) so a crash never leaves a half-written checkpoint
+//! under the real name.
+
+use crate::engine::{EngineState, Slot};
+use crate::physics::pair::History;
+use glam::DVec3;
+use std::io::Write;
+use std::path::Path;
+
+const MAGIC: &[u8; 8] = b"RPCKPT01";
+
+/// FNV-1a, 64 bit: enough to catch truncation and bit rot; not a security measure.
+pub fn checksum(bytes: &[u8]) -> u64 {
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
+}
+
+struct Writer(Vec<u8>);
+impl Writer {
+    fn u64(&mut self, v: u64) {
+        self.0.extend_from_slice(&v.to_le_bytes());
+    }
+    fn f64(&mut self, v: f64) {
+        self.u64(v.to_bits());
+    }
+    fn v3(&mut self, v: DVec3) {
+        self.f64(v.x);
+        self.f64(v.y);
+        self.f64(v.z);
+    }
+    fn v3s(&mut self, v: &[DVec3]) {
+        self.u64(v.len() as u64);
+        v.iter().for_each(|x| self.v3(*x));
+    }
+}
+
+struct Reader<'a>(&'a [u8]);
+impl Reader<'_> {
+    fn u64(&mut self) -> Result<u64, String> {
+        if self.0.len() < 8 {
+            return Err("the checkpoint ends early".into());
+        }
+        let (h, t) = self.0.split_at(8);
+        self.0 = t;
+        Ok(u64::from_le_bytes(h.try_into().expect("8 bytes")))
+    }
+    fn f64(&mut self) -> Result<f64, String> {
+        Ok(f64::from_bits(self.u64()?))
+    }
+    fn v3(&mut self) -> Result<DVec3, String> {
+        Ok(DVec3::new(self.f64()?, self.f64()?, self.f64()?))
+    }
+    fn len(&mut self) -> Result<usize, String> {
+        let n = self.u64()? as usize;
+        if n > self.0.len() {
+            return Err("the checkpoint holds an impossible array length".into());
+        }
+        Ok(n)
+    }
+    fn v3s(&mut self) -> Result<Vec<DVec3>, String> {
+        let n = self.len()?;
+        (0..n).map(|_| self.v3()).collect()
+    }
+}
+
+pub fn encode(st: &EngineState) -> Vec<u8> {
+    let mut w = Writer(Vec::with_capacity(64 + st.pos.len() * 200 + st.slots.len() * 88));
+    w.0.extend_from_slice(MAGIC);
+    w.u64(st.step);
+    for v in [&st.pos, &st.vel, &st.spin, &st.acc, &st.spin_acc] {
+        w.v3s(v);
+    }
+    w.u64(st.slots.len() as u64);
+    for s in &st.slots {
+        w.u64(s.partner as u64);
+        w.v3(s.history.s);
+        w.v3(s.history.n_old);
+        w.v3(s.history.theta_r);
+        w.f64(s.history.theta_t);
+    }
+    for v in [&st.dissipated, &st.peak_overlap] {
+        w.u64(v.len() as u64);
+        v.iter().for_each(|x| w.f64(*x));
+    }
+    w.u64(st.overflow.len() as u64);
+    st.overflow.iter().for_each(|x| w.u64(*x as u64));
+    let sum = checksum(&w.0);
+    w.u64(sum);
+    w.0
+}
+
+pub fn decode(bytes: &[u8]) -> Result<EngineState, String> {
+    if bytes.len() < MAGIC.len() + 8 || &bytes[..8] != MAGIC {
+        return Err("not a rubblepile checkpoint (bad header)".into());
+    }
+    let (body, tail) = bytes.split_at(bytes.len() - 8);
+    let stored = u64::from_le_bytes(tail.try_into().expect("8 bytes"));
+    if checksum(body) != stored {
+        return Err("checksum mismatch: the checkpoint is truncated or corrupted".into());
+    }
+    let mut r = Reader(&body[8..]);
+    let step = r.u64()?;
+    let (pos, vel, spin, acc, spin_acc) = (r.v3s()?, r.v3s()?, r.v3s()?, r.v3s()?, r.v3s()?);
+    let ns = r.len()?;
+    let mut slots = Vec::with_capacity(ns);
+    for _ in 0..ns {
+        let partner = r.u64()? as u32;
+        let history = History { s: r.v3()?, n_old: r.v3()?, theta_r: r.v3()?, theta_t: r.f64()? };
+        slots.push(Slot { partner, history });
+    }
+    let mut f64s = || -> Result<Vec<f64>, String> {
+        let n = r.len()?;
+        (0..n).map(|_| r.f64()).collect()
+    };
+    let dissipated = f64s()?;
+    let peak_overlap = f64s()?;
+    let n = r.len()?;
+    let overflow = (0..n).map(|_| r.u64().map(|v| v as u32)).collect::<Result<_, _>>()?;
+    Ok(EngineState { step, pos, vel, spin, acc, spin_acc, slots, dissipated, peak_overlap, overflow })
+}
+
+/// Write `bytes` to `path` so that `path` is either the old file or the complete new one.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let tmp = path.with_extension("tmp");
+    {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)?;
+    if let Some(dir) = path.parent() {
+        if let Ok(d) = std::fs::File::open(dir) {
+            let _ = d.sync_all();
+        }
+    }
+    Ok(())
+}
+
+pub fn save(path: &Path, st: &EngineState) -> std::io::Result<()> {
+    write_atomic(path, &encode(st))
+}
+
+pub fn load(path: &Path) -> Result<EngineState, String> {
+    let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    decode(&bytes).map_err(|e| format!("{}: {e}", path.display()))
+}

@@ -1,0 +1,65 @@
+//! Snapshot CSV: `id,species,radius,mass,x,y,z,vx,vy,vz,wx,wy,wz`, one row per particle.
+//! Numbers are written in Rust's shortest round-trip form, so reading a snapshot back is exact.
+
+use crate::scene::{Particles, Scene};
+use glam::DVec3;
+use std::fmt::Write as _;
+use std::path::Path;
+
+pub const HEADER: &str = "id,species,radius,mass,x,y,z,vx,vy,vz,wx,wy,wz";
+
+/// Render one scene's particles as snapshot CSV.
+pub fn to_csv(scene: &Scene, p: &Particles) -> String {
+    let mut out = String::with_capacity(160 * p.len() + 64);
+    out.push_str(HEADER);
+    out.push('\n');
+    for i in 0..p.len() {
+        let sp = &scene.species[p.species[i] as usize];
+        let (x, v, w) = (p.pos[i], p.vel[i], p.spin[i]);
+        let _ = writeln!(
+            out,
+            "{i},{},{},{},{},{},{},{},{},{},{},{},{}",
+            sp.name, sp.radius, sp.mass, x.x, x.y, x.z, v.x, v.y, v.z, w.x, w.y, w.z
+        );
+    }
+    out
+}
+
+/// Parse snapshot CSV against the scene's species; radii must agree with the species table.
+pub fn parse_particles(text: &str, scene: &Scene) -> Result<Particles, String> {
+    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    match lines.next() {
+        Some((_, h)) if h.trim() == HEADER => {}
+        _ => return Err(format!("the first line must be the header `{HEADER}`")),
+    }
+    let mut out = Particles::default();
+    for (ln, line) in lines {
+        let row = ln + 1;
+        let f: Vec<&str> = line.split(',').map(str::trim).collect();
+        if f.len() != 13 {
+            return Err(format!("line {row} has {} columns, expected 13", f.len()));
+        }
+        let num = |k: usize| -> Result<f64, String> {
+            f[k].parse::<f64>()
+                .ok()
+                .filter(|v| v.is_finite())
+                .ok_or_else(|| format!("line {row}, column {}: `{}` is not a finite number", k + 1, f[k]))
+        };
+        let sp = scene
+            .species_index(f[1])
+            .ok_or_else(|| format!("line {row}: no species named \"{}\" in the scene's species list", f[1]))?;
+        let r = num(2)?;
+        let want = scene.species[sp as usize].radius;
+        if (r - want).abs() > 1e-9 * want {
+            return Err(format!("line {row}: radius {r} does not match species \"{}\" (radius {want})", f[1]));
+        }
+        let v3 = |a: usize| -> Result<DVec3, String> { Ok(DVec3::new(num(a)?, num(a + 1)?, num(a + 2)?)) };
+        out.push(sp, v3(4)?, v3(7)?, v3(10)?, false);
+    }
+    Ok(out)
+}
+
+pub fn read_particles(path: &Path, scene: &Scene) -> Result<Particles, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read the particle file ({e})"))?;
+    parse_particles(&text, scene)
+}

@@ -1,0 +1,10 @@
+//! rubblepile: soft-sphere DEM for self-gravitating rubble piles on the GPU (wgpu + WGSL), with an
+//! f64 CPU reference engine that the tests hold the GPU to. See README.md and docs/.
+
+pub mod config;
+pub mod driver;
+pub mod engine;
+pub mod io;
+pub mod physics;
+pub mod scene;
+pub mod validation;

@@ -1,0 +1,270 @@
+//! The soft-sphere pair law in f64 (physics.md sec. 2-5): one overlapping pair in canonical
+//! orientation (p = lower id), its forces and torques, the updated contact history and the energy
+//! bookkeeping. The GPU's `shaders/contacts.wgsl` is a line-by-line f32 translation of this file.
+
+use super::{Material, RollingModel};
+use glam::DVec3;
+
+/// Per-scene constants the pair law needs, derived once from the material.
+#[derive(Debug, Clone, Copy)]
+pub struct PairConstants {
+    pub m: Material,
+    pub dt: f64,
+    /// C_n = cn_factor * sqrt(mu), C_t = ct_factor * sqrt(mu).
+    pub cn_factor: f64,
+    pub ct_factor: f64,
+}
+
+impl PairConstants {
+    pub fn new(m: Material, dt: f64) -> Self {
+        Self { m, dt, cn_factor: m.normal_damping_factor(), ct_factor: m.tangential_damping_factor() }
+    }
+}
+
+/// One side of a pair as the force evaluation sees it.
+#[derive(Debug, Clone, Copy)]
+pub struct PairBody {
+    pub radius: f64,
+    /// Zero for a fixed particle (infinite mass).
+    pub inv_mass: f64,
+    pub inv_inertia: f64,
+    /// Predicted velocity and spin, v_n + dt a_n (physics.md sec. 7).
+    pub vel: DVec3,
+    pub spin: DVec3,
+    /// Half-step spin, used only by the twist rotation of the spring histories.
+    pub spin_half: DVec3,
+}
+
+/// What a contact remembers from one step to the next. `n_old == 0` marks a contact with no past.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct History {
+    pub s: DVec3,
+    pub n_old: DVec3,
+    pub theta_r: DVec3,
+    pub theta_t: f64,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairResult {
+    /// Force on p; n receives exactly `-force_p`.
+    pub force_p: DVec3,
+    pub torque_p: DVec3,
+    pub torque_n: DVec3,
+    pub history: History,
+    /// Energy held by the normal, tangential and rolling springs after this step.
+    pub stored_energy: f64,
+    /// Energy the dashpots and sliders took out during this step.
+    pub dissipated: f64,
+    pub overlap: f64,
+}
+
+/// Rotate `v` about the unit `axis` by the angle with the given cosine and sine (Rodrigues).
+pub fn rotate(v: DVec3, axis: DVec3, cos: f64, sin: f64) -> DVec3 {
+    v * cos + axis.cross(v) * sin + axis * (axis.dot(v) * (1.0 - cos))
+}
+
+/// Carry a history vector from the old contact frame into the new one: twist about the mean
+/// normal by the mean spin, then tilt from the old normal onto the new (S12 sec. 2.3).
+fn carry_into_frame(v: DVec3, n_old: DVec3, nhat: DVec3, twist: f64, mhat: DVec3) -> DVec3 {
+    let mut out = rotate(v, mhat, twist.cos(), twist.sin());
+    let axis = n_old.cross(nhat);
+    let sin = axis.length();
+    if sin > 0.0 {
+        out = rotate(out, axis / sin, nhat.dot(n_old), sin);
+    }
+    out
+}
+
+/// The pair law. `rho = r_n - r_p`; call only for 0 < |rho| < s_p + s_n.
+pub fn contact_pair(c: &PairConstants, rho: DVec3, p: &PairBody, n: &PairBody, old: Option<&History>) -> PairResult {
+    let m = &c.m;
+    let dt = c.dt;
+    let d = rho.length();
+    let x = p.radius + n.radius - d;
+    let nhat = rho / d;
+    // Lever arms written so that a huge partner (a fixed floor sphere) does not cancel digits.
+    let l_p = (p.radius * p.radius + (p.radius - x) * (n.radius + d)) / (2.0 * d);
+    let l_n = (n.radius * n.radius + (n.radius - x) * (p.radius + d)) / (2.0 * d);
+    let mu = 1.0 / (p.inv_mass + n.inv_mass);
+
+    let u = n.vel - p.vel + l_n * nhat.cross(n.spin) + l_p * nhat.cross(p.spin);
+    let u_n = u.dot(nhat) * nhat;
+    let u_t = u - u_n;
+
+    // Normal spring-dashpot; not clipped, friction limits use its magnitude.
+    let c_n = c.cn_factor * mu.sqrt();
+    let f_normal = -m.k_n * x * nhat + c_n * u_n;
+    let f_n_mag = f_normal.length();
+    let mut stored = 0.5 * m.k_n * x * x;
+    let mut dissipated = dt * c_n * u_n.length_squared();
+
+    let mut hist = History { n_old: nhat, ..History::default() };
+    let prev = old.copied().unwrap_or_default();
+    let has_past = old.is_some();
+    let mhat = (prev.n_old + nhat).normalize_or_zero();
+    let twist = 0.5 * dt * (p.spin_half + n.spin_half).dot(mhat);
+
+    let mut force = f_normal;
+    let mut torque_p = DVec3::ZERO;
+    let mut torque_n = DVec3::ZERO;
+
+    if m.has_tangential() {
+        let s_prev = if has_past { carry_into_frame(prev.s, prev.n_old, nhat, twist, mhat) } else { DVec3::ZERO };
+        let mut s = s_prev + u_t * dt;
+        let c_t = c.ct_factor * mu.sqrt();
+        let mut f_t = m.k_t * s + c_t * u_t;
+        let cap = m.mu_s * f_n_mag;
+        if f_t.length() > cap {
+            s = DVec3::ZERO;
+            let ut_len = u_t.length();
+            let that = if ut_len > 0.0 { u_t / ut_len } else { DVec3::ZERO };
+            f_t = cap.min(c_t * ut_len) * that;
+        }
+        let e_old = 0.5 * m.k_t * prev.s.length_squared();
+        let e_new = 0.5 * m.k_t * s.length_squared();
+        dissipated += dt * f_t.dot(u) - (e_new - e_old);
+        stored += e_new;
+        hist.s = s;
+        force += f_t;
+        torque_p += l_p * nhat.cross(f_t);
+        torque_n += l_n * nhat.cross(f_t);
+    }
+
+    if m.has_rolling() {
+        let (tp, tn, e_old, e_new) = match m.rolling {
+            RollingModel::ConstantTorque => {
+                let (tp, tn) = constant_torque_rolling(c, nhat, l_p, l_n, p, n, f_n_mag);
+                (tp, tn, 0.0, 0.0)
+            }
+            RollingModel::Spring => {
+                let theta_prev = if has_past {
+                    carry_into_frame(prev.theta_r, prev.n_old, nhat, twist, mhat)
+                } else {
+                    DVec3::ZERO
+                };
+                let prev_t = if has_past { prev.theta_t } else { 0.0 };
+                let r = spring_rolling(c, nhat, l_p, l_n, p, n, u, f_n_mag, mu, theta_prev, prev_t);
+                hist.theta_r = r.theta_r;
+                hist.theta_t = r.theta_t;
+                (r.torque, -r.torque, r.energy_before(&prev), r.energy)
+            }
+        };
+        dissipated += -dt * (tp.dot(p.spin) + tn.dot(n.spin)) - (e_new - e_old);
+        stored += e_new;
+        torque_p += tp;
+        torque_n += tn;
+    }
+
+    PairResult { force_p: force, torque_p, torque_n, history: hist, stored_energy: stored, dissipated, overlap: x }
+}
+
+/// S12 Eqs. 20-21 with the one-step reversal limit of physics.md sec. 5a, plus twisting.
+fn constant_torque_rolling(
+    c: &PairConstants,
+    nhat: DVec3,
+    l_p: f64,
+    l_n: f64,
+    p: &PairBody,
+    n: &PairBody,
+    f_n_mag: f64,
+) -> (DVec3, DVec3) {
+    let m = &c.m;
+    let mut tp = DVec3::ZERO;
+    let mut tn = DVec3::ZERO;
+    let v_rot = l_p * p.spin.cross(nhat) - l_n * n.spin.cross(nhat);
+    let v_rot_len = v_rot.length();
+    if m.mu_r > 0.0 && v_rot_len > 0.0 {
+        let mut f_r = m.mu_r * f_n_mag * (v_rot / v_rot_len).cross(nhat);
+        let denom = c.dt * (l_p * l_p * p.inv_inertia + l_n * l_n * n.inv_inertia);
+        let f_r_len = f_r.length();
+        if f_r_len > 0.0 && v_rot_len < f_r_len * denom {
+            let limit = (p.spin.length() * l_p + n.spin.length() * l_n) / denom;
+            f_r *= limit / f_r_len;
+        }
+        tp += l_p * f_r;
+        tn -= l_n * f_r;
+    }
+    if m.mu_t > 0.0 {
+        let r_c = ((p.radius - l_p) * (p.radius + l_p)).max(0.0).sqrt();
+        let sign = signum0((n.spin - p.spin).dot(nhat));
+        let t = m.mu_t * r_c * f_n_mag * sign * nhat;
+        tp += t;
+        tn -= t;
+    }
+    (tp, tn)
+}
+
+fn signum0(v: f64) -> f64 {
+    if v > 0.0 {
+        1.0
+    } else if v < 0.0 {
+        -1.0
+    } else {
+        0.0
+    }
+}
+
+struct SpringRolling {
+    torque: DVec3,
+    theta_r: DVec3,
+    theta_t: f64,
+    energy: f64,
+    k_r: f64,
+    k_q: f64,
+}
+
+impl SpringRolling {
+    /// Energy the rolling and twisting springs held before this step (rotation keeps |theta|).
+    fn energy_before(&self, prev: &History) -> f64 {
+        0.5 * self.k_r * prev.theta_r.length_squared() + 0.5 * self.k_q * prev.theta_t * prev.theta_t
+    }
+}
+
+/// Spring-dashpot-slider rolling and twisting (physics.md sec. 5b).
+#[allow(clippy::too_many_arguments)]
+fn spring_rolling(
+    c: &PairConstants,
+    nhat: DVec3,
+    l_p: f64,
+    l_n: f64,
+    p: &PairBody,
+    n: &PairBody,
+    u: DVec3,
+    f_n_mag: f64,
+    mu: f64,
+    theta_prev: DVec3,
+    theta_t_prev: f64,
+) -> SpringRolling {
+    let m = &c.m;
+    let dt = c.dt;
+    let r_star = p.radius * n.radius / (p.radius + n.radius);
+    let br2 = (m.beta * r_star).powi(2);
+    let k_r = m.k_n * br2;
+    let c_r = c.cn_factor * mu.sqrt() * br2;
+    let k_q = 2.0 * m.k_t * br2;
+    let c_q = 2.0 * c.ct_factor * mu.sqrt() * br2;
+
+    let dw = n.spin - p.spin;
+    let w_tw = nhat.dot(dw);
+    let w_roll = dw - w_tw * nhat + ((l_n - l_p) / (2.0 * l_p * l_n)) * nhat.cross(u);
+
+    let mut theta_r = theta_prev + w_roll * dt;
+    let mut theta_t = theta_t_prev + w_tw * dt;
+
+    let m_r_crit = m.mu_r * m.beta * r_star * f_n_mag;
+    let m_r = if (k_r * theta_r).length() <= m_r_crit {
+        k_r * theta_r + c_r * w_roll
+    } else {
+        theta_r -= w_roll * dt;
+        m_r_crit * theta_r.normalize_or_zero()
+    };
+    let m_t_crit = m.mu_t * m.mu_s * m.beta * r_star * f_n_mag;
+    let m_t = if (k_q * theta_t).abs() <= m_t_crit {
+        (k_q * theta_t + c_q * w_tw) * nhat
+    } else {
+        theta_t -= w_tw * dt;
+        m_t_crit * signum0(theta_t) * nhat
+    };
+    let energy = 0.5 * k_r * theta_r.length_squared() + 0.5 * k_q * theta_t * theta_t;
+    SpringRolling { torque: m_r + m_t, theta_r, theta_t, energy, k_r, k_q }
+}

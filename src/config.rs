@@ -118,8 +118,10 @@ pub struct SpeciesConfig {
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ParticlesConfig {
+    /// "random_cube" (needs `side`) or "random_ball" (needs `radius`).
     pub generator: Option<String>,
     pub side: Option<f64>,
+    pub radius: Option<f64>,
     pub seed: Option<u64>,
     pub file: Option<String>,
     pub list: Option<Vec<ListEntry>>,

@@ -5,6 +5,7 @@ pub mod config;
 pub mod driver;
 pub mod engine;
 pub mod io;
+pub mod params;
 pub mod physics;
 pub mod scene;
 pub mod validation;

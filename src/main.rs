@@ -1,1 +1,138 @@
-fn main() {}
+//! The `rubblepile` command line. Errors reach the user as one or two plain sentences on stderr
+//! and a non-zero exit status.
+
+use anyhow::{bail, Context, Result};
+use clap::{Parser, Subcommand};
+use rubblepile::engine::EngineChoice;
+use rubblepile::{driver, params, scene, validation};
+use std::path::PathBuf;
+
+#[derive(Parser)]
+#[command(name = "rubblepile", version, about = "Soft-sphere DEM for self-gravitating rubble piles (GPU via wgpu, f64 CPU reference)")]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Run a scene's protocol and write a run directory.
+    Run {
+        scene: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, value_enum, default_value = "auto")]
+        engine: EngineChoice,
+        /// Continue a killed run from its newest good checkpoint.
+        #[arg(long, conflicts_with = "force")]
+        resume: bool,
+        /// Overwrite an existing run directory.
+        #[arg(long)]
+        force: bool,
+        /// No progress bar.
+        #[arg(long)]
+        quiet: bool,
+    },
+    /// Derived constants of a scene: masses, damping, contact durations, steps per contact.
+    Params { scene: PathBuf },
+    /// Run the physics validation cases (physics.md sec. 10) and print a table.
+    Validate {
+        #[arg(long, value_enum, default_value = "cpu")]
+        engine: EngineChoice,
+        /// Also write the checks as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+        /// Run only these cases (default all).
+        #[arg(long = "case")]
+        cases: Vec<String>,
+    },
+    /// Adapters found, the one chosen and why.
+    Info,
+}
+
+fn main() {
+    if let Err(e) = real_main() {
+        eprintln!("error: {e:#}");
+        std::process::exit(2);
+    }
+}
+
+fn real_main() -> Result<()> {
+    match Cli::parse().cmd {
+        Cmd::Run { scene: path, out, engine, resume, force, quiet } => {
+            let sc = scene::load(&path)?;
+            for w in &sc.warnings {
+                eprintln!("warning: {w}");
+            }
+            let cfg_value = scene_config_value(&path)?;
+            let outcome = driver::run(driver::RunRequest {
+                scenes: vec![sc],
+                configs: vec![cfg_value],
+                engine,
+                out: out.clone(),
+                resume,
+                force,
+                progress: !quiet,
+            })?;
+            let d = &outcome.final_diagnostics;
+            println!(
+                "done: {} steps on {} in {:.1} s ({:.0} steps/s); results in {}",
+                outcome.steps,
+                outcome.engine,
+                outcome.wall_seconds,
+                outcome.steps as f64 / outcome.wall_seconds.max(1e-9),
+                out.display()
+            );
+            for x in d {
+                println!("  scene {}: kinetic {:.4e} J, contacts {}, max overlap {:.2}%", x.scene, x.kinetic(), x.contacts, 100.0 * x.max_overlap_fraction);
+            }
+            Ok(())
+        }
+        Cmd::Params { scene: path } => {
+            let sc = scene::load(&path)?;
+            print!("{}", params::report(&sc));
+            Ok(())
+        }
+        Cmd::Validate { engine, json, cases } => validate(engine, json, cases),
+        Cmd::Info => {
+            print!("{}", rubblepile::engine::gpu::context::info_report());
+            Ok(())
+        }
+    }
+}
+
+/// The scene file as parsed JSON, for the manifest (and the resume check).
+fn scene_config_value(path: &std::path::Path) -> Result<serde_json::Value> {
+    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    Ok(serde_json::from_str(&text)?)
+}
+
+fn validate(engine: EngineChoice, json: Option<PathBuf>, only: Vec<String>) -> Result<()> {
+    let all = validation::all_cases();
+    for c in &only {
+        if !all.iter().any(|(n, _)| n == c) {
+            let names: Vec<&str> = all.iter().map(|(n, _)| *n).collect();
+            bail!("no validation case named \"{c}\"; the cases are {names:?}");
+        }
+    }
+    let mut checks = Vec::new();
+    for (name, f) in all {
+        if !only.is_empty() && !only.iter().any(|c| c == name) {
+            continue;
+        }
+        let t0 = std::time::Instant::now();
+        let mut c = f(engine).with_context(|| format!("validation case {name} could not run"))?;
+        eprintln!("{name}: {} checks in {:.1} s", c.len(), t0.elapsed().as_secs_f64());
+        checks.append(&mut c);
+    }
+    print!("{}", validation::markdown_table(&checks));
+    if let Some(path) = json {
+        std::fs::write(&path, serde_json::to_string_pretty(&checks)?).with_context(|| format!("cannot write {}", path.display()))?;
+    }
+    let failed = checks.iter().filter(|c| !c.pass).count();
+    println!("{} passed, {failed} failed", checks.len() - failed);
+    if failed > 0 {
+        std::process::exit(1);
+    }
+    Ok(())
+}

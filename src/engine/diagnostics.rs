@@ -3,7 +3,7 @@
 //! both engines are audited by the same arithmetic.
 
 use super::{EngineState, Ensemble, NO_PARTNER};
-use crate::physics::RollingModel;
+use crate::physics::pair::history_energy;
 
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Diagnostics {
@@ -97,13 +97,7 @@ fn scene_diagnostics(e: &Ensemble, st: &EngineState, k: usize) -> Diagnostics {
                 let j = j as usize;
                 d.contacts += 1;
                 let x = (e.radius[i] + e.radius[j] - st.pos[i].distance(st.pos[j])).max(0.0);
-                let h = &slot.history;
-                d.spring += 0.5 * m.k_n * x * x + 0.5 * m.k_t * h.s.length_squared();
-                if m.rolling == RollingModel::Spring {
-                    let r_star = e.radius[i] * e.radius[j] / (e.radius[i] + e.radius[j]);
-                    let br2 = (m.beta * r_star).powi(2);
-                    d.spring += 0.5 * m.k_n * br2 * h.theta_r.length_squared() + m.k_t * br2 * h.theta_t * h.theta_t;
-                }
+                d.spring += 0.5 * m.k_n * x * x + history_energy(m, e.radius[i], e.radius[j], &slot.history);
             }
         }
     }

@@ -122,16 +122,29 @@ pub enum EngineChoice {
 
 /// Build the engine the user asked for; `auto` says in one line what it chose and why.
 pub fn create(choice: EngineChoice, ensemble: Ensemble) -> Result<Box<dyn Engine>, EngineError> {
+    build(choice, ensemble, true)
+}
+
+/// As `create`, without the one-line note (validation and tests build many engines).
+pub fn create_quiet(choice: EngineChoice, ensemble: Ensemble) -> Result<Box<dyn Engine>, EngineError> {
+    build(choice, ensemble, false)
+}
+
+fn build(choice: EngineChoice, ensemble: Ensemble, verbose: bool) -> Result<Box<dyn Engine>, EngineError> {
     match choice {
         EngineChoice::Cpu => Ok(Box::new(cpu::CpuEngine::new(ensemble)?)),
         EngineChoice::Gpu => Ok(Box::new(gpu::GpuEngine::new(ensemble, gpu::AdapterPolicy::Any)?)),
         EngineChoice::Auto => match gpu::GpuEngine::new(ensemble.clone(), gpu::AdapterPolicy::HardwareOnly) {
             Ok(e) => {
-                eprintln!("engine: auto chose the GPU engine on {}", e.label());
+                if verbose {
+                    eprintln!("engine: auto chose the GPU engine on {}", e.label());
+                }
                 Ok(Box::new(e))
             }
             Err(why) => {
-                eprintln!("engine: auto chose the CPU engine ({why})");
+                if verbose {
+                    eprintln!("engine: auto chose the CPU engine ({why})");
+                }
                 Ok(Box::new(cpu::CpuEngine::new(ensemble)?))
             }
         },

@@ -51,11 +51,23 @@ pub struct PairResult {
     pub torque_p: DVec3,
     pub torque_n: DVec3,
     pub history: History,
-    /// Energy held by the normal, tangential and rolling springs after this step.
-    pub stored_energy: f64,
-    /// Energy the dashpots and sliders took out during this step.
-    pub dissipated: f64,
+    /// The normal spring's part of `force_p`, the one conservative force. Everything else (the
+    /// normal dashpot, and all tangential and rolling forces and torques) is charged by the
+    /// integrator: its work on the new velocities, less the history springs' gain, is dissipation.
+    pub spring_force_p: DVec3,
+    /// History-spring energy before this step minus after it (tangential, rolling, twisting).
+    pub released: f64,
     pub overlap: f64,
+}
+
+/// Energy held by a contact's history springs (tangential, rolling, twisting) for radii s_p, s_n.
+pub fn history_energy(m: &Material, s_p: f64, s_n: f64, h: &History) -> f64 {
+    let mut e = 0.5 * m.k_t * h.s.length_squared();
+    if m.rolling == RollingModel::Spring {
+        let br2 = (m.beta * s_p * s_n / (s_p + s_n)).powi(2);
+        e += 0.5 * m.k_n * br2 * h.theta_r.length_squared() + m.k_t * br2 * h.theta_t * h.theta_t;
+    }
+    e
 }
 
 /// Rotate `v` about the unit `axis` by the angle with the given cosine and sine (Rodrigues).
@@ -93,10 +105,9 @@ pub fn contact_pair(c: &PairConstants, rho: DVec3, p: &PairBody, n: &PairBody, o
 
     // Normal spring-dashpot; not clipped, friction limits use its magnitude.
     let c_n = c.cn_factor * mu.sqrt();
-    let f_normal = -m.k_n * x * nhat + c_n * u_n;
+    let f_spring = -m.k_n * x * nhat;
+    let f_normal = f_spring + c_n * u_n;
     let f_n_mag = f_normal.length();
-    let mut stored = 0.5 * m.k_n * x * x;
-    let mut dissipated = dt * c_n * u_n.length_squared();
 
     let mut hist = History { n_old: nhat, ..History::default() };
     let prev = old.copied().unwrap_or_default();
@@ -120,10 +131,6 @@ pub fn contact_pair(c: &PairConstants, rho: DVec3, p: &PairBody, n: &PairBody, o
             let that = if ut_len > 0.0 { u_t / ut_len } else { DVec3::ZERO };
             f_t = cap.min(c_t * ut_len) * that;
         }
-        let e_old = 0.5 * m.k_t * prev.s.length_squared();
-        let e_new = 0.5 * m.k_t * s.length_squared();
-        dissipated += dt * f_t.dot(u) - (e_new - e_old);
-        stored += e_new;
         hist.s = s;
         force += f_t;
         torque_p += l_p * nhat.cross(f_t);
@@ -131,31 +138,27 @@ pub fn contact_pair(c: &PairConstants, rho: DVec3, p: &PairBody, n: &PairBody, o
     }
 
     if m.has_rolling() {
-        let (tp, tn, e_old, e_new) = match m.rolling {
+        match m.rolling {
             RollingModel::ConstantTorque => {
+                // Pure friction: all of it dissipates.
                 let (tp, tn) = constant_torque_rolling(c, nhat, l_p, l_n, p, n, f_n_mag);
-                (tp, tn, 0.0, 0.0)
+                torque_p += tp;
+                torque_n += tn;
             }
             RollingModel::Spring => {
-                let theta_prev = if has_past {
-                    carry_into_frame(prev.theta_r, prev.n_old, nhat, twist, mhat)
-                } else {
-                    DVec3::ZERO
-                };
+                let theta_prev = if has_past { carry_into_frame(prev.theta_r, prev.n_old, nhat, twist, mhat) } else { DVec3::ZERO };
                 let prev_t = if has_past { prev.theta_t } else { 0.0 };
                 let r = spring_rolling(c, nhat, l_p, l_n, p, n, u, f_n_mag, mu, theta_prev, prev_t);
                 hist.theta_r = r.theta_r;
                 hist.theta_t = r.theta_t;
-                (r.torque, -r.torque, r.energy_before(&prev), r.energy)
+                torque_p += r.torque;
+                torque_n -= r.torque;
             }
-        };
-        dissipated += -dt * (tp.dot(p.spin) + tn.dot(n.spin)) - (e_new - e_old);
-        stored += e_new;
-        torque_p += tp;
-        torque_n += tn;
+        }
     }
 
-    PairResult { force_p: force, torque_p, torque_n, history: hist, stored_energy: stored, dissipated, overlap: x }
+    let released = if has_past { history_energy(m, p.radius, n.radius, &prev) } else { 0.0 } - history_energy(m, p.radius, n.radius, &hist);
+    PairResult { force_p: force, torque_p, torque_n, history: hist, spring_force_p: f_spring, released, overlap: x }
 }
 
 /// S12 Eqs. 20-21 with the one-step reversal limit of physics.md sec. 5a, plus twisting.
@@ -208,16 +211,6 @@ struct SpringRolling {
     torque: DVec3,
     theta_r: DVec3,
     theta_t: f64,
-    energy: f64,
-    k_r: f64,
-    k_q: f64,
-}
-
-impl SpringRolling {
-    /// Energy the rolling and twisting springs held before this step (rotation keeps |theta|).
-    fn energy_before(&self, prev: &History) -> f64 {
-        0.5 * self.k_r * prev.theta_r.length_squared() + 0.5 * self.k_q * prev.theta_t * prev.theta_t
-    }
 }
 
 /// Spring-dashpot-slider rolling and twisting (physics.md sec. 5b).
@@ -265,6 +258,5 @@ fn spring_rolling(
         theta_t -= w_tw * dt;
         m_t_crit * signum0(theta_t) * nhat
     };
-    let energy = 0.5 * k_r * theta_r.length_squared() + 0.5 * k_q * theta_t * theta_t;
-    SpringRolling { torque: m_r + m_t, theta_r, theta_t, energy, k_r, k_q }
+    SpringRolling { torque: m_r + m_t, theta_r, theta_t }
 }

@@ -4,8 +4,8 @@
 //! (p = lower id) and the higher id negates, so Newton's third law holds bit for bit.
 
 use super::grid::{neighbour_cells, Grid};
-use crate::engine::{EngineError, Ensemble, Slot};
-use crate::physics::pair::{contact_pair, PairBody};
+use crate::engine::{EngineError, Ensemble, Slot, NO_PARTNER};
+use crate::physics::pair::{contact_pair, history_energy, PairBody};
 use glam::DVec3;
 
 /// Overlaps deeper than this fraction of the smaller radius stop the run.
@@ -30,8 +30,11 @@ pub struct ContactInputs<'a> {
 pub struct ParticleContacts {
     pub force: DVec3,
     pub torque: DVec3,
-    /// This particle's half of the energy its contacts dissipated this step.
-    pub dissipated: f64,
+    /// The normal springs' part of `force`; the rest of the force and all of the torque are
+    /// charged as dissipation by `integrate::charge_dissipation`.
+    pub spring_force: DVec3,
+    /// This particle's half of the history-spring energy lost this step (resets, ended contacts).
+    pub released: f64,
     pub peak_overlap: f64,
     /// Contacts found beyond the slot count (0 normally).
     pub overflow: usize,
@@ -90,7 +93,8 @@ pub fn particle_contacts(c: &ContactInputs, i: usize, slots: &mut [Slot]) -> Res
     let mut out = ParticleContacts {
         force: DVec3::ZERO,
         torque: DVec3::ZERO,
-        dissipated: 0.0,
+        spring_force: DVec3::ZERO,
+        released: 0.0,
         peak_overlap: 0.0,
         overflow: 0,
     };
@@ -108,18 +112,24 @@ pub fn particle_contacts(c: &ContactInputs, i: usize, slots: &mut [Slot]) -> Res
         if i == p {
             out.force += r.force_p;
             out.torque += r.torque_p;
+            out.spring_force += r.spring_force_p;
         } else {
             out.force -= r.force_p;
             out.torque += r.torque_n;
+            out.spring_force -= r.spring_force_p;
         }
         slots[slot] = Slot { partner: j as u32, history: r.history };
-        out.dissipated += 0.5 * r.dissipated;
+        out.released += 0.5 * r.released;
         let frac = r.overlap / e.radius[i].min(e.radius[j]);
         out.peak_overlap = out.peak_overlap.max(frac);
         if frac > DEEP_OVERLAP {
             let (_, lp) = e.locate(p);
             return Err(EngineError::DeepOverlap { scene: e.scenes[k].name.clone(), step: c.step, i: lp, j: lp + n - p, fraction: frac });
         }
+    }
+    // Contacts that ended take their history springs' energy with them.
+    for s in old.iter().filter(|s| s.partner != NO_PARTNER && !partners.contains(&s.partner)) {
+        out.released += 0.5 * history_energy(&pc.m, e.radius[i], e.radius[s.partner as usize], &s.history);
     }
     Ok(out)
 }

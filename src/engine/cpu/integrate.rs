@@ -53,3 +53,16 @@ pub fn kick(e: &Ensemble, st: &mut EngineState, p: &Predicted) {
         st.spin[i] = p.spin_half[i] + h * st.spin_acc[i];
     }
 }
+
+/// Dissipation of this step. The force evaluated at step n+1 acts in the second half-kick of
+/// this step and the first of the next; together they change the kinetic energy by exactly
+/// F . v_{n+1} dt. So the non-conservative forces' work charged on v_{n+1}, less what the
+/// history springs stored, closes the energy audit up to the integrator's bounded error.
+pub fn charge_dissipation(e: &Ensemble, st: &mut EngineState, sums: &[Result<super::contacts::ParticleContacts, crate::engine::EngineError>]) {
+    for (i, r) in sums.iter().enumerate() {
+        if let Ok(c) = r {
+            let work = (c.force - c.spring_force).dot(st.vel[i]) + c.torque.dot(st.spin[i]);
+            st.dissipated[i] += c.released - e.dt * work;
+        }
+    }
+}

@@ -35,7 +35,6 @@ impl CpuEngine {
         eng.pred.at_rest_of(&eng.st);
         eng.evaluate()?;
         eng.st.slots.fill(Slot::EMPTY);
-        eng.st.dissipated.fill(0.0);
         Ok(eng)
     }
 
@@ -95,7 +94,6 @@ impl CpuEngine {
                     let ext = e.scenes[e.scene_of[i] as usize].external_acceleration;
                     self.st.acc[i] = if free { c.force * e.inv_mass[i] + self.grav[i] + ext } else { DVec3::ZERO };
                     self.st.spin_acc[i] = c.torque * e.inv_inertia[i];
-                    self.st.dissipated[i] += c.dissipated;
                     self.st.peak_overlap[i] = self.st.peak_overlap[i].max(c.peak_overlap);
                     if c.overflow > 0 {
                         self.st.overflow[i] += 1;
@@ -178,6 +176,7 @@ impl Engine for CpuEngine {
             self.st.step += 1;
             let forces = self.evaluate();
             integrate::kick(&self.e, &mut self.st, &self.pred);
+            integrate::charge_dissipation(&self.e, &mut self.st, &self.sums);
             forces?;
             self.check_finite()?;
         }

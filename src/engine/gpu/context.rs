@@ -52,3 +52,31 @@ pub fn choose_adapter(policy: AdapterPolicy) -> Result<wgpu::Adapter, String> {
         None => Err("no adapter has SHADER_F64, which the engine needs for positions".into()),
     }
 }
+
+/// `rubblepile info`: every adapter, its features that matter here, and what each engine choice picks.
+pub fn info_report() -> String {
+    use std::fmt::Write as _;
+    let mut o = String::new();
+    let all = adapters();
+    let _ = writeln!(o, "adapters found: {}", all.len());
+    for a in &all {
+        let f = a.features();
+        let l = a.limits();
+        let _ = writeln!(
+            o,
+            "  {}\n    SHADER_F64 {}, TIMESTAMP_QUERY {}, max storage buffers per stage {}, max workgroup invocations {}",
+            describe(&a.get_info()),
+            f.contains(wgpu::Features::SHADER_F64),
+            f.contains(wgpu::Features::TIMESTAMP_QUERY),
+            l.max_storage_buffers_per_shader_stage,
+            l.max_compute_invocations_per_workgroup
+        );
+    }
+    for (label, policy) in [("--engine gpu", AdapterPolicy::Any), ("--engine auto", AdapterPolicy::HardwareOnly)] {
+        let _ = match choose_adapter(policy) {
+            Ok(a) => writeln!(o, "{label}: {}", describe(&a.get_info())),
+            Err(why) => writeln!(o, "{label}: {why}{}", if policy == AdapterPolicy::HardwareOnly { "; runs the CPU engine" } else { "" }),
+        };
+    }
+    o
+}

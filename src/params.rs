@@ -1,0 +1,85 @@
+//! `rubblepile params`: the numbers a scene implies (S12 sec. 2, physics.md sec. 8-9), so a user
+//! can see before a long run how well dt resolves each contact and what the aggregate weighs.
+
+use crate::physics::{contact_duration, damping_coefficient, reduced_mass, undamped_half_period};
+use crate::scene::Scene;
+use glam::DVec3;
+use std::fmt::Write as _;
+
+/// Bulk properties of a particle set taken as one body.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct Bulk {
+    pub mass: f64,
+    /// Radius of the uniform sphere with the same mean-square radius: sqrt(5/3 <r^2>).
+    pub radius: f64,
+    /// Mass over the volume of that sphere.
+    pub density: f64,
+    /// sqrt(2 G M / R) at that radius.
+    pub escape_speed: f64,
+}
+
+pub fn bulk(g: f64, masses: &[f64], pos: &[DVec3]) -> Bulk {
+    let mass: f64 = masses.iter().sum();
+    let com = masses.iter().zip(pos).map(|(m, p)| *m * *p).sum::<DVec3>() / mass;
+    let r2 = masses.iter().zip(pos).map(|(m, p)| m * p.distance_squared(com)).sum::<f64>() / mass;
+    let radius = (5.0 / 3.0 * r2).sqrt();
+    Bulk {
+        mass,
+        radius,
+        density: mass / (4.0 / 3.0 * std::f64::consts::PI * radius.powi(3)),
+        escape_speed: (2.0 * g * mass / radius).sqrt(),
+    }
+}
+
+pub fn report(s: &Scene) -> String {
+    let mut o = String::new();
+    let _ = writeln!(o, "scene \"{}\": {} particles, dt = {} s", s.name, s.particles.len(), s.dt);
+    for sp in &s.species {
+        let n = s.particles.species.iter().filter(|&&k| s.species[k as usize].name == sp.name).count();
+        let _ = writeln!(o, "  species {:<8} radius {} m, density {} kg/m^3, mass {:.4e} kg, count {n}", sp.name, sp.radius, sp.density, sp.mass);
+    }
+    let masses: Vec<f64> = (0..s.particles.len()).map(|i| s.mass(i)).collect();
+    let _ = writeln!(o, "  total mass {:.4e} kg", masses.iter().sum::<f64>());
+    if let Some(g) = s.gravity {
+        let b = bulk(g, &masses, &s.particles.pos);
+        let _ = writeln!(
+            o,
+            "  as one body: radius {:.1} m (sqrt(5/3 <r^2>)), bulk density {:.3} g/cm^3, escape speed {:.4} m/s",
+            b.radius,
+            b.density / 1000.0,
+            b.escape_speed
+        );
+    }
+    match &s.material {
+        None => {
+            let _ = writeln!(o, "  contacts are off");
+        }
+        Some(m) => {
+            let _ = writeln!(o, "  k_n = {:.4e} kg/s^2, k_t = {:.4e} kg/s^2, eps_n = {}, eps_t = {}, mu_s = {}, mu_r = {}, mu_t = {}, rolling {:?}", m.k_n, m.k_t, m.eps_n, m.eps_t, m.mu_s, m.mu_r, m.mu_t, m.rolling);
+            let _ = writeln!(o, "  {:<14} {:>12} {:>12} {:>12} {:>12} {:>10} {:>12}", "pair", "mu (kg)", "C_n (kg/s)", "C_t (kg/s)", "tau (s)", "steps", "undamped");
+            for (i, a) in s.species.iter().enumerate() {
+                for b in &s.species[i..] {
+                    let mu = reduced_mass(a.mass, b.mass);
+                    let tau = contact_duration(m.k_n, mu, m.eps_n);
+                    let half = undamped_half_period(m.k_n, mu);
+                    let _ = writeln!(
+                        o,
+                        "  {:<14} {:>12.4e} {:>12.4e} {:>12.4e} {:>12.4} {:>10.1} {:>12.1}",
+                        format!("{}-{}", a.name, b.name),
+                        mu,
+                        damping_coefficient(m.k_n, mu, m.eps_n),
+                        damping_coefficient(m.k_t, mu, m.eps_t),
+                        tau,
+                        tau / s.dt,
+                        half / s.dt
+                    );
+                }
+            }
+            let _ = writeln!(o, "  (steps = damped contact duration / dt; undamped = pi sqrt(mu/k_n) / dt; S12 advises >= 12, ideally ~50)");
+        }
+    }
+    for w in &s.warnings {
+        let _ = writeln!(o, "  warning: {w}");
+    }
+    o
+}

@@ -446,8 +446,8 @@ pub fn energy_audit(choice: EngineChoice) -> Result<Vec<Check>> {
     Ok(vec![
         // The collapse must really have happened: contacts formed and energy was dissipated.
         Check::at_least("energy_audit", "contacts at the end", last.contacts as f64, 1000.0),
-        Check::at_least("energy_audit", "dissipated / |E_grav(0)|", last.dissipated / scale, 0.05),
+        Check::at_least("energy_audit", "dissipated / abs(E_grav(0))", last.dissipated / scale, 0.05),
         // Leapfrog's bounded error in a stiff contact system; a bug in any term shows as O(0.1).
-        Check::at_most("energy_audit", "max |E_total - E_total(0)| / |E_grav(0)|", worst, 5e-3),
+        Check::at_most("energy_audit", "max abs(E_total - E_total(0)) / abs(E_grav(0))", worst, 5e-3),
     ])
 }

@@ -1,0 +1,35 @@
+//! Helpers shared by the integration tests (included with `mod common;`).
+#![allow(dead_code)]
+
+use rubblepile::config::parse_scene;
+use rubblepile::engine::{self, Engine, EngineChoice, Ensemble};
+use rubblepile::scene::{self, Scene};
+use rubblepile::validation::Check;
+
+/// Fail with the whole table when any check fails, so the failure says what and by how much.
+pub fn assert_checks(checks: &[Check]) {
+    assert!(!checks.is_empty(), "a validation case produced no checks");
+    let failed: Vec<&Check> = checks.iter().filter(|c| !c.pass).collect();
+    assert!(failed.is_empty(), "failed checks:\n{}", rubblepile::validation::markdown_table(checks));
+}
+
+/// Resolve a scene from JSON text.
+pub fn scene_from(json: &str) -> Result<Scene, String> {
+    let cfg = parse_scene(json, "test.json").map_err(|e| e.to_string())?;
+    scene::resolve(&cfg, std::path::Path::new("."), "test.json").map_err(|e| e.to_string())
+}
+
+pub fn engine(choice: EngineChoice, scenes: Vec<Scene>) -> Box<dyn Engine> {
+    engine::create_quiet(choice, Ensemble::new(scenes).expect("ensemble")).expect("engine")
+}
+
+/// A 1000-particle P16-like cloud, compact and with G x 100 so contacts start within ~1000 steps.
+pub fn dense_cloud(seed: u64, mu_s: f64) -> String {
+    format!(
+        r#"{{ "name": "cloud", "dt": 0.08523, "gravity": {{ "G": 6.674e-9 }},
+  "contact": {{ "k_n": 4.856e9, "eps_n": 0.2, "eps_t": 0.5, "mu_s": {mu_s}, "mu_r": 0.1 }},
+  "species": [ {{ "name": "small", "count": 500, "radius": 40.0, "density": 3000.0 }},
+               {{ "name": "large", "count": 500, "radius": 80.0, "density": 3000.0 }} ],
+  "particles": {{ "generator": "random_cube", "side": 2000.0, "seed": {seed} }} }}"#
+    )
+}

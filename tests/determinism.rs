@@ -1,0 +1,59 @@
+//! Same config, same seed -> the same bits; checkpoints restore those bits exactly.
+mod common;
+
+use rubblepile::engine::EngineChoice;
+use rubblepile::io::checkpoint;
+
+#[test]
+fn two_cpu_runs_give_identical_bits() {
+    let run = || {
+        let mut e = common::engine(EngineChoice::Cpu, vec![common::scene_from(&common::dense_cloud(3, 0.7)).unwrap()]);
+        e.advance(1500).unwrap();
+        e.state().unwrap()
+    };
+    let (a, b) = (run(), run());
+    assert!(a.slots.iter().any(|s| s.partner != rubblepile::engine::NO_PARTNER), "the test must reach contacts");
+    assert_eq!(checkpoint::encode(&a), checkpoint::encode(&b));
+}
+
+#[test]
+fn generator_is_seeded_and_portable() {
+    let s1 = common::scene_from(&common::dense_cloud(5, 0.0)).unwrap();
+    let s2 = common::scene_from(&common::dense_cloud(5, 0.0)).unwrap();
+    let s3 = common::scene_from(&common::dense_cloud(6, 0.0)).unwrap();
+    assert_eq!(s1.particles, s2.particles);
+    assert_ne!(s1.particles.pos, s3.particles.pos);
+    // ChaCha8 is specified bit for bit; this pins the first position so a change of RNG or of the
+    // sampling shows up as a failure rather than silently new initial conditions.
+    let p = s1.particles.pos[0];
+    assert_eq!(format!("{:.6} {:.6} {:.6}", p.x, p.y, p.z), include_str!("data/first_position_seed5.txt").trim());
+}
+
+#[test]
+fn set_state_resumes_bit_identically() {
+    let scene = common::scene_from(&common::dense_cloud(4, 0.7)).unwrap();
+    let mut straight = common::engine(EngineChoice::Cpu, vec![scene.clone()]);
+    straight.advance(1200).unwrap();
+    let mid = straight.state().unwrap();
+    straight.advance(300).unwrap();
+
+    let restored = checkpoint::decode(&checkpoint::encode(&mid)).unwrap();
+    assert_eq!(restored, mid);
+    let mut resumed = common::engine(EngineChoice::Cpu, vec![scene]);
+    resumed.set_state(&restored).unwrap();
+    resumed.advance(300).unwrap();
+    assert_eq!(checkpoint::encode(&resumed.state().unwrap()), checkpoint::encode(&straight.state().unwrap()));
+}
+
+#[test]
+fn corrupted_checkpoints_are_refused() {
+    let mut e = common::engine(EngineChoice::Cpu, vec![common::scene_from(&common::dense_cloud(4, 0.0)).unwrap()]);
+    e.advance(2).unwrap();
+    let bytes = checkpoint::encode(&e.state().unwrap());
+    let truncated = &bytes[..bytes.len() - 100];
+    assert!(checkpoint::decode(truncated).unwrap_err().contains("checksum"));
+    let mut flipped = bytes.clone();
+    flipped[200] ^= 1;
+    assert!(checkpoint::decode(&flipped).unwrap_err().contains("checksum"));
+    assert!(checkpoint::decode(b"hello").unwrap_err().contains("not a rubblepile checkpoint"));
+}

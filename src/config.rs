@@ -53,7 +53,10 @@ pub struct GravityConfig {
 
 impl Default for GravityConfig {
     fn default() -> Self {
-        Self { enabled: true, g: default_g() }
+        Self {
+            enabled: true,
+            g: default_g(),
+        }
     }
 }
 
@@ -181,7 +184,11 @@ fn default_sample() -> u64 {
 
 impl Default for OutputConfig {
     fn default() -> Self {
-        Self { sample_every: default_sample(), snapshot_every: 0, checkpoint_every: 0 }
+        Self {
+            sample_every: default_sample(),
+            snapshot_every: 0,
+            checkpoint_every: 0,
+        }
     }
 }
 
@@ -191,7 +198,10 @@ pub fn parse_scene(text: &str, file: &str) -> Result<SceneConfig, ConfigError> {
     serde_path_to_error::deserialize(de).map_err(|e| ConfigError {
         file: file.to_string(),
         path: display_path(&e.path().to_string()),
-        message: format!("{}; see README.md, section \"Scene JSON\", for the format", e.inner()),
+        message: format!(
+            "{}; see README.md, section \"Scene JSON\", for the format",
+            e.inner()
+        ),
     })
 }
 

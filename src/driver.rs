@@ -34,12 +34,24 @@ pub fn schedule(scene: &Scene) -> Vec<Segment> {
     for p in &scene.protocol {
         match p {
             ProtocolStep::Settle(s) => {
-                out.push(Segment { start: t, steps: s.steps, shake: None });
+                out.push(Segment {
+                    start: t,
+                    steps: s.steps,
+                    shake: None,
+                });
                 t += s.steps;
             }
             ProtocolStep::Shake(s) => {
                 for cycle in 0..s.cycles {
-                    out.push(Segment { start: t, steps: s.settle_steps, shake: Some(Shake { cycle, v_max: s.v_max, seed: s.seed }) });
+                    out.push(Segment {
+                        start: t,
+                        steps: s.settle_steps,
+                        shake: Some(Shake {
+                            cycle,
+                            v_max: s.v_max,
+                            seed: s.seed,
+                        }),
+                    });
                     t += s.settle_steps;
                 }
             }
@@ -60,7 +72,11 @@ pub fn shake_velocities(particles: &Particles, shake: &Shake) -> Vec<DVec3> {
                 return DVec3::ZERO;
             }
             let dir = loop {
-                let v = DVec3::new(rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0));
+                let v = DVec3::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                );
                 let r2 = v.length_squared();
                 if r2 > 1e-12 && r2 <= 1.0 {
                     break v / r2.sqrt();
@@ -116,7 +132,10 @@ fn common_schedule(scenes: &[Scene]) -> Result<Vec<Segment>> {
     let first = schedule(&scenes[0]);
     for s in &scenes[1..] {
         let other = schedule(s);
-        let same = other.len() == first.len() && other.iter().zip(&first).all(|(a, b)| a.start == b.start && a.steps == b.steps && a.shake.is_some() == b.shake.is_some());
+        let same = other.len() == first.len()
+            && other.iter().zip(&first).all(|(a, b)| {
+                a.start == b.start && a.steps == b.steps && a.shake.is_some() == b.shake.is_some()
+            });
         if !same {
             bail!("scene \"{}\" has a different protocol shape from \"{}\"; scenes run together need the same step counts", s.name, scenes[0].name);
         }
@@ -146,7 +165,10 @@ fn load_latest_checkpoint(dir: &RunDir) -> Result<engine::EngineState> {
         match checkpoint::load(&path) {
             Ok(st) => {
                 if !why.is_empty() {
-                    eprintln!("warning: skipped unreadable checkpoints: {}", why.join("; "));
+                    eprintln!(
+                        "warning: skipped unreadable checkpoints: {}",
+                        why.join("; ")
+                    );
                 }
                 return Ok(st);
             }
@@ -154,23 +176,37 @@ fn load_latest_checkpoint(dir: &RunDir) -> Result<engine::EngineState> {
         }
     }
     if why.is_empty() {
-        bail!("{} has no checkpoint to resume from; start it again with --force", dir.root.display());
+        bail!(
+            "{} has no checkpoint to resume from; start it again with --force",
+            dir.root.display()
+        );
     }
-    bail!("no readable checkpoint in {}: {}", dir.checkpoints().display(), why.join("; "))
+    bail!(
+        "no readable checkpoint in {}: {}",
+        dir.checkpoints().display(),
+        why.join("; ")
+    )
 }
 
 /// Keep the series rows up to and including `step` (what the checkpoint had seen).
 fn truncate_series(path: &std::path::Path, step: u64) -> Result<()> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let mut out = String::new();
     for (i, line) in text.lines().enumerate() {
-        let keep = i == 0 || line.split(',').nth(2).and_then(|s| s.parse::<u64>().ok()).is_some_and(|s| s <= step);
+        let keep = i == 0
+            || line
+                .split(',')
+                .nth(2)
+                .and_then(|s| s.parse::<u64>().ok())
+                .is_some_and(|s| s <= step);
         if keep {
             out.push_str(line);
             out.push('\n');
         }
     }
-    checkpoint::write_atomic(path, out.as_bytes()).with_context(|| format!("cannot rewrite {}", path.display()))
+    checkpoint::write_atomic(path, out.as_bytes())
+        .with_context(|| format!("cannot rewrite {}", path.display()))
 }
 
 fn is_due(step: u64, every: u64) -> bool {
@@ -183,7 +219,11 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
     let out = req.scenes[0].output.clone();
     let ensemble = Ensemble::new(req.scenes.clone()).map_err(anyhow::Error::msg)?;
 
-    let dir = if req.resume { RunDir::open(&req.out).map_err(anyhow::Error::msg)? } else { RunDir::create(&req.out, req.force).map_err(anyhow::Error::msg)? };
+    let dir = if req.resume {
+        RunDir::open(&req.out).map_err(anyhow::Error::msg)?
+    } else {
+        RunDir::create(&req.out, req.force).map_err(anyhow::Error::msg)?
+    };
     if req.resume {
         let old = dir.read_manifest().map_err(anyhow::Error::msg)?;
         if old["configs"] != serde_json::Value::Array(req.configs.clone()) {
@@ -199,30 +239,56 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
         let st = load_latest_checkpoint(&dir)?;
         eng.set_state(&st)?;
         truncate_series(&dir.series(), st.step)?;
-        series = std::fs::OpenOptions::new().append(true).open(dir.series())?;
+        series = std::fs::OpenOptions::new()
+            .append(true)
+            .open(dir.series())?;
         skip_sample_at = Some(st.step);
-        eprintln!("resuming {} at step {} of {total}", req.out.display(), st.step);
+        eprintln!(
+            "resuming {} at step {} of {total}",
+            req.out.display(),
+            st.step
+        );
     } else {
         series = std::fs::File::create(dir.series())?;
         writeln!(series, "{SERIES_HEADER}")?;
     }
-    dir.write_manifest(&manifest(&req, &label, "running", eng.step_count())).map_err(anyhow::Error::msg)?;
+    dir.write_manifest(&manifest(&req, &label, "running", eng.step_count()))
+        .map_err(anyhow::Error::msg)?;
 
     let bar = progress_bar(req.progress, total, eng.step_count());
     let t0 = std::time::Instant::now();
-    let result = run_loop(&mut *eng, &ensemble, &segments, &out, &dir, &mut series, total, skip_sample_at, &bar);
+    let result = run_loop(
+        &mut *eng,
+        &ensemble,
+        &segments,
+        &out,
+        &dir,
+        &mut series,
+        total,
+        skip_sample_at,
+        &bar,
+    );
     bar.finish_and_clear();
     let step = eng.step_count();
     match result {
         Ok(diag) => {
-            dir.write_manifest(&manifest(&req, &label, "complete", step)).map_err(anyhow::Error::msg)?;
-            Ok(RunOutcome { engine: label, steps: step, final_diagnostics: diag, wall_seconds: t0.elapsed().as_secs_f64() })
+            dir.write_manifest(&manifest(&req, &label, "complete", step))
+                .map_err(anyhow::Error::msg)?;
+            Ok(RunOutcome {
+                engine: label,
+                steps: step,
+                final_diagnostics: diag,
+                wall_seconds: t0.elapsed().as_secs_f64(),
+            })
         }
         Err(e) => {
             let mut m = manifest(&req, &label, "failed", step);
             m["error"] = serde_json::Value::String(format!("{e:#}"));
             let _ = dir.write_manifest(&m);
-            Err(e.context(format!("the run stopped at step {step}; the last checkpoint in {} is still valid", dir.checkpoints().display())))
+            Err(e.context(format!(
+                "the run stopped at step {step}; the last checkpoint in {} is still valid",
+                dir.checkpoints().display()
+            )))
         }
     }
 }
@@ -233,9 +299,11 @@ fn progress_bar(show: bool, total: u64, at: u64) -> indicatif::ProgressBar {
     }
     let bar = indicatif::ProgressBar::new(total);
     bar.set_style(
-        indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:40}] {pos}/{len} steps ({per_sec}, eta {eta})")
-            .expect("static template")
-            .progress_chars("=> "),
+        indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} steps ({per_sec}, eta {eta})",
+        )
+        .expect("static template")
+        .progress_chars("=> "),
     );
     bar.set_position(at);
     bar
@@ -270,13 +338,18 @@ fn run_loop(
         }
         if !resumed_here && step > 0 && (is_due(step, out.checkpoint_every) || end) {
             let st = eng.state()?;
-            checkpoint::save(&dir.checkpoint_path(step), &st).with_context(|| "cannot write a checkpoint")?;
+            checkpoint::save(&dir.checkpoint_path(step), &st)
+                .with_context(|| "cannot write a checkpoint")?;
             dir.prune_checkpoints();
         }
         if end {
             return Ok(last);
         }
-        let seg = segments.iter().rev().find(|s| s.start <= step).expect("segments start at 0");
+        let seg = segments
+            .iter()
+            .rev()
+            .find(|s| s.start <= step)
+            .expect("segments start at 0");
         if seg.start == step {
             if seg.shake.is_some() {
                 apply_shakes(eng, e, step)?;
@@ -297,7 +370,11 @@ fn run_loop(
 fn apply_shakes(eng: &mut dyn Engine, e: &Ensemble, step: u64) -> Result<()> {
     let mut vel = Vec::with_capacity(e.len());
     for s in &e.scenes {
-        let shake = schedule(s).into_iter().find(|g| g.start == step).and_then(|g| g.shake).expect("schedules were checked to match");
+        let shake = schedule(s)
+            .into_iter()
+            .find(|g| g.start == step)
+            .and_then(|g| g.shake)
+            .expect("schedules were checked to match");
         vel.extend(shake_velocities(&s.particles, &shake));
     }
     eng.set_velocities(&vel)?;
@@ -316,7 +393,8 @@ fn write_snapshots(eng: &mut dyn Engine, e: &Ensemble, dir: &RunDir) -> Result<(
             fixed: s.particles.fixed.clone(),
         };
         let path = dir.snapshot_path(&s.name, st.step);
-        std::fs::write(&path, snapshot::to_csv(s, &p)).with_context(|| format!("cannot write {}", path.display()))?;
+        std::fs::write(&path, snapshot::to_csv(s, &p))
+            .with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())
 }

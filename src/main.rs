@@ -8,7 +8,11 @@ use rubblepile::{driver, params, scene, validation};
 use std::path::PathBuf;
 
 #[derive(Parser)]
-#[command(name = "rubblepile", version, about = "Soft-sphere DEM for self-gravitating rubble piles (GPU via wgpu, f64 CPU reference)")]
+#[command(
+    name = "rubblepile",
+    version,
+    about = "Soft-sphere DEM for self-gravitating rubble piles (GPU via wgpu, f64 CPU reference)"
+)]
 struct Cli {
     #[command(subcommand)]
     cmd: Cmd,
@@ -59,7 +63,14 @@ fn main() {
 
 fn real_main() -> Result<()> {
     match Cli::parse().cmd {
-        Cmd::Run { scene: path, out, engine, resume, force, quiet } => {
+        Cmd::Run {
+            scene: path,
+            out,
+            engine,
+            resume,
+            force,
+            quiet,
+        } => {
             let sc = scene::load(&path)?;
             for w in &sc.warnings {
                 eprintln!("warning: {w}");
@@ -84,7 +95,13 @@ fn real_main() -> Result<()> {
                 out.display()
             );
             for x in d {
-                println!("  scene {}: kinetic {:.4e} J, contacts {}, max overlap {:.2}%", x.scene, x.kinetic(), x.contacts, 100.0 * x.max_overlap_fraction);
+                println!(
+                    "  scene {}: kinetic {:.4e} J, contacts {}, max overlap {:.2}%",
+                    x.scene,
+                    x.kinetic(),
+                    x.contacts,
+                    100.0 * x.max_overlap_fraction
+                );
             }
             Ok(())
         }
@@ -93,7 +110,11 @@ fn real_main() -> Result<()> {
             print!("{}", params::report(&sc));
             Ok(())
         }
-        Cmd::Validate { engine, json, cases } => validate(engine, json, cases),
+        Cmd::Validate {
+            engine,
+            json,
+            cases,
+        } => validate(engine, json, cases),
         Cmd::Info => {
             print!("{}", rubblepile::engine::gpu::context::info_report());
             Ok(())
@@ -103,7 +124,8 @@ fn real_main() -> Result<()> {
 
 /// The scene file as parsed JSON, for the manifest (and the resume check).
 fn scene_config_value(path: &std::path::Path) -> Result<serde_json::Value> {
-    let text = std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     Ok(serde_json::from_str(&text)?)
 }
 
@@ -122,12 +144,17 @@ fn validate(engine: EngineChoice, json: Option<PathBuf>, only: Vec<String>) -> R
         }
         let t0 = std::time::Instant::now();
         let mut c = f(engine).with_context(|| format!("validation case {name} could not run"))?;
-        eprintln!("{name}: {} checks in {:.1} s", c.len(), t0.elapsed().as_secs_f64());
+        eprintln!(
+            "{name}: {} checks in {:.1} s",
+            c.len(),
+            t0.elapsed().as_secs_f64()
+        );
         checks.append(&mut c);
     }
     print!("{}", validation::markdown_table(&checks));
     if let Some(path) = json {
-        std::fs::write(&path, serde_json::to_string_pretty(&checks)?).with_context(|| format!("cannot write {}", path.display()))?;
+        std::fs::write(&path, serde_json::to_string_pretty(&checks)?)
+            .with_context(|| format!("cannot write {}", path.display()))?;
     }
     let failed = checks.iter().filter(|c| !c.pass).count();
     println!("{} passed, {failed} failed", checks.len() - failed);

@@ -21,7 +21,12 @@ pub struct Bulk {
 pub fn bulk(g: f64, masses: &[f64], pos: &[DVec3]) -> Bulk {
     let mass: f64 = masses.iter().sum();
     let com = masses.iter().zip(pos).map(|(m, p)| *m * *p).sum::<DVec3>() / mass;
-    let r2 = masses.iter().zip(pos).map(|(m, p)| m * p.distance_squared(com)).sum::<f64>() / mass;
+    let r2 = masses
+        .iter()
+        .zip(pos)
+        .map(|(m, p)| m * p.distance_squared(com))
+        .sum::<f64>()
+        / mass;
     let radius = (5.0 / 3.0 * r2).sqrt();
     Bulk {
         mass,
@@ -33,10 +38,25 @@ pub fn bulk(g: f64, masses: &[f64], pos: &[DVec3]) -> Bulk {
 
 pub fn report(s: &Scene) -> String {
     let mut o = String::new();
-    let _ = writeln!(o, "scene \"{}\": {} particles, dt = {} s", s.name, s.particles.len(), s.dt);
+    let _ = writeln!(
+        o,
+        "scene \"{}\": {} particles, dt = {} s",
+        s.name,
+        s.particles.len(),
+        s.dt
+    );
     for sp in &s.species {
-        let n = s.particles.species.iter().filter(|&&k| s.species[k as usize].name == sp.name).count();
-        let _ = writeln!(o, "  species {:<8} radius {} m, density {} kg/m^3, mass {:.4e} kg, count {n}", sp.name, sp.radius, sp.density, sp.mass);
+        let n = s
+            .particles
+            .species
+            .iter()
+            .filter(|&&k| s.species[k as usize].name == sp.name)
+            .count();
+        let _ = writeln!(
+            o,
+            "  species {:<8} radius {} m, density {} kg/m^3, mass {:.4e} kg, count {n}",
+            sp.name, sp.radius, sp.density, sp.mass
+        );
     }
     let masses: Vec<f64> = (0..s.particles.len()).map(|i| s.mass(i)).collect();
     let _ = writeln!(o, "  total mass {:.4e} kg", masses.iter().sum::<f64>());
@@ -56,7 +76,11 @@ pub fn report(s: &Scene) -> String {
         }
         Some(m) => {
             let _ = writeln!(o, "  k_n = {:.4e} kg/s^2, k_t = {:.4e} kg/s^2, eps_n = {}, eps_t = {}, mu_s = {}, mu_r = {}, mu_t = {}, rolling {:?}", m.k_n, m.k_t, m.eps_n, m.eps_t, m.mu_s, m.mu_r, m.mu_t, m.rolling);
-            let _ = writeln!(o, "  {:<14} {:>12} {:>12} {:>12} {:>12} {:>10} {:>12}", "pair", "mu (kg)", "C_n (kg/s)", "C_t (kg/s)", "tau (s)", "steps", "undamped");
+            let _ = writeln!(
+                o,
+                "  {:<14} {:>12} {:>12} {:>12} {:>12} {:>10} {:>12}",
+                "pair", "mu (kg)", "C_n (kg/s)", "C_t (kg/s)", "tau (s)", "steps", "undamped"
+            );
             for (i, a) in s.species.iter().enumerate() {
                 for b in &s.species[i..] {
                     let mu = reduced_mass(a.mass, b.mass);

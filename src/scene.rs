@@ -81,7 +81,10 @@ impl Scene {
         self.species.iter().map(|s| s.radius).fold(0.0, f64::max)
     }
     pub fn species_index(&self, name: &str) -> Option<u32> {
-        self.species.iter().position(|s| s.name == name).map(|i| i as u32)
+        self.species
+            .iter()
+            .position(|s| s.name == name)
+            .map(|i| i as u32)
     }
     /// Total number of steps the protocol asks for.
     pub fn protocol_steps(&self) -> u64 {
@@ -101,34 +104,50 @@ struct Checker<'a> {
 
 impl Checker<'_> {
     fn err(&self, path: impl Into<String>, message: impl Into<String>) -> ConfigError {
-        ConfigError { file: self.file.to_string(), path: path.into(), message: message.into() }
+        ConfigError {
+            file: self.file.to_string(),
+            path: path.into(),
+            message: message.into(),
+        }
     }
     fn positive(&self, path: &str, v: f64, what: &str) -> Result<(), ConfigError> {
         if v.is_finite() && v > 0.0 {
             Ok(())
         } else {
-            Err(self.err(path, format!("{what} must be a finite number > 0, got {v}; give a positive value")))
+            Err(self.err(
+                path,
+                format!("{what} must be a finite number > 0, got {v}; give a positive value"),
+            ))
         }
     }
     fn non_negative(&self, path: &str, v: f64, what: &str) -> Result<(), ConfigError> {
         if v.is_finite() && v >= 0.0 {
             Ok(())
         } else {
-            Err(self.err(path, format!("{what} must be a finite number >= 0, got {v}; use 0 to switch it off")))
+            Err(self.err(
+                path,
+                format!("{what} must be a finite number >= 0, got {v}; use 0 to switch it off"),
+            ))
         }
     }
     fn restitution(&self, path: &str, v: f64) -> Result<(), ConfigError> {
         if v.is_finite() && v > 0.0 && v <= 1.0 {
             Ok(())
         } else {
-            Err(self.err(path, format!("a coefficient of restitution must lie in (0, 1], got {v}")))
+            Err(self.err(
+                path,
+                format!("a coefficient of restitution must lie in (0, 1], got {v}"),
+            ))
         }
     }
     fn finite3(&self, path: &str, v: [f64; 3]) -> Result<DVec3, ConfigError> {
         if v.iter().all(|c| c.is_finite()) {
             Ok(DVec3::from_array(v))
         } else {
-            Err(self.err(path, format!("all three components must be finite numbers, got {v:?}")))
+            Err(self.err(
+                path,
+                format!("all three components must be finite numbers, got {v:?}"),
+            ))
         }
     }
 }
@@ -155,7 +174,10 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
     if !(1..=64).contains(&cfg.max_contacts_per_particle) {
         return Err(ck.err(
             "max_contacts_per_particle",
-            format!("must be between 1 and 64, got {}; 24 suits a 1:2 size ratio", cfg.max_contacts_per_particle),
+            format!(
+                "must be between 1 and 64, got {}; 24 suits a 1:2 size ratio",
+                cfg.max_contacts_per_particle
+            ),
         ));
     }
     check_protocol(&ck, &cfg.protocol)?;
@@ -189,7 +211,11 @@ fn resolve_material(ck: &Checker, cfg: &SceneConfig) -> Result<Option<Material>,
         return Ok(None);
     }
     ck.positive("contact.k_n", c.k_n, "the normal spring constant")?;
-    ck.non_negative("contact.k_t_over_k_n", c.k_t_over_k_n, "the tangential-to-normal stiffness ratio")?;
+    ck.non_negative(
+        "contact.k_t_over_k_n",
+        c.k_t_over_k_n,
+        "the tangential-to-normal stiffness ratio",
+    )?;
     ck.restitution("contact.eps_n", c.eps_n)?;
     ck.restitution("contact.eps_t", c.eps_t)?;
     ck.non_negative("contact.mu_s", c.mu_s, "the static friction coefficient")?;
@@ -207,7 +233,10 @@ fn resolve_material(ck: &Checker, cfg: &SceneConfig) -> Result<Option<Material>,
         }
     };
     if c.mu_s > 0.0 && c.k_t_over_k_n == 0.0 {
-        return Err(ck.err("contact.k_t_over_k_n", "is 0 while contact.mu_s > 0; friction needs a tangential spring (2/7 is usual)"));
+        return Err(ck.err(
+            "contact.k_t_over_k_n",
+            "is 0 while contact.mu_s > 0; friction needs a tangential spring (2/7 is usual)",
+        ));
     }
     Ok(Some(Material {
         k_n: c.k_n,
@@ -224,7 +253,10 @@ fn resolve_material(ck: &Checker, cfg: &SceneConfig) -> Result<Option<Material>,
 
 fn resolve_species(ck: &Checker, cfg: &SceneConfig) -> Result<Vec<Species>, ConfigError> {
     if cfg.species.is_empty() {
-        return Err(ck.err("species", "no species given; list at least one with a name, radius and density"));
+        return Err(ck.err(
+            "species",
+            "no species given; list at least one with a name, radius and density",
+        ));
     }
     let mut out: Vec<Species> = Vec::new();
     for (i, s) in cfg.species.iter().enumerate() {
@@ -233,12 +265,24 @@ fn resolve_species(ck: &Checker, cfg: &SceneConfig) -> Result<Vec<Species>, Conf
             return Err(ck.err(path("name"), "a species needs a non-empty name"));
         }
         if out.iter().any(|o| o.name == s.name) {
-            return Err(ck.err(path("name"), format!("the species name \"{}\" is used twice; names must be unique", s.name)));
+            return Err(ck.err(
+                path("name"),
+                format!(
+                    "the species name \"{}\" is used twice; names must be unique",
+                    s.name
+                ),
+            ));
         }
         ck.positive(&path("radius"), s.radius, "a radius")?;
         ck.positive(&path("density"), s.density, "a density")?;
         let mass = physics::sphere_mass(s.radius, s.density);
-        out.push(Species { name: s.name.clone(), radius: s.radius, density: s.density, mass, inertia: 0.4 * mass * s.radius * s.radius });
+        out.push(Species {
+            name: s.name.clone(),
+            radius: s.radius,
+            density: s.density,
+            mass,
+            inertia: 0.4 * mass * s.radius * s.radius,
+        });
     }
     Ok(out)
 }
@@ -250,12 +294,19 @@ fn check_protocol(ck: &Checker, protocol: &[ProtocolStep]) -> Result<(), ConfigE
                 return Err(ck.err(format!("protocol[{i}].settle.steps"), "must be at least 1"));
             }
             ProtocolStep::Shake(s) => {
-                ck.non_negative(&format!("protocol[{i}].shake.v_max"), s.v_max, "the shake speed")?;
+                ck.non_negative(
+                    &format!("protocol[{i}].shake.v_max"),
+                    s.v_max,
+                    "the shake speed",
+                )?;
                 if s.cycles == 0 {
                     return Err(ck.err(format!("protocol[{i}].shake.cycles"), "must be at least 1"));
                 }
                 if s.settle_steps == 0 {
-                    return Err(ck.err(format!("protocol[{i}].shake.settle_steps"), "must be at least 1"));
+                    return Err(ck.err(
+                        format!("protocol[{i}].shake.settle_steps"),
+                        "must be at least 1",
+                    ));
                 }
             }
             _ => {}
@@ -265,8 +316,17 @@ fn check_protocol(ck: &Checker, protocol: &[ProtocolStep]) -> Result<(), ConfigE
 }
 
 /// The shortest contact is between the two lightest free bodies; dt must resolve it.
-fn check_dt(ck: &Checker, cfg: &SceneConfig, m: &Material, scene: &mut Scene) -> Result<(), ConfigError> {
-    let lightest = scene.species.iter().map(|s| s.mass).fold(f64::INFINITY, f64::min);
+fn check_dt(
+    ck: &Checker,
+    cfg: &SceneConfig,
+    m: &Material,
+    scene: &mut Scene,
+) -> Result<(), ConfigError> {
+    let lightest = scene
+        .species
+        .iter()
+        .map(|s| s.mass)
+        .fold(f64::INFINITY, f64::min);
     let tau = physics::contact_duration(m.k_n, lightest / 2.0, m.eps_n);
     let steps = tau / cfg.dt;
     if steps < MIN_STEPS_PER_CONTACT && !cfg.allow_coarse_dt {
@@ -288,37 +348,73 @@ fn check_dt(ck: &Checker, cfg: &SceneConfig, m: &Material, scene: &mut Scene) ->
     Ok(())
 }
 
-fn build_particles(ck: &Checker, cfg: &SceneConfig, scene: &Scene, dir: &Path) -> Result<Particles, ConfigError> {
+fn build_particles(
+    ck: &Checker,
+    cfg: &SceneConfig,
+    scene: &Scene,
+    dir: &Path,
+) -> Result<Particles, ConfigError> {
     let p = &cfg.particles;
-    let sources = [p.generator.is_some(), p.file.is_some(), p.list.is_some()].iter().filter(|b| **b).count();
+    let sources = [p.generator.is_some(), p.file.is_some(), p.list.is_some()]
+        .iter()
+        .filter(|b| **b)
+        .count();
     if sources != 1 {
-        return Err(ck.err("particles", "give exactly one of \"generator\", \"file\" or \"list\""));
+        return Err(ck.err(
+            "particles",
+            "give exactly one of \"generator\", \"file\" or \"list\"",
+        ));
     }
     if let Some(gen) = &p.generator {
-        let seed = p.seed.ok_or_else(|| ck.err("particles.seed", "a generator needs an integer seed"))?;
+        let seed = p
+            .seed
+            .ok_or_else(|| ck.err("particles.seed", "a generator needs an integer seed"))?;
         for (i, s) in cfg.species.iter().enumerate() {
             if s.count == 0 {
-                return Err(ck.err(format!("species[{i}].count"), "is 0; a generator needs a count of at least 1 for every species"));
+                return Err(ck.err(
+                    format!("species[{i}].count"),
+                    "is 0; a generator needs a count of at least 1 for every species",
+                ));
             }
         }
         let counts: Vec<u32> = cfg.species.iter().map(|s| s.count).collect();
         let region = match gen.as_str() {
             "random_cube" => {
-                let side = p.side.ok_or_else(|| ck.err("particles.side", "random_cube needs the cube's side length in m"))?;
+                let side = p.side.ok_or_else(|| {
+                    ck.err(
+                        "particles.side",
+                        "random_cube needs the cube's side length in m",
+                    )
+                })?;
                 ck.positive("particles.side", side, "the cube side")?;
                 Region::Cube { side }
             }
             "random_ball" => {
-                let radius = p.radius.ok_or_else(|| ck.err("particles.radius", "random_ball needs the ball's radius in m"))?;
+                let radius = p.radius.ok_or_else(|| {
+                    ck.err(
+                        "particles.radius",
+                        "random_ball needs the ball's radius in m",
+                    )
+                })?;
                 ck.positive("particles.radius", radius, "the ball radius")?;
                 Region::Ball { radius }
             }
             other => {
-                return Err(ck.err("particles.generator", format!("unknown generator \"{other}\"; use \"random_cube\" or \"random_ball\"")));
+                return Err(ck.err(
+                    "particles.generator",
+                    format!(
+                        "unknown generator \"{other}\"; use \"random_cube\" or \"random_ball\""
+                    ),
+                ));
             }
         };
-        let field = if matches!(region, Region::Cube { .. }) { "particles.side" } else { "particles.radius" };
-        return random_placement(&scene.species, &counts, region, seed).map_err(|m| ck.err(field, m));
+        let field = if matches!(region, Region::Cube { .. }) {
+            "particles.side"
+        } else {
+            "particles.radius"
+        };
+        return random_placement(&scene.species, &counts, region, seed)
+            .map_err(|m| ck.err(field, m));
     }
     if p.side.is_some() || p.seed.is_some() || p.radius.is_some() {
         return Err(ck.err("particles", "\"side\", \"radius\" and \"seed\" belong to a generator; remove them or use \"generator\""));
@@ -328,7 +424,8 @@ fn build_particles(ck: &Checker, cfg: &SceneConfig, scene: &Scene, dir: &Path) -
     } else {
         let file = p.file.as_ref().expect("one source is set");
         let path = dir.join(file);
-        snapshot::read_particles(&path, scene).map_err(|m| ck.err("particles.file", format!("{}: {m}", path.display())))?
+        snapshot::read_particles(&path, scene)
+            .map_err(|m| ck.err("particles.file", format!("{}: {m}", path.display())))?
     };
     if parts.is_empty() {
         return Err(ck.err("particles", "the scene has no particles"));
@@ -342,13 +439,22 @@ fn from_list(ck: &Checker, scene: &Scene, list: &[ListEntry]) -> Result<Particle
     for (i, e) in list.iter().enumerate() {
         let sp = scene.species_index(&e.species).ok_or_else(|| {
             let names: Vec<&str> = scene.species.iter().map(|s| s.name.as_str()).collect();
-            ck.err(format!("particles.list[{i}].species"), format!("no species named \"{}\"; the species are {names:?}", e.species))
+            ck.err(
+                format!("particles.list[{i}].species"),
+                format!(
+                    "no species named \"{}\"; the species are {names:?}",
+                    e.species
+                ),
+            )
         })?;
         let pos = ck.finite3(&format!("particles.list[{i}].pos"), e.pos)?;
         let vel = ck.finite3(&format!("particles.list[{i}].vel"), e.vel)?;
         let spin = ck.finite3(&format!("particles.list[{i}].spin"), e.spin)?;
         if e.fixed && (vel != DVec3::ZERO || spin != DVec3::ZERO) {
-            return Err(ck.err(format!("particles.list[{i}].vel"), "a fixed particle cannot move; give it zero vel and spin"));
+            return Err(ck.err(
+                format!("particles.list[{i}].vel"),
+                "a fixed particle cannot move; give it zero vel and spin",
+            ));
         }
         out.push(sp, pos, vel, spin, e.fixed);
     }
@@ -356,21 +462,40 @@ fn from_list(ck: &Checker, scene: &Scene, list: &[ListEntry]) -> Result<Particle
 }
 
 /// Overlapping initial particles would start with enormous spring energy; refuse them.
-fn check_no_overlap(ck: &Checker, scene: &Scene, parts: &Particles, is_list: bool) -> Result<(), ConfigError> {
+fn check_no_overlap(
+    ck: &Checker,
+    scene: &Scene,
+    parts: &Particles,
+    is_list: bool,
+) -> Result<(), ConfigError> {
     // A list is hand-made: touching within rounding (1e-6 of the smaller radius) is allowed.
     const LIST_OVERLAP_LIMIT: f64 = 1e-6;
     // A file may come from a settled pile, where contacts overlap by about 1%.
     const FILE_OVERLAP_LIMIT: f64 = 0.1;
     for i in 0..parts.len() {
         for j in i + 1..parts.len() {
-            let (ri, rj) = (scene.species[parts.species[i] as usize].radius, scene.species[parts.species[j] as usize].radius);
+            let (ri, rj) = (
+                scene.species[parts.species[i] as usize].radius,
+                scene.species[parts.species[j] as usize].radius,
+            );
             let s = ri + rj;
             let d = parts.pos[i].distance(parts.pos[j]);
-            let where_ = if is_list { format!("particles.list[{j}].pos") } else { "particles.file".to_string() };
+            let where_ = if is_list {
+                format!("particles.list[{j}].pos")
+            } else {
+                "particles.file".to_string()
+            };
             if d == 0.0 {
-                return Err(ck.err(where_, format!("particles {i} and {j} are at the same position; move one of them")));
+                return Err(ck.err(
+                    where_,
+                    format!("particles {i} and {j} are at the same position; move one of them"),
+                ));
             }
-            let allowed = if is_list { LIST_OVERLAP_LIMIT } else { FILE_OVERLAP_LIMIT } * ri.min(rj);
+            let allowed = if is_list {
+                LIST_OVERLAP_LIMIT
+            } else {
+                FILE_OVERLAP_LIMIT
+            } * ri.min(rj);
             if s - d > allowed {
                 return Err(ck.err(
                     where_,
@@ -413,7 +538,12 @@ impl Region {
 
 /// Uniform random positions in the region, no overlaps, from a portable seeded RNG (ChaCha8):
 /// the same seed gives the same particles on every machine. Species are placed in listed order.
-pub fn random_placement(species: &[Species], counts: &[u32], region: Region, seed: u64) -> Result<Particles, String> {
+pub fn random_placement(
+    species: &[Species],
+    counts: &[u32],
+    region: Region,
+    seed: u64,
+) -> Result<Particles, String> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut out = Particles::default();
     let mut radii: Vec<f64> = Vec::new();
@@ -421,13 +551,26 @@ pub fn random_placement(species: &[Species], counts: &[u32], region: Region, see
     for (sp, (s, &count)) in species.iter().zip(counts).enumerate() {
         let half = region.half(s.radius);
         if half <= 0.0 {
-            return Err(format!("the region cannot hold a sphere of radius {} m; make it larger", s.radius));
+            return Err(format!(
+                "the region cannot hold a sphere of radius {} m; make it larger",
+                s.radius
+            ));
         }
         for _ in 0..count {
             let mut placed = false;
             for _ in 0..ATTEMPTS {
-                let c = DVec3::new(rng.random_range(-half..half), rng.random_range(-half..half), rng.random_range(-half..half));
-                if region.contains(c, s.radius) && out.pos.iter().zip(&radii).all(|(q, r)| q.distance(c) >= r + s.radius) {
+                let c = DVec3::new(
+                    rng.random_range(-half..half),
+                    rng.random_range(-half..half),
+                    rng.random_range(-half..half),
+                );
+                if region.contains(c, s.radius)
+                    && out
+                        .pos
+                        .iter()
+                        .zip(&radii)
+                        .all(|(q, r)| q.distance(c) >= r + s.radius)
+                {
                     out.push(sp as u32, c, DVec3::ZERO, DVec3::ZERO, false);
                     radii.push(s.radius);
                     placed = true;
@@ -435,7 +578,10 @@ pub fn random_placement(species: &[Species], counts: &[u32], region: Region, see
                 }
             }
             if !placed {
-                let volume: f64 = radii.iter().map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3)).sum();
+                let volume: f64 = radii
+                    .iter()
+                    .map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
+                    .sum();
                 return Err(format!(
                     "could not place particle {} without overlap after {ATTEMPTS} tries (packing fraction so far {:.2}); make the region larger",
                     out.len(),

@@ -47,22 +47,40 @@ fn the_base_scene_is_valid() {
 
 #[test]
 fn radius_and_density_must_be_positive() {
-    expect_error(&with(&["species", "0", "radius"], json!(0.0)), &["species[0].radius", "> 0"]);
-    expect_error(&with(&["species", "1", "radius"], json!(-5.0)), &["species[1].radius"]);
-    expect_error(&with(&["species", "0", "density"], json!(0.0)), &["species[0].density"]);
+    expect_error(
+        &with(&["species", "0", "radius"], json!(0.0)),
+        &["species[0].radius", "> 0"],
+    );
+    expect_error(
+        &with(&["species", "1", "radius"], json!(-5.0)),
+        &["species[1].radius"],
+    );
+    expect_error(
+        &with(&["species", "0", "density"], json!(0.0)),
+        &["species[0].density"],
+    );
 }
 
 #[test]
 fn restitution_must_lie_in_zero_one() {
-    expect_error(&with(&["contact", "eps_n"], json!(0.0)), &["contact.eps_n", "(0, 1]"]);
+    expect_error(
+        &with(&["contact", "eps_n"], json!(0.0)),
+        &["contact.eps_n", "(0, 1]"],
+    );
     expect_error(&with(&["contact", "eps_n"], json!(1.2)), &["contact.eps_n"]);
-    expect_error(&with(&["contact", "eps_t"], json!(-0.1)), &["contact.eps_t"]);
+    expect_error(
+        &with(&["contact", "eps_t"], json!(-0.1)),
+        &["contact.eps_t"],
+    );
 }
 
 #[test]
 fn friction_must_not_be_negative() {
     for f in ["mu_s", "mu_r", "mu_t"] {
-        expect_error(&with(&["contact", f], json!(-0.1)), &[&format!("contact.{f}"), ">= 0"]);
+        expect_error(
+            &with(&["contact", f], json!(-0.1)),
+            &[&format!("contact.{f}"), ">= 0"],
+        );
     }
 }
 
@@ -74,14 +92,21 @@ fn dt_must_be_positive() {
 
 #[test]
 fn unknown_rolling_model_is_named() {
-    expect_error(&with(&["contact", "rolling_model"], json!("sticky")), &["contact.rolling_model", "sticky", "constant_torque"]);
+    expect_error(
+        &with(&["contact", "rolling_model"], json!("sticky")),
+        &["contact.rolling_model", "sticky", "constant_torque"],
+    );
 }
 
 #[test]
 fn overlapping_list_particles_are_refused() {
-    let v = list_scene(json!([ { "species": "small", "pos": [0, 0, 0] }, { "species": "small", "pos": [70, 0, 0] } ]));
+    let v = list_scene(
+        json!([ { "species": "small", "pos": [0, 0, 0] }, { "species": "small", "pos": [70, 0, 0] } ]),
+    );
     expect_error(&v, &["particles.list[1].pos", "overlap"]);
-    let same = list_scene(json!([ { "species": "small", "pos": [0, 0, 0] }, { "species": "large", "pos": [0, 0, 0] } ]));
+    let same = list_scene(
+        json!([ { "species": "small", "pos": [0, 0, 0] }, { "species": "large", "pos": [0, 0, 0] } ]),
+    );
     expect_error(&same, &["particles.list[1].pos", "same position"]);
 }
 
@@ -93,7 +118,10 @@ fn unknown_species_is_named() {
 
 #[test]
 fn generator_counts_must_be_positive() {
-    expect_error(&with(&["species", "1", "count"], json!(0)), &["species[1].count", "0"]);
+    expect_error(
+        &with(&["species", "1", "count"], json!(0)),
+        &["species[1].count", "0"],
+    );
 }
 
 #[test]
@@ -103,22 +131,38 @@ fn coarse_dt_is_refused_unless_allowed() {
     let mut ok = with(&["dt"], json!(0.2));
     ok["allow_coarse_dt"] = json!(true);
     let s = common::scene_from(&ok.to_string()).unwrap();
-    assert!(s.warnings.iter().any(|w| w.contains("steps")), "a coarse dt still warns");
+    assert!(
+        s.warnings.iter().any(|w| w.contains("steps")),
+        "a coarse dt still warns"
+    );
 }
 
 #[test]
 fn dt_between_8_and_12_steps_warns() {
     let s = common::scene_from(&base().to_string()).unwrap();
-    assert!(s.warnings.iter().any(|w| w.contains("11.9 steps")), "{:?}", s.warnings);
+    assert!(
+        s.warnings.iter().any(|w| w.contains("11.9 steps")),
+        "{:?}",
+        s.warnings
+    );
     let fine = common::scene_from(&with(&["dt"], json!(0.05)).to_string()).unwrap();
     assert!(fine.warnings.is_empty());
 }
 
 #[test]
 fn unknown_fields_and_wrong_types_name_the_path() {
-    expect_error(&with(&["contact", "k_nn"], json!(1.0)), &["contact", "k_nn"]);
-    expect_error(&with(&["species", "0", "radius"], json!("forty")), &["species[0].radius"]);
-    expect_error(&with(&["particles", "generator"], json!("random_sphere")), &["particles.generator", "random_cube"]);
+    expect_error(
+        &with(&["contact", "k_nn"], json!(1.0)),
+        &["contact", "k_nn"],
+    );
+    expect_error(
+        &with(&["species", "0", "radius"], json!("forty")),
+        &["species[0].radius"],
+    );
+    expect_error(
+        &with(&["particles", "generator"], json!("random_sphere")),
+        &["particles.generator", "random_cube"],
+    );
 }
 
 #[test]
@@ -140,30 +184,56 @@ fn missing_particle_file_is_named() {
 
 #[test]
 fn duplicate_species_names_and_empty_species_are_refused() {
-    expect_error(&with(&["species", "1", "name"], json!("small")), &["species[1].name", "twice"]);
+    expect_error(
+        &with(&["species", "1", "name"], json!("small")),
+        &["species[1].name", "twice"],
+    );
     expect_error(&with(&["species"], json!([])), &["`species`"]);
 }
 
 #[test]
 fn protocol_and_output_are_checked() {
-    expect_error(&with(&["protocol"], json!([ { "settle": { "steps": 0 } } ])), &["protocol[0].settle.steps"]);
-    expect_error(&with(&["protocol"], json!([ { "shake": { "v_max": -1.0, "cycles": 2, "settle_steps": 10, "seed": 1 } } ])), &["protocol[0].shake.v_max"]);
-    expect_error(&with(&["protocol"], json!([ { "wobble": {} } ])), &["protocol[0]", "wobble"]);
-    expect_error(&with(&["output"], json!({ "sample_every": 0 })), &["output.sample_every"]);
+    expect_error(
+        &with(&["protocol"], json!([ { "settle": { "steps": 0 } } ])),
+        &["protocol[0].settle.steps"],
+    );
+    expect_error(
+        &with(
+            &["protocol"],
+            json!([ { "shake": { "v_max": -1.0, "cycles": 2, "settle_steps": 10, "seed": 1 } } ]),
+        ),
+        &["protocol[0].shake.v_max"],
+    );
+    expect_error(
+        &with(&["protocol"], json!([ { "wobble": {} } ])),
+        &["protocol[0]", "wobble"],
+    );
+    expect_error(
+        &with(&["output"], json!({ "sample_every": 0 })),
+        &["output.sample_every"],
+    );
 }
 
 #[test]
 fn slot_count_is_bounded() {
-    expect_error(&with(&["max_contacts_per_particle"], json!(0)), &["max_contacts_per_particle"]);
+    expect_error(
+        &with(&["max_contacts_per_particle"], json!(0)),
+        &["max_contacts_per_particle"],
+    );
 }
 
 #[test]
 fn a_cube_too_small_to_hold_the_particles_is_refused() {
-    expect_error(&with(&["particles", "side"], json!(100.0)), &["particles.side", "larger"]);
+    expect_error(
+        &with(&["particles", "side"], json!(100.0)),
+        &["particles.side", "larger"],
+    );
 }
 
 #[test]
 fn fixed_particles_cannot_move() {
-    let v = list_scene(json!([ { "species": "large", "pos": [0, 0, 0], "vel": [1, 0, 0], "fixed": true } ]));
+    let v = list_scene(
+        json!([ { "species": "large", "pos": [0, 0, 0], "vel": [1, 0, 0], "fixed": true } ]),
+    );
     expect_error(&v, &["particles.list[0].vel", "fixed"]);
 }

@@ -3,7 +3,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 fn rubblepile(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_rubblepile")).args(args).output().expect("binary runs")
+    Command::new(env!("CARGO_BIN_EXE_rubblepile"))
+        .args(args)
+        .output()
+        .expect("binary runs")
 }
 
 fn stdout(o: &Output) -> String {
@@ -38,14 +41,24 @@ fn write_scene(dir: &Path) -> PathBuf {
 #[test]
 fn params_reproduce_the_p16_numbers() {
     let o = rubblepile(&["params", "../configs/perera2016/formation.json"]);
-    let o = if o.status.success() { o } else { rubblepile(&["params", "configs/perera2016/formation.json"]) };
+    let o = if o.status.success() {
+        o
+    } else {
+        rubblepile(&["params", "configs/perera2016/formation.json"])
+    };
     assert!(o.status.success(), "{}", stderr(&o));
     let out = stdout(&o);
-    let ll = out.lines().find(|l| l.trim_start().starts_with("large-large")).expect("an L-L row");
+    let ll = out
+        .lines()
+        .find(|l| l.trim_start().starts_with("large-large"))
+        .expect("an L-L row");
     let cols: Vec<&str> = ll.split_whitespace().collect();
     assert_eq!(cols[5], "33.7", "damped L-L steps per contact: {ll}");
     assert_eq!(cols[6], "30.0", "undamped L-L steps per contact: {ll}");
-    let ss = out.lines().find(|l| l.trim_start().starts_with("small-small")).unwrap();
+    let ss = out
+        .lines()
+        .find(|l| l.trim_start().starts_with("small-small"))
+        .unwrap();
     assert_eq!(ss.split_whitespace().nth(5), Some("11.9"));
     assert!(out.contains("3.6191e12 kg"), "total mass: {out}");
 }
@@ -55,19 +68,49 @@ fn run_writes_a_complete_run_directory_and_refuses_to_overwrite() {
     let d = scratch("run");
     let scene = write_scene(&d);
     let out = d.join("out");
-    let o = rubblepile(&["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--engine", "cpu", "--quiet"]);
+    let o = rubblepile(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--engine",
+        "cpu",
+        "--quiet",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let manifest: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+    let manifest: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(manifest["status"], "complete");
     assert_eq!(manifest["step"], 600);
     let series = std::fs::read_to_string(out.join("series.csv")).unwrap();
-    assert_eq!(series.lines().count(), 1 + 600 / 50 + 1, "header + one row per 50 steps from 0 to 600");
+    assert_eq!(
+        series.lines().count(),
+        1 + 600 / 50 + 1,
+        "header + one row per 50 steps from 0 to 600"
+    );
     assert!(out.join("snapshots/tiny-0000000600.csv").is_file());
 
-    let again = rubblepile(&["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--engine", "cpu", "--quiet"]);
+    let again = rubblepile(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--engine",
+        "cpu",
+        "--quiet",
+    ]);
     assert!(!again.status.success());
     assert!(stderr(&again).contains("--force"), "{}", stderr(&again));
-    let forced = rubblepile(&["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--engine", "cpu", "--quiet", "--force"]);
+    let forced = rubblepile(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--engine",
+        "cpu",
+        "--quiet",
+        "--force",
+    ]);
     assert!(forced.status.success(), "{}", stderr(&forced));
 }
 
@@ -76,19 +119,43 @@ fn resume_from_an_older_checkpoint_ends_with_the_same_bits() {
     let d = scratch("resume");
     let scene = write_scene(&d);
     let out = d.join("out");
-    let o = rubblepile(&["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--engine", "cpu", "--quiet"]);
+    let o = rubblepile(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--engine",
+        "cpu",
+        "--quiet",
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let final_snapshot = std::fs::read_to_string(out.join("snapshots/tiny-0000000600.csv")).unwrap();
+    let final_snapshot =
+        std::fs::read_to_string(out.join("snapshots/tiny-0000000600.csv")).unwrap();
     let final_series = std::fs::read_to_string(out.join("series.csv")).unwrap();
 
     // Simulate a kill after step 500: drop the final checkpoint and corrupt nothing else.
     std::fs::remove_file(out.join("checkpoint/step-000000000600.ckpt")).unwrap();
     std::fs::remove_file(out.join("snapshots/tiny-0000000600.csv")).unwrap();
-    let r = rubblepile(&["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--engine", "cpu", "--quiet", "--resume"]);
+    let r = rubblepile(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--engine",
+        "cpu",
+        "--quiet",
+        "--resume",
+    ]);
     assert!(r.status.success(), "{}", stderr(&r));
     assert!(stderr(&r).contains("resuming"), "{}", stderr(&r));
-    assert_eq!(std::fs::read_to_string(out.join("snapshots/tiny-0000000600.csv")).unwrap(), final_snapshot);
-    assert_eq!(std::fs::read_to_string(out.join("series.csv")).unwrap(), final_series);
+    assert_eq!(
+        std::fs::read_to_string(out.join("snapshots/tiny-0000000600.csv")).unwrap(),
+        final_snapshot
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("series.csv")).unwrap(),
+        final_series
+    );
 }
 
 #[test]
@@ -96,15 +163,42 @@ fn a_corrupted_newest_checkpoint_falls_back_to_the_previous_one() {
     let d = scratch("corrupt");
     let scene = write_scene(&d);
     let out = d.join("out");
-    assert!(rubblepile(&["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--engine", "cpu", "--quiet"]).status.success());
-    let final_snapshot = std::fs::read_to_string(out.join("snapshots/tiny-0000000600.csv")).unwrap();
+    assert!(rubblepile(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--engine",
+        "cpu",
+        "--quiet"
+    ])
+    .status
+    .success());
+    let final_snapshot =
+        std::fs::read_to_string(out.join("snapshots/tiny-0000000600.csv")).unwrap();
     let newest = out.join("checkpoint/step-000000000600.ckpt");
     let bytes = std::fs::read(&newest).unwrap();
     std::fs::write(&newest, &bytes[..bytes.len() / 2]).unwrap();
-    let r = rubblepile(&["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--engine", "cpu", "--quiet", "--resume"]);
+    let r = rubblepile(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--engine",
+        "cpu",
+        "--quiet",
+        "--resume",
+    ]);
     assert!(r.status.success(), "{}", stderr(&r));
-    assert!(stderr(&r).contains("checksum"), "the skipped checkpoint is reported: {}", stderr(&r));
-    assert_eq!(std::fs::read_to_string(out.join("snapshots/tiny-0000000600.csv")).unwrap(), final_snapshot);
+    assert!(
+        stderr(&r).contains("checksum"),
+        "the skipped checkpoint is reported: {}",
+        stderr(&r)
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("snapshots/tiny-0000000600.csv")).unwrap(),
+        final_snapshot
+    );
 }
 
 #[test]
@@ -112,23 +206,67 @@ fn resume_with_a_different_config_is_refused() {
     let d = scratch("resume-other");
     let scene = write_scene(&d);
     let out = d.join("out");
-    assert!(rubblepile(&["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--engine", "cpu", "--quiet"]).status.success());
-    let text = std::fs::read_to_string(&scene).unwrap().replace("\"seed\": 9", "\"seed\": 10");
+    assert!(rubblepile(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--engine",
+        "cpu",
+        "--quiet"
+    ])
+    .status
+    .success());
+    let text = std::fs::read_to_string(&scene)
+        .unwrap()
+        .replace("\"seed\": 9", "\"seed\": 10");
     std::fs::write(&scene, text).unwrap();
-    let r = rubblepile(&["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--engine", "cpu", "--quiet", "--resume"]);
+    let r = rubblepile(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--engine",
+        "cpu",
+        "--quiet",
+        "--resume",
+    ]);
     assert!(!r.status.success());
     assert!(stderr(&r).contains("config differs"), "{}", stderr(&r));
 }
 
 #[test]
 fn bad_paths_get_one_clear_sentence() {
-    let r = rubblepile(&["run", "/no/such/scene.json", "--out", "/tmp/x", "--engine", "cpu"]);
+    let r = rubblepile(&[
+        "run",
+        "/no/such/scene.json",
+        "--out",
+        "/tmp/x",
+        "--engine",
+        "cpu",
+    ]);
     assert!(!r.status.success());
-    assert!(stderr(&r).contains("cannot read the scene file"), "{}", stderr(&r));
+    assert!(
+        stderr(&r).contains("cannot read the scene file"),
+        "{}",
+        stderr(&r)
+    );
     let d = scratch("notrun");
-    let r = rubblepile(&["run", write_scene(&d).to_str().unwrap(), "--out", d.to_str().unwrap(), "--engine", "cpu", "--resume"]);
+    let r = rubblepile(&[
+        "run",
+        write_scene(&d).to_str().unwrap(),
+        "--out",
+        d.to_str().unwrap(),
+        "--engine",
+        "cpu",
+        "--resume",
+    ]);
     assert!(!r.status.success());
-    assert!(stderr(&r).contains("not a rubblepile run directory"), "{}", stderr(&r));
+    assert!(
+        stderr(&r).contains("not a rubblepile run directory"),
+        "{}",
+        stderr(&r)
+    );
     let bad = d.join("bad.json");
     std::fs::write(&bad, "{ \"name\": ").unwrap();
     let r = rubblepile(&["params", bad.to_str().unwrap()]);
@@ -140,10 +278,19 @@ fn bad_paths_get_one_clear_sentence() {
 fn validate_prints_a_table_and_json() {
     let d = scratch("validate");
     let json = d.join("v.json");
-    let o = rubblepile(&["validate", "--engine", "cpu", "--case", "head_on", "--json", json.to_str().unwrap()]);
+    let o = rubblepile(&[
+        "validate",
+        "--engine",
+        "cpu",
+        "--case",
+        "head_on",
+        "--json",
+        json.to_str().unwrap(),
+    ]);
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(stdout(&o).contains("| head_on | L-L eps_n at dt |"));
-    let checks: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
+    let checks: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(json).unwrap()).unwrap();
     assert_eq!(checks.as_array().unwrap().len(), 15);
     let r = rubblepile(&["validate", "--case", "nonsense"]);
     assert!(!r.status.success());

@@ -10,7 +10,11 @@ use rubblepile::validation::Check;
 pub fn assert_checks(checks: &[Check]) {
     assert!(!checks.is_empty(), "a validation case produced no checks");
     let failed: Vec<&Check> = checks.iter().filter(|c| !c.pass).collect();
-    assert!(failed.is_empty(), "failed checks:\n{}", rubblepile::validation::markdown_table(checks));
+    assert!(
+        failed.is_empty(),
+        "failed checks:\n{}",
+        rubblepile::validation::markdown_table(checks)
+    );
 }
 
 /// Resolve a scene from JSON text.

@@ -7,12 +7,20 @@ use rubblepile::io::checkpoint;
 #[test]
 fn two_cpu_runs_give_identical_bits() {
     let run = || {
-        let mut e = common::engine(EngineChoice::Cpu, vec![common::scene_from(&common::dense_cloud(3, 0.7)).unwrap()]);
+        let mut e = common::engine(
+            EngineChoice::Cpu,
+            vec![common::scene_from(&common::dense_cloud(3, 0.7)).unwrap()],
+        );
         e.advance(1500).unwrap();
         e.state().unwrap()
     };
     let (a, b) = (run(), run());
-    assert!(a.slots.iter().any(|s| s.partner != rubblepile::engine::NO_PARTNER), "the test must reach contacts");
+    assert!(
+        a.slots
+            .iter()
+            .any(|s| s.partner != rubblepile::engine::NO_PARTNER),
+        "the test must reach contacts"
+    );
     assert_eq!(checkpoint::encode(&a), checkpoint::encode(&b));
 }
 
@@ -26,7 +34,10 @@ fn generator_is_seeded_and_portable() {
     // ChaCha8 is specified bit for bit; this pins the first position so a change of RNG or of the
     // sampling shows up as a failure rather than silently new initial conditions.
     let p = s1.particles.pos[0];
-    assert_eq!(format!("{:.6} {:.6} {:.6}", p.x, p.y, p.z), include_str!("data/first_position_seed5.txt").trim());
+    assert_eq!(
+        format!("{:.6} {:.6} {:.6}", p.x, p.y, p.z),
+        include_str!("data/first_position_seed5.txt").trim()
+    );
 }
 
 #[test]
@@ -42,18 +53,30 @@ fn set_state_resumes_bit_identically() {
     let mut resumed = common::engine(EngineChoice::Cpu, vec![scene]);
     resumed.set_state(&restored).unwrap();
     resumed.advance(300).unwrap();
-    assert_eq!(checkpoint::encode(&resumed.state().unwrap()), checkpoint::encode(&straight.state().unwrap()));
+    assert_eq!(
+        checkpoint::encode(&resumed.state().unwrap()),
+        checkpoint::encode(&straight.state().unwrap())
+    );
 }
 
 #[test]
 fn corrupted_checkpoints_are_refused() {
-    let mut e = common::engine(EngineChoice::Cpu, vec![common::scene_from(&common::dense_cloud(4, 0.0)).unwrap()]);
+    let mut e = common::engine(
+        EngineChoice::Cpu,
+        vec![common::scene_from(&common::dense_cloud(4, 0.0)).unwrap()],
+    );
     e.advance(2).unwrap();
     let bytes = checkpoint::encode(&e.state().unwrap());
     let truncated = &bytes[..bytes.len() - 100];
-    assert!(checkpoint::decode(truncated).unwrap_err().contains("checksum"));
+    assert!(checkpoint::decode(truncated)
+        .unwrap_err()
+        .contains("checksum"));
     let mut flipped = bytes.clone();
     flipped[200] ^= 1;
-    assert!(checkpoint::decode(&flipped).unwrap_err().contains("checksum"));
-    assert!(checkpoint::decode(b"hello").unwrap_err().contains("not a rubblepile checkpoint"));
+    assert!(checkpoint::decode(&flipped)
+        .unwrap_err()
+        .contains("checksum"));
+    assert!(checkpoint::decode(b"hello")
+        .unwrap_err()
+        .contains("not a rubblepile checkpoint"));
 }

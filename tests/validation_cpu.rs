@@ -27,9 +27,15 @@ case!(energy_audit);
 
 #[test]
 fn every_case_is_tested_here() {
-    let names: Vec<&str> = rubblepile::validation::all_cases().iter().map(|(n, _)| *n).collect();
+    let names: Vec<&str> = rubblepile::validation::all_cases()
+        .iter()
+        .map(|(n, _)| *n)
+        .collect();
     let here = include_str!("validation_cpu.rs");
     for n in names {
-        assert!(here.contains(&format!("case!({n});")), "validation case {n} has no test");
+        assert!(
+            here.contains(&format!("case!({n});")),
+            "validation case {n} has no test"
+        );
     }
 }

@@ -45,7 +45,9 @@ pub fn pair_potential(g: f64, m1: f64, m2: f64, d: f64, s: f64) -> f64 {
 }
 
 pub fn compute(e: &Ensemble, st: &EngineState) -> Vec<Diagnostics> {
-    (0..e.scenes.len()).map(|k| scene_diagnostics(e, st, k)).collect()
+    (0..e.scenes.len())
+        .map(|k| scene_diagnostics(e, st, k))
+        .collect()
 }
 
 fn scene_diagnostics(e: &Ensemble, st: &EngineState, k: usize) -> Diagnostics {
@@ -84,7 +86,8 @@ fn scene_diagnostics(e: &Ensemble, st: &EngineState, k: usize) -> Diagnostics {
         if let Some(g) = scene.gravity {
             for j in i + 1..range.end {
                 let dist = st.pos[i].distance(st.pos[j]);
-                d.gravitational += pair_potential(g, e.mass[i], e.mass[j], dist, e.radius[i] + e.radius[j]);
+                d.gravitational +=
+                    pair_potential(g, e.mass[i], e.mass[j], dist, e.radius[i] + e.radius[j]);
             }
         }
         if let Some(pc) = &e.pair[k] {
@@ -97,7 +100,8 @@ fn scene_diagnostics(e: &Ensemble, st: &EngineState, k: usize) -> Diagnostics {
                 let j = j as usize;
                 d.contacts += 1;
                 let x = (e.radius[i] + e.radius[j] - st.pos[i].distance(st.pos[j])).max(0.0);
-                d.spring += 0.5 * m.k_n * x * x + history_energy(m, e.radius[i], e.radius[j], &slot.history);
+                d.spring += 0.5 * m.k_n * x * x
+                    + history_energy(m, e.radius[i], e.radius[j], &slot.history);
             }
         }
     }

@@ -39,7 +39,9 @@ pub struct Ensemble {
 impl Ensemble {
     /// Scenes must share dt; the ensemble uses the largest slot count any scene asks for.
     pub fn new(scenes: Vec<Scene>) -> Result<Self, String> {
-        let first = scenes.first().ok_or("an ensemble needs at least one scene")?;
+        let first = scenes
+            .first()
+            .ok_or("an ensemble needs at least one scene")?;
         let dt = first.dt;
         if let Some(s) = scenes.iter().find(|s| s.dt != dt) {
             return Err(format!(
@@ -47,7 +49,11 @@ impl Ensemble {
                 s.name, s.dt, first.name, dt
             ));
         }
-        let max_slots = scenes.iter().map(|s| s.max_slots as usize).max().unwrap_or(24);
+        let max_slots = scenes
+            .iter()
+            .map(|s| s.max_slots as usize)
+            .max()
+            .unwrap_or(24);
         let mut e = Ensemble {
             dt,
             offsets: vec![0],
@@ -69,7 +75,8 @@ impl Ensemble {
                 e.radius.push(sp.radius);
                 e.mass.push(sp.mass);
                 e.inv_mass.push(if fixed { 0.0 } else { 1.0 / sp.mass });
-                e.inv_inertia.push(if fixed { 0.0 } else { 1.0 / sp.inertia });
+                e.inv_inertia
+                    .push(if fixed { 0.0 } else { 1.0 / sp.inertia });
             }
             e.offsets.push(e.scene_of.len());
             e.inv_cell.push(1.0 / (2.0 * s.max_radius() * CELL_MARGIN));
@@ -106,7 +113,12 @@ impl Ensemble {
     /// The state at step 0: the scenes' initial conditions, no forces evaluated yet.
     pub fn initial_state(&self) -> EngineState {
         let n = self.len();
-        let gather = |f: fn(&Scene) -> &Vec<DVec3>| self.scenes.iter().flat_map(|s| f(s).iter().copied()).collect::<Vec<_>>();
+        let gather = |f: fn(&Scene) -> &Vec<DVec3>| {
+            self.scenes
+                .iter()
+                .flat_map(|s| f(s).iter().copied())
+                .collect::<Vec<_>>()
+        };
         EngineState {
             step: 0,
             pos: gather(|s| &s.particles.pos),

@@ -25,7 +25,12 @@ pub struct Slot {
 impl Slot {
     pub const EMPTY: Slot = Slot {
         partner: NO_PARTNER,
-        history: History { s: DVec3::ZERO, n_old: DVec3::ZERO, theta_r: DVec3::ZERO, theta_t: 0.0 },
+        history: History {
+            s: DVec3::ZERO,
+            n_old: DVec3::ZERO,
+            theta_r: DVec3::ZERO,
+            theta_t: 0.0,
+        },
     };
 }
 
@@ -53,14 +58,28 @@ impl EngineState {
     /// A state restored from a file must fit the ensemble it is loaded into.
     pub fn check_shape(&self, e: &Ensemble) -> Result<(), EngineError> {
         let n = e.len();
-        let ok = [self.pos.len(), self.vel.len(), self.spin.len(), self.acc.len(), self.spin_acc.len(), self.dissipated.len(), self.peak_overlap.len(), self.overflow.len()]
-            .iter()
-            .all(|&l| l == n)
+        let ok = [
+            self.pos.len(),
+            self.vel.len(),
+            self.spin.len(),
+            self.acc.len(),
+            self.spin_acc.len(),
+            self.dissipated.len(),
+            self.peak_overlap.len(),
+            self.overflow.len(),
+        ]
+        .iter()
+        .all(|&l| l == n)
             && self.slots.len() == n * e.max_slots;
         if ok {
             Ok(())
         } else {
-            Err(EngineError::StateMismatch(format!("the state holds {} particles and {} slots, the ensemble needs {n} and {}", self.pos.len(), self.slots.len(), n * e.max_slots)))
+            Err(EngineError::StateMismatch(format!(
+                "the state holds {} particles and {} slots, the ensemble needs {n} and {}",
+                self.pos.len(),
+                self.slots.len(),
+                n * e.max_slots
+            )))
         }
     }
 }
@@ -69,14 +88,37 @@ impl EngineState {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum EngineError {
     #[error("scene \"{scene}\", step {step}: particles {i} and {j} are at the same position, so their contact normal is undefined; move them apart in the initial conditions")]
-    Coincident { scene: String, step: u64, i: usize, j: usize },
+    Coincident {
+        scene: String,
+        step: u64,
+        i: usize,
+        j: usize,
+    },
     #[error("scene \"{scene}\", step {step}: particle {particle} has {contacts} contacts but only {slots} history slots; raise \"max_contacts_per_particle\"")]
-    SlotOverflow { scene: String, step: u64, particle: usize, contacts: usize, slots: usize },
+    SlotOverflow {
+        scene: String,
+        step: u64,
+        particle: usize,
+        contacts: usize,
+        slots: usize,
+    },
     #[error("scene \"{scene}\", step {step}: particles {i} and {j} overlap by {:.0}% of the smaller radius (limit 50%); lower dt or the impact speed, or raise k_n", fraction * 100.0)]
-    DeepOverlap { scene: String, step: u64, i: usize, j: usize, fraction: f64 },
+    DeepOverlap {
+        scene: String,
+        step: u64,
+        i: usize,
+        j: usize,
+        fraction: f64,
+    },
     #[error("scene \"{scene}\", step {step}: particle {particle} has a non-finite position or velocity; the run is unstable (lower dt)")]
-    NonFinite { scene: String, step: u64, particle: usize },
-    #[error("the saved state does not fit this scene: {0}; resume with the config the run started with")]
+    NonFinite {
+        scene: String,
+        step: u64,
+        particle: usize,
+    },
+    #[error(
+        "the saved state does not fit this scene: {0}; resume with the config the run started with"
+    )]
     StateMismatch(String),
     #[error("GPU engine: {0}")]
     Gpu(String),
@@ -126,27 +168,39 @@ pub fn create(choice: EngineChoice, ensemble: Ensemble) -> Result<Box<dyn Engine
 }
 
 /// As `create`, without the one-line note (validation and tests build many engines).
-pub fn create_quiet(choice: EngineChoice, ensemble: Ensemble) -> Result<Box<dyn Engine>, EngineError> {
+pub fn create_quiet(
+    choice: EngineChoice,
+    ensemble: Ensemble,
+) -> Result<Box<dyn Engine>, EngineError> {
     build(choice, ensemble, false)
 }
 
-fn build(choice: EngineChoice, ensemble: Ensemble, verbose: bool) -> Result<Box<dyn Engine>, EngineError> {
+fn build(
+    choice: EngineChoice,
+    ensemble: Ensemble,
+    verbose: bool,
+) -> Result<Box<dyn Engine>, EngineError> {
     match choice {
         EngineChoice::Cpu => Ok(Box::new(cpu::CpuEngine::new(ensemble)?)),
-        EngineChoice::Gpu => Ok(Box::new(gpu::GpuEngine::new(ensemble, gpu::AdapterPolicy::Any)?)),
-        EngineChoice::Auto => match gpu::GpuEngine::new(ensemble.clone(), gpu::AdapterPolicy::HardwareOnly) {
-            Ok(e) => {
-                if verbose {
-                    eprintln!("engine: auto chose the GPU engine on {}", e.label());
+        EngineChoice::Gpu => Ok(Box::new(gpu::GpuEngine::new(
+            ensemble,
+            gpu::AdapterPolicy::Any,
+        )?)),
+        EngineChoice::Auto => {
+            match gpu::GpuEngine::new(ensemble.clone(), gpu::AdapterPolicy::HardwareOnly) {
+                Ok(e) => {
+                    if verbose {
+                        eprintln!("engine: auto chose the GPU engine on {}", e.label());
+                    }
+                    Ok(Box::new(e))
                 }
-                Ok(Box::new(e))
-            }
-            Err(why) => {
-                if verbose {
-                    eprintln!("engine: auto chose the CPU engine ({why})");
+                Err(why) => {
+                    if verbose {
+                        eprintln!("engine: auto chose the CPU engine ({why})");
+                    }
+                    Ok(Box::new(cpu::CpuEngine::new(ensemble)?))
                 }
-                Ok(Box::new(cpu::CpuEngine::new(ensemble)?))
             }
-        },
+        }
     }
 }

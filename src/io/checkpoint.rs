@@ -12,7 +12,9 @@ const MAGIC: &[u8; 8] = b"RPCKPT01";
 
 /// FNV-1a, 64 bit: enough to catch truncation and bit rot; not a security measure.
 pub fn checksum(bytes: &[u8]) -> u64 {
-    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3))
+    bytes.iter().fold(0xcbf2_9ce4_8422_2325u64, |h, &b| {
+        (h ^ b as u64).wrapping_mul(0x0000_0100_0000_01b3)
+    })
 }
 
 struct Writer(Vec<u8>);
@@ -64,7 +66,9 @@ impl Reader<'_> {
 }
 
 pub fn encode(st: &EngineState) -> Vec<u8> {
-    let mut w = Writer(Vec::with_capacity(64 + st.pos.len() * 200 + st.slots.len() * 88));
+    let mut w = Writer(Vec::with_capacity(
+        64 + st.pos.len() * 200 + st.slots.len() * 88,
+    ));
     w.0.extend_from_slice(MAGIC);
     w.u64(st.step);
     for v in [&st.pos, &st.vel, &st.spin, &st.acc, &st.spin_acc] {
@@ -105,7 +109,12 @@ pub fn decode(bytes: &[u8]) -> Result<EngineState, String> {
     let mut slots = Vec::with_capacity(ns);
     for _ in 0..ns {
         let partner = r.u64()? as u32;
-        let history = History { s: r.v3()?, n_old: r.v3()?, theta_r: r.v3()?, theta_t: r.f64()? };
+        let history = History {
+            s: r.v3()?,
+            n_old: r.v3()?,
+            theta_r: r.v3()?,
+            theta_t: r.f64()?,
+        };
         slots.push(Slot { partner, history });
     }
     let mut f64s = || -> Result<Vec<f64>, String> {
@@ -115,8 +124,21 @@ pub fn decode(bytes: &[u8]) -> Result<EngineState, String> {
     let dissipated = f64s()?;
     let peak_overlap = f64s()?;
     let n = r.len()?;
-    let overflow = (0..n).map(|_| r.u64().map(|v| v as u32)).collect::<Result<_, _>>()?;
-    Ok(EngineState { step, pos, vel, spin, acc, spin_acc, slots, dissipated, peak_overlap, overflow })
+    let overflow = (0..n)
+        .map(|_| r.u64().map(|v| v as u32))
+        .collect::<Result<_, _>>()?;
+    Ok(EngineState {
+        step,
+        pos,
+        vel,
+        spin,
+        acc,
+        spin_acc,
+        slots,
+        dissipated,
+        peak_overlap,
+        overflow,
+    })
 }
 
 /// Write `bytes` to `path` so that `path` is either the old file or the complete new one.

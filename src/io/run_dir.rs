@@ -15,7 +15,10 @@ impl RunDir {
     /// A fresh run directory. Refuses a non-empty one unless `force`, which empties it first.
     pub fn create(root: &Path, force: bool) -> Result<RunDir, String> {
         if root.exists() {
-            let non_empty = std::fs::read_dir(root).map_err(|e| format!("cannot read {}: {e}", root.display()))?.next().is_some();
+            let non_empty = std::fs::read_dir(root)
+                .map_err(|e| format!("cannot read {}: {e}", root.display()))?
+                .next()
+                .is_some();
             if non_empty && !force {
                 return Err(format!(
                     "{} already exists and is not empty; pass --resume to continue that run, --force to overwrite it, or choose another --out",
@@ -26,19 +29,25 @@ impl RunDir {
                 if !root.join("manifest.json").exists() {
                     return Err(format!("{} is not a rubblepile run directory (no manifest.json); --force only overwrites runs, remove it yourself", root.display()));
                 }
-                std::fs::remove_dir_all(root).map_err(|e| format!("cannot clear {}: {e}", root.display()))?;
+                std::fs::remove_dir_all(root)
+                    .map_err(|e| format!("cannot clear {}: {e}", root.display()))?;
             }
         }
-        let d = RunDir { root: root.to_path_buf() };
+        let d = RunDir {
+            root: root.to_path_buf(),
+        };
         for sub in [d.snapshots(), d.checkpoints()] {
-            std::fs::create_dir_all(&sub).map_err(|e| format!("cannot create {}: {e}", sub.display()))?;
+            std::fs::create_dir_all(&sub)
+                .map_err(|e| format!("cannot create {}: {e}", sub.display()))?;
         }
         Ok(d)
     }
 
     /// An existing run directory (for --resume and report).
     pub fn open(root: &Path) -> Result<RunDir, String> {
-        let d = RunDir { root: root.to_path_buf() };
+        let d = RunDir {
+            root: root.to_path_buf(),
+        };
         if !d.manifest().is_file() {
             return Err(format!("{} is not a rubblepile run directory (no manifest.json); give the --out folder of a run", root.display()));
         }
@@ -70,7 +79,11 @@ impl RunDir {
     /// Checkpoint files, newest first.
     pub fn list_checkpoints(&self) -> Vec<PathBuf> {
         let mut v: Vec<PathBuf> = std::fs::read_dir(self.checkpoints())
-            .map(|rd| rd.filter_map(|e| e.ok().map(|e| e.path())).filter(|p| p.extension().is_some_and(|x| x == "ckpt")).collect())
+            .map(|rd| {
+                rd.filter_map(|e| e.ok().map(|e| e.path()))
+                    .filter(|p| p.extension().is_some_and(|x| x == "ckpt"))
+                    .collect()
+            })
             .unwrap_or_default();
         v.sort();
         v.reverse();
@@ -86,11 +99,14 @@ impl RunDir {
 
     pub fn write_manifest(&self, v: &serde_json::Value) -> Result<(), String> {
         let text = serde_json::to_string_pretty(v).expect("json values serialize");
-        crate::io::checkpoint::write_atomic(&self.manifest(), text.as_bytes()).map_err(|e| format!("cannot write {}: {e}", self.manifest().display()))
+        crate::io::checkpoint::write_atomic(&self.manifest(), text.as_bytes())
+            .map_err(|e| format!("cannot write {}: {e}", self.manifest().display()))
     }
 
     pub fn read_manifest(&self) -> Result<serde_json::Value, String> {
-        let text = std::fs::read_to_string(self.manifest()).map_err(|e| format!("cannot read {}: {e}", self.manifest().display()))?;
-        serde_json::from_str(&text).map_err(|e| format!("{} is not valid JSON ({e})", self.manifest().display()))
+        let text = std::fs::read_to_string(self.manifest())
+            .map_err(|e| format!("cannot read {}: {e}", self.manifest().display()))?;
+        serde_json::from_str(&text)
+            .map_err(|e| format!("{} is not valid JSON ({e})", self.manifest().display()))
     }
 }

@@ -27,7 +27,10 @@ pub fn to_csv(scene: &Scene, p: &Particles) -> String {
 
 /// Parse snapshot CSV against the scene's species; radii must agree with the species table.
 pub fn parse_particles(text: &str, scene: &Scene) -> Result<Particles, String> {
-    let mut lines = text.lines().enumerate().filter(|(_, l)| !l.trim().is_empty());
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
     match lines.next() {
         Some((_, h)) if h.trim() == HEADER => {}
         _ => return Err(format!("the first line must be the header `{HEADER}`")),
@@ -43,23 +46,38 @@ pub fn parse_particles(text: &str, scene: &Scene) -> Result<Particles, String> {
             f[k].parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite())
-                .ok_or_else(|| format!("line {row}, column {}: `{}` is not a finite number", k + 1, f[k]))
+                .ok_or_else(|| {
+                    format!(
+                        "line {row}, column {}: `{}` is not a finite number",
+                        k + 1,
+                        f[k]
+                    )
+                })
         };
-        let sp = scene
-            .species_index(f[1])
-            .ok_or_else(|| format!("line {row}: no species named \"{}\" in the scene's species list", f[1]))?;
+        let sp = scene.species_index(f[1]).ok_or_else(|| {
+            format!(
+                "line {row}: no species named \"{}\" in the scene's species list",
+                f[1]
+            )
+        })?;
         let r = num(2)?;
         let want = scene.species[sp as usize].radius;
         if (r - want).abs() > 1e-9 * want {
-            return Err(format!("line {row}: radius {r} does not match species \"{}\" (radius {want})", f[1]));
+            return Err(format!(
+                "line {row}: radius {r} does not match species \"{}\" (radius {want})",
+                f[1]
+            ));
         }
-        let v3 = |a: usize| -> Result<DVec3, String> { Ok(DVec3::new(num(a)?, num(a + 1)?, num(a + 2)?)) };
+        let v3 = |a: usize| -> Result<DVec3, String> {
+            Ok(DVec3::new(num(a)?, num(a + 1)?, num(a + 2)?))
+        };
         out.push(sp, v3(4)?, v3(7)?, v3(10)?, false);
     }
     Ok(out)
 }
 
 pub fn read_particles(path: &Path, scene: &Scene) -> Result<Particles, String> {
-    let text = std::fs::read_to_string(path).map_err(|e| format!("cannot read the particle file ({e})"))?;
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("cannot read the particle file ({e})"))?;
     parse_particles(&text, scene)
 }

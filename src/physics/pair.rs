@@ -17,7 +17,12 @@ pub struct PairConstants {
 
 impl PairConstants {
     pub fn new(m: Material, dt: f64) -> Self {
-        Self { m, dt, cn_factor: m.normal_damping_factor(), ct_factor: m.tangential_damping_factor() }
+        Self {
+            m,
+            dt,
+            cn_factor: m.normal_damping_factor(),
+            ct_factor: m.tangential_damping_factor(),
+        }
     }
 }
 
@@ -88,7 +93,13 @@ fn carry_into_frame(v: DVec3, n_old: DVec3, nhat: DVec3, twist: f64, mhat: DVec3
 }
 
 /// The pair law. `rho = r_n - r_p`; call only for 0 < |rho| < s_p + s_n.
-pub fn contact_pair(c: &PairConstants, rho: DVec3, p: &PairBody, n: &PairBody, old: Option<&History>) -> PairResult {
+pub fn contact_pair(
+    c: &PairConstants,
+    rho: DVec3,
+    p: &PairBody,
+    n: &PairBody,
+    old: Option<&History>,
+) -> PairResult {
     let m = &c.m;
     let dt = c.dt;
     let d = rho.length();
@@ -109,7 +120,10 @@ pub fn contact_pair(c: &PairConstants, rho: DVec3, p: &PairBody, n: &PairBody, o
     let f_normal = f_spring + c_n * u_n;
     let f_n_mag = f_normal.length();
 
-    let mut hist = History { n_old: nhat, ..History::default() };
+    let mut hist = History {
+        n_old: nhat,
+        ..History::default()
+    };
     let prev = old.copied().unwrap_or_default();
     let has_past = old.is_some();
     let mhat = (prev.n_old + nhat).normalize_or_zero();
@@ -120,7 +134,11 @@ pub fn contact_pair(c: &PairConstants, rho: DVec3, p: &PairBody, n: &PairBody, o
     let mut torque_n = DVec3::ZERO;
 
     if m.has_tangential() {
-        let s_prev = if has_past { carry_into_frame(prev.s, prev.n_old, nhat, twist, mhat) } else { DVec3::ZERO };
+        let s_prev = if has_past {
+            carry_into_frame(prev.s, prev.n_old, nhat, twist, mhat)
+        } else {
+            DVec3::ZERO
+        };
         let mut s = s_prev + u_t * dt;
         let c_t = c.ct_factor * mu.sqrt();
         let mut f_t = m.k_t * s + c_t * u_t;
@@ -128,7 +146,11 @@ pub fn contact_pair(c: &PairConstants, rho: DVec3, p: &PairBody, n: &PairBody, o
         if f_t.length() > cap {
             s = DVec3::ZERO;
             let ut_len = u_t.length();
-            let that = if ut_len > 0.0 { u_t / ut_len } else { DVec3::ZERO };
+            let that = if ut_len > 0.0 {
+                u_t / ut_len
+            } else {
+                DVec3::ZERO
+            };
             f_t = cap.min(c_t * ut_len) * that;
         }
         hist.s = s;
@@ -146,7 +168,11 @@ pub fn contact_pair(c: &PairConstants, rho: DVec3, p: &PairBody, n: &PairBody, o
                 torque_n += tn;
             }
             RollingModel::Spring => {
-                let theta_prev = if has_past { carry_into_frame(prev.theta_r, prev.n_old, nhat, twist, mhat) } else { DVec3::ZERO };
+                let theta_prev = if has_past {
+                    carry_into_frame(prev.theta_r, prev.n_old, nhat, twist, mhat)
+                } else {
+                    DVec3::ZERO
+                };
                 let prev_t = if has_past { prev.theta_t } else { 0.0 };
                 let r = spring_rolling(c, nhat, l_p, l_n, p, n, u, f_n_mag, mu, theta_prev, prev_t);
                 hist.theta_r = r.theta_r;
@@ -157,8 +183,20 @@ pub fn contact_pair(c: &PairConstants, rho: DVec3, p: &PairBody, n: &PairBody, o
         }
     }
 
-    let released = if has_past { history_energy(m, p.radius, n.radius, &prev) } else { 0.0 } - history_energy(m, p.radius, n.radius, &hist);
-    PairResult { force_p: force, torque_p, torque_n, history: hist, spring_force_p: f_spring, released, overlap: x }
+    let released = if has_past {
+        history_energy(m, p.radius, n.radius, &prev)
+    } else {
+        0.0
+    } - history_energy(m, p.radius, n.radius, &hist);
+    PairResult {
+        force_p: force,
+        torque_p,
+        torque_n,
+        history: hist,
+        spring_force_p: f_spring,
+        released,
+        overlap: x,
+    }
 }
 
 /// S12 Eqs. 20-21 with the one-step reversal limit of physics.md sec. 5a, plus twisting.
@@ -258,5 +296,9 @@ fn spring_rolling(
         theta_t -= w_tw * dt;
         m_t_crit * signum0(theta_t) * nhat
     };
-    SpringRolling { torque: m_r + m_t, theta_r, theta_t }
+    SpringRolling {
+        torque: m_r + m_t,
+        theta_r,
+        theta_t,
+    }
 }

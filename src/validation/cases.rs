@@ -58,7 +58,13 @@ fn head_on_run(choice: EngineChoice, a: &str, b: &str, v: f64, dt: f64) -> Resul
     cfg.dt = dt;
     cfg.particles.list = Some(vec![
         entry(a, [0.0, 0.0, 0.0], [va, 0.0, 0.0], [0.0; 3], false),
-        entry(b, [s + 0.5 * v * dt, 0.0, 0.0], [vb, 0.0, 0.0], [0.0; 3], false),
+        entry(
+            b,
+            [s + 0.5 * v * dt, 0.0, 0.0],
+            [vb, 0.0, 0.0],
+            [0.0; 3],
+            false,
+        ),
     ]);
     let mut eng = engine_for(choice, resolve(&cfg)?)?;
     let steps = collide(&mut *eng, s, 200_000)?;
@@ -77,20 +83,53 @@ fn head_on_run(choice: EngineChoice, a: &str, b: &str, v: f64, dt: f64) -> Resul
 pub fn head_on(choice: EngineChoice) -> Result<Vec<Check>> {
     let dt = base_config("pair").dt;
     let mut out = Vec::new();
-    for (a, b, at_p16, label) in [("large", "large", 0.194, "L-L"), ("small", "large", 0.192, "S-L"), ("small", "small", 0.188, "S-S")] {
+    for (a, b, at_p16, label) in [
+        ("large", "large", 0.194, "L-L"),
+        ("small", "large", 0.192, "S-L"),
+        ("small", "small", 0.188, "S-S"),
+    ] {
         let coarse = head_on_run(choice, a, b, 0.5, dt)?;
         let other_speed = head_on_run(choice, a, b, 0.05, dt)?;
         let fine = head_on_run(choice, a, b, 0.5, dt / 20.0)?;
         let mu = physics::reduced_mass(mass_of(a), mass_of(b));
         let tau = contact_duration(4.856e9, mu, 0.2);
         // Reference values from physics.md, +-0.003 at P16's dt and +-0.002 at dt/20 (issue 2).
-        out.push(Check::new("head_on", &format!("{label} eps_n at dt"), at_p16, coarse.eps, 0.003));
-        out.push(Check::new("head_on", &format!("{label} eps_n at dt/20"), 0.200, fine.eps, 0.002));
+        out.push(Check::new(
+            "head_on",
+            &format!("{label} eps_n at dt"),
+            at_p16,
+            coarse.eps,
+            0.003,
+        ));
+        out.push(Check::new(
+            "head_on",
+            &format!("{label} eps_n at dt/20"),
+            0.200,
+            fine.eps,
+            0.002,
+        ));
         // The model is linear in the speed, so eps must not depend on it beyond round-off.
-        out.push(Check::new("head_on", &format!("{label} eps_n(0.05 m/s) - eps_n(0.5 m/s)"), 0.0, other_speed.eps - coarse.eps, 1e-9));
+        out.push(Check::new(
+            "head_on",
+            &format!("{label} eps_n(0.05 m/s) - eps_n(0.5 m/s)"),
+            0.0,
+            other_speed.eps - coarse.eps,
+            1e-9,
+        ));
         // At dt/20 a contact lasts hundreds of steps; the step count resolves tau to 1%.
-        out.push(Check::new("head_on", &format!("{label} contact duration at dt/20 (s)"), tau, fine.duration, 0.01 * tau));
-        out.push(Check::at_most("head_on", &format!("{label} relative momentum change"), coarse.momentum_error.max(fine.momentum_error), 1e-12));
+        out.push(Check::new(
+            "head_on",
+            &format!("{label} contact duration at dt/20 (s)"),
+            tau,
+            fine.duration,
+            0.01 * tau,
+        ));
+        out.push(Check::at_most(
+            "head_on",
+            &format!("{label} relative momentum change"),
+            coarse.momentum_error.max(fine.momentum_error),
+            1e-12,
+        ));
     }
     Ok(out)
 }
@@ -111,8 +150,20 @@ fn oblique_run(choice: EngineChoice, dt: f64, ratio: f64) -> Result<(f64, bool)>
     cfg.dt = dt;
     cfg.contact.mu_s = 0.7;
     cfg.particles.list = Some(vec![
-        entry("large", [0.0, 0.0, 0.0], [0.5 * vn, -0.5 * vt, 0.0], [0.0; 3], false),
-        entry("large", [160.0 + 0.5 * vn * dt, 0.0, 0.0], [-0.5 * vn, 0.5 * vt, 0.0], [0.0; 3], false),
+        entry(
+            "large",
+            [0.0, 0.0, 0.0],
+            [0.5 * vn, -0.5 * vt, 0.0],
+            [0.0; 3],
+            false,
+        ),
+        entry(
+            "large",
+            [160.0 + 0.5 * vn * dt, 0.0, 0.0],
+            [-0.5 * vn, 0.5 * vt, 0.0],
+            [0.0; 3],
+            false,
+        ),
     ]);
     let mut eng = engine_for(choice, resolve(&cfg)?)?;
     let mut slipped = false;
@@ -144,9 +195,26 @@ pub fn oblique(choice: EngineChoice) -> Result<Vec<Check>> {
     let (coarse, coarse_slip) = oblique_run(choice, dt, 1e-3)?;
     // Reference values from physics.md; +-0.01 covers the step phase of contact start and end.
     Ok(vec![
-        Check::at_most("oblique", "slips during the contact (dt/20 and dt)", (fine_slip as u8 + coarse_slip as u8) as f64, 0.0),
-        Check::new("oblique", "tangential restitution at dt/20", -0.231, fine, 0.003),
-        Check::new("oblique", "tangential restitution at dt", -0.214, coarse, 0.01),
+        Check::at_most(
+            "oblique",
+            "slips during the contact (dt/20 and dt)",
+            (fine_slip as u8 + coarse_slip as u8) as f64,
+            0.0,
+        ),
+        Check::new(
+            "oblique",
+            "tangential restitution at dt/20",
+            -0.231,
+            fine,
+            0.003,
+        ),
+        Check::new(
+            "oblique",
+            "tangential restitution at dt",
+            -0.214,
+            coarse,
+            0.01,
+        ),
     ])
 }
 
@@ -161,7 +229,12 @@ fn floor_config(g: DVec3) -> crate::config::SceneConfig {
 
 /// Let the ball settle onto the floor for 30 s (the bounce dies within a few 1.4 s contacts),
 /// then give it the velocity and spin under test.
-fn settled_ball(choice: EngineChoice, cfg: &crate::config::SceneConfig, vel: DVec3, spin: DVec3) -> Result<Box<dyn Engine>> {
+fn settled_ball(
+    choice: EngineChoice,
+    cfg: &crate::config::SceneConfig,
+    vel: DVec3,
+    spin: DVec3,
+) -> Result<Box<dyn Engine>> {
     let mut eng = engine_for(choice, resolve(cfg)?)?;
     eng.advance((30.0 / cfg.dt) as u64)?;
     let mut st = eng.state()?;
@@ -179,7 +252,13 @@ pub fn wall_angular_momentum(choice: EngineChoice) -> Result<Vec<Check>> {
     cfg.dt = dt;
     let (vx, vz) = (0.1, -0.5);
     let list = cfg.particles.list.as_mut().expect("floor.json has a list");
-    list[1] = entry("ball", [0.0, 0.0, 40.0 - 0.5 * vz * dt], [vx, 0.0, vz], [0.0, 0.0, 0.0], false);
+    list[1] = entry(
+        "ball",
+        [0.0, 0.0, 40.0 - 0.5 * vz * dt],
+        [vx, 0.0, vz],
+        [0.0, 0.0, 0.0],
+        false,
+    );
     let mut eng = engine_for(choice, resolve(&cfg)?)?;
     let inertia = 0.4 * M_SMALL * 1600.0;
     let l0 = M_SMALL * 40.0 * vx;
@@ -188,7 +267,13 @@ pub fn wall_angular_momentum(choice: EngineChoice) -> Result<Vec<Check>> {
     let l1 = M_SMALL * 40.0 * st.vel[1].x + inertia * st.spin[1].y;
     let peak = eng.diagnostics()?[0].max_overlap_fraction;
     // The lever arm shrinks by the overlap x during contact, so L changes by at most x_max / R.
-    Ok(vec![Check::new("wall_angular_momentum", "relative change of m R v_t + I w", 0.0, (l1 - l0) / l0, peak)])
+    Ok(vec![Check::new(
+        "wall_angular_momentum",
+        "relative change of m R v_t + I w",
+        0.0,
+        (l1 - l0) / l0,
+        peak,
+    )])
 }
 
 /// (time since the call, velocity, position) of the ball (particle 1) every `every` steps.
@@ -210,22 +295,40 @@ pub fn slide_to_roll(choice: EngineChoice) -> Result<Vec<Check>> {
     let v0 = 0.5;
     let mut out = Vec::new();
     for w0 in [0.0, -0.25 * v0 / 40.0] {
-        let mut eng = settled_ball(choice, &cfg, DVec3::new(v0, 0.0, 0.0), DVec3::new(0.0, w0, 0.0))?;
+        let mut eng = settled_ball(
+            choice,
+            &cfg,
+            DVec3::new(v0, 0.0, 0.0),
+            DVec3::new(0.0, w0, 0.0),
+        )?;
         // Rolling starts after 2 v0 / (7 mu_s g) = 20 s; 100 s leaves time for the spring to ring down.
         let series = ball_series(&mut *eng, 100.0, 100)?;
         let v_end = series.last().expect("samples").1.x;
         let expected = 5.0 / 7.0 * (v0 + 0.4 * 40.0 * w0);
         // 0.5% of v0: the floor sphere's curvature over the 40 m travelled tilts g by < 4e-5.
-        out.push(Check::new("slide_to_roll", &format!("final speed, w0 = {w0:.5} rad/s (m/s)"), expected, v_end, 0.005 * v0));
+        out.push(Check::new(
+            "slide_to_roll",
+            &format!("final speed, w0 = {w0:.5} rad/s (m/s)"),
+            expected,
+            v_end,
+            0.005 * v0,
+        ));
     }
     Ok(out)
 }
 
 /// Least-squares slope of v_x against t for samples with t in [t0, t1].
 fn slope(series: &[(f64, DVec3, DVec3)], t0: f64, t1: f64) -> f64 {
-    let pts: Vec<(f64, f64)> = series.iter().filter(|s| s.0 >= t0 && s.0 <= t1).map(|s| (s.0, s.1.x)).collect();
+    let pts: Vec<(f64, f64)> = series
+        .iter()
+        .filter(|s| s.0 >= t0 && s.0 <= t1)
+        .map(|s| (s.0, s.1.x))
+        .collect();
     let n = pts.len() as f64;
-    let (mt, mv) = (pts.iter().map(|p| p.0).sum::<f64>() / n, pts.iter().map(|p| p.1).sum::<f64>() / n);
+    let (mt, mv) = (
+        pts.iter().map(|p| p.0).sum::<f64>() / n,
+        pts.iter().map(|p| p.1).sum::<f64>() / n,
+    );
     let cov: f64 = pts.iter().map(|p| (p.0 - mt) * (p.1 - mv)).sum();
     let var: f64 = pts.iter().map(|p| (p.0 - mt).powi(2)).sum();
     cov / var
@@ -241,12 +344,23 @@ fn rolling_floor(mu_r: f64, g: DVec3) -> crate::config::SceneConfig {
 pub fn rolling_friction(choice: EngineChoice) -> Result<Vec<Check>> {
     let (mu_r, v0) = (0.1, 0.1);
     let cfg = rolling_floor(mu_r, DVec3::new(0.0, 0.0, -G_FLOOR));
-    let mut eng = settled_ball(choice, &cfg, DVec3::new(v0, 0.0, 0.0), DVec3::new(0.0, v0 / 40.0, 0.0))?;
+    let mut eng = settled_ball(
+        choice,
+        &cfg,
+        DVec3::new(v0, 0.0, 0.0),
+        DVec3::new(0.0, v0 / 40.0, 0.0),
+    )?;
     // The ball stops after v0 / a = 140 s; fit the slope well inside that.
     let series = ball_series(&mut *eng, 100.0, 10)?;
     let expected = -5.0 / 7.0 * mu_r * G_FLOOR;
     // 2%: the lever arm is R minus the overlap, and the fit starts after the spring has settled.
-    Ok(vec![Check::new("rolling_friction", "deceleration (m/s^2)", expected, slope(&series, 10.0, 90.0), 0.02 * expected.abs())])
+    Ok(vec![Check::new(
+        "rolling_friction",
+        "deceleration (m/s^2)",
+        expected,
+        slope(&series, 10.0, 90.0),
+        0.02 * expected.abs(),
+    )])
 }
 
 /// physics.md 10.4: on an incline the ball stays put while tan(theta) <= mu_r, and rolls down
@@ -272,7 +386,13 @@ pub fn incline(choice: EngineChoice) -> Result<Vec<Check>> {
         let (mid, end) = (series[series.len() / 2], *series.last().expect("samples"));
         let creep = (end.2 - mid.2).length() / (end.0 - mid.0);
         let theory = hold.dt * G_FLOOR * sin_th / 0.4;
-        out.push(Check::new("incline", &format!("tan = 0.8 mu_r, dt/{refine}: creep speed / (dt g sin / 0.4)"), 1.0, creep / theory, 0.05));
+        out.push(Check::new(
+            "incline",
+            &format!("tan = 0.8 mu_r, dt/{refine}: creep speed / (dt g sin / 0.4)"),
+            1.0,
+            creep / theory,
+            0.05,
+        ));
     }
 
     let th = (1.5 * mu_r).atan();
@@ -280,7 +400,13 @@ pub fn incline(choice: EngineChoice) -> Result<Vec<Check>> {
     let mut eng = engine_for(choice, resolve(&roll)?)?;
     let series = ball_series(&mut *eng, 100.0, 10)?;
     let expected = 5.0 / 7.0 * G_FLOOR * (th.sin() - mu_r * th.cos());
-    out.push(Check::new("incline", "tan = 1.5 mu_r: acceleration down the slope (m/s^2)", expected, slope(&series, 20.0, 95.0), 0.03 * expected));
+    out.push(Check::new(
+        "incline",
+        "tan = 1.5 mu_r: acceleration down the slope (m/s^2)",
+        expected,
+        slope(&series, 20.0, 95.0),
+        0.03 * expected,
+    ));
     Ok(out)
 }
 
@@ -300,10 +426,25 @@ pub fn objectivity(choice: EngineChoice) -> Result<Vec<Check>> {
         // Force balance per sphere: k_n x = G m^2 d / s^3 (softened) - m omega^2 d / 2.
         let d = k * s / (k + g * m * m / s.powi(3) - m * omega * omega / 2.0);
         let w = DVec3::new(0.0, 0.0, omega);
-        let (ra, rb) = (DVec3::new(-d / 2.0, 0.0, 0.0), DVec3::new(d / 2.0, 0.0, 0.0));
+        let (ra, rb) = (
+            DVec3::new(-d / 2.0, 0.0, 0.0),
+            DVec3::new(d / 2.0, 0.0, 0.0),
+        );
         cfg.particles.list = Some(vec![
-            entry("large", ra.to_array(), w.cross(ra).to_array(), w.to_array(), false),
-            entry("large", rb.to_array(), w.cross(rb).to_array(), w.to_array(), false),
+            entry(
+                "large",
+                ra.to_array(),
+                w.cross(ra).to_array(),
+                w.to_array(),
+                false,
+            ),
+            entry(
+                "large",
+                rb.to_array(),
+                w.cross(rb).to_array(),
+                w.to_array(),
+                false,
+            ),
         ]);
         let mut eng = engine_for(choice, resolve(&cfg)?)?;
         let d0 = eng.diagnostics()?[0].clone();
@@ -320,7 +461,8 @@ pub fn objectivity(choice: EngineChoice) -> Result<Vec<Check>> {
         }
         let d1 = eng.diagnostics()?[0].clone();
         let p_scale = m * omega * d;
-        let dp = (DVec3::from_array(d1.momentum) - DVec3::from_array(d0.momentum)).length() / p_scale;
+        let dp =
+            (DVec3::from_array(d1.momentum) - DVec3::from_array(d0.momentum)).length() / p_scale;
         let l0 = DVec3::from_array(d0.angular_momentum);
         let dl = (DVec3::from_array(d1.angular_momentum) - l0).length() / l0.length();
         if d1.contacts != 1 {
@@ -329,10 +471,30 @@ pub fn objectivity(choice: EngineChoice) -> Result<Vec<Check>> {
         // Every response is zero in exact arithmetic. The predicted velocity differs from the
         // rigid rotation by O((omega dt)^2), which the tangential dashpot turns into a sideways
         // force of ~1e-9 of the net force; a law that is not objective gives O(100) here.
-        out.push(Check::at_most("objectivity", &format!("{model}: spin change / omega"), spin_err, 1e-9));
-        out.push(Check::at_most("objectivity", &format!("{model}: sideways / net force"), side_force, 1e-6));
-        out.push(Check::at_most("objectivity", &format!("{model}: momentum change / (m omega d)"), dp, 1e-12));
-        out.push(Check::at_most("objectivity", &format!("{model}: relative angular momentum change"), dl, 1e-10));
+        out.push(Check::at_most(
+            "objectivity",
+            &format!("{model}: spin change / omega"),
+            spin_err,
+            1e-9,
+        ));
+        out.push(Check::at_most(
+            "objectivity",
+            &format!("{model}: sideways / net force"),
+            side_force,
+            1e-6,
+        ));
+        out.push(Check::at_most(
+            "objectivity",
+            &format!("{model}: momentum change / (m omega d)"),
+            dp,
+            1e-12,
+        ));
+        out.push(Check::at_most(
+            "objectivity",
+            &format!("{model}: relative angular momentum change"),
+            dl,
+            1e-10,
+        ));
     }
     Ok(out)
 }
@@ -346,8 +508,20 @@ pub fn kepler(choice: EngineChoice) -> Result<Vec<Check>> {
     let r_apo = a * (1.0 + e);
     let v_apo = (gm * (1.0 - e) / r_apo).sqrt();
     cfg.particles.list = Some(vec![
-        entry("large", [-r_apo / 2.0, 0.0, 0.0], [0.0, -v_apo / 2.0, 0.0], [0.0; 3], false),
-        entry("large", [r_apo / 2.0, 0.0, 0.0], [0.0, v_apo / 2.0, 0.0], [0.0; 3], false),
+        entry(
+            "large",
+            [-r_apo / 2.0, 0.0, 0.0],
+            [0.0, -v_apo / 2.0, 0.0],
+            [0.0; 3],
+            false,
+        ),
+        entry(
+            "large",
+            [r_apo / 2.0, 0.0, 0.0],
+            [0.0, v_apo / 2.0, 0.0],
+            [0.0; 3],
+            false,
+        ),
     ]);
     let period = 2.0 * std::f64::consts::PI * (a.powi(3) / gm).sqrt();
     let orbits = 20;
@@ -381,14 +555,31 @@ pub fn kepler(choice: EngineChoice) -> Result<Vec<Check>> {
     if apo_times.len() < 2 {
         bail!("kepler: fewer than two apocentre passages seen");
     }
-    let measured_period = (apo_times[apo_times.len() - 1] - apo_times[0]) / (apo_times.len() - 1) as f64;
+    let measured_period =
+        (apo_times[apo_times.len() - 1] - apo_times[0]) / (apo_times.len() - 1) as f64;
     Ok(vec![
         // ~1000 steps per orbit: leapfrog's period error is O((dt/T)^2) ~ 1e-5.
-        Check::new("kepler", "period / analytic", 1.0, measured_period / period, 1e-3),
+        Check::new(
+            "kepler",
+            "period / analytic",
+            1.0,
+            measured_period / period,
+            1e-3,
+        ),
         Check::at_most("kepler", "relative angular momentum drift", l_err, 1e-12),
-        Check::at_most("kepler", "max relative energy error", first_orbit.max(last_orbit), 1e-3),
+        Check::at_most(
+            "kepler",
+            "max relative energy error",
+            first_orbit.max(last_orbit),
+            1e-3,
+        ),
         // Non-secular: the error in the last orbit is no larger than in the first (10% slack).
-        Check::at_most("kepler", "energy error last orbit / first orbit", last_orbit / first_orbit, 1.1),
+        Check::at_most(
+            "kepler",
+            "energy error last orbit / first orbit",
+            last_orbit / first_orbit,
+            1.1,
+        ),
     ])
 }
 
@@ -421,7 +612,13 @@ pub fn cold_collapse(choice: EngineChoice) -> Result<Vec<Check>> {
         (t_prev, r_prev) = (t, r);
     }
     // 5% (issue 2): 500 discrete bodies are not a smooth fluid.
-    Ok(vec![Check::new("cold_collapse", "time to halve the median radius / t_ff", 0.8183, t_half / t_ff, 0.05 * 0.8183)])
+    Ok(vec![Check::new(
+        "cold_collapse",
+        "time to halve the median radius / t_ff",
+        0.8183,
+        t_half / t_ff,
+        0.05 * 0.8183,
+    )])
 }
 
 /// physics.md 10.8: kinetic + gravitational + spring + dissipated energy stays constant through
@@ -445,9 +642,24 @@ pub fn energy_audit(choice: EngineChoice) -> Result<Vec<Check>> {
     }
     Ok(vec![
         // The collapse must really have happened: contacts formed and energy was dissipated.
-        Check::at_least("energy_audit", "contacts at the end", last.contacts as f64, 1000.0),
-        Check::at_least("energy_audit", "dissipated / abs(E_grav(0))", last.dissipated / scale, 0.05),
+        Check::at_least(
+            "energy_audit",
+            "contacts at the end",
+            last.contacts as f64,
+            1000.0,
+        ),
+        Check::at_least(
+            "energy_audit",
+            "dissipated / abs(E_grav(0))",
+            last.dissipated / scale,
+            0.05,
+        ),
         // Leapfrog's bounded error in a stiff contact system; a bug in any term shows as O(0.1).
-        Check::at_most("energy_audit", "max abs(E_total - E_total(0)) / abs(E_grav(0))", worst, 5e-3),
+        Check::at_most(
+            "energy_audit",
+            "max abs(E_total - E_total(0)) / abs(E_grav(0))",
+            worst,
+            5e-3,
+        ),
     ])
 }

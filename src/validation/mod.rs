@@ -23,15 +23,36 @@ pub struct Check {
 impl Check {
     pub fn new(case: &str, quantity: &str, expected: f64, measured: f64, tolerance: f64) -> Check {
         let pass = (measured - expected).abs() <= tolerance;
-        Check { case: case.into(), quantity: quantity.into(), expected, measured, tolerance, pass }
+        Check {
+            case: case.into(),
+            quantity: quantity.into(),
+            expected,
+            measured,
+            tolerance,
+            pass,
+        }
     }
     /// A floor: pass when measured >= limit (reported with the limit as expected, tolerance 0).
     pub fn at_least(case: &str, quantity: &str, measured: f64, limit: f64) -> Check {
-        Check { case: case.into(), quantity: quantity.into(), expected: limit, measured, tolerance: 0.0, pass: measured >= limit }
+        Check {
+            case: case.into(),
+            quantity: quantity.into(),
+            expected: limit,
+            measured,
+            tolerance: 0.0,
+            pass: measured >= limit,
+        }
     }
     /// A bound: pass when measured <= limit (reported with expected 0).
     pub fn at_most(case: &str, quantity: &str, measured: f64, limit: f64) -> Check {
-        Check { case: case.into(), quantity: quantity.into(), expected: 0.0, measured, tolerance: limit, pass: measured.is_finite() && measured <= limit }
+        Check {
+            case: case.into(),
+            quantity: quantity.into(),
+            expected: 0.0,
+            measured,
+            tolerance: limit,
+            pass: measured.is_finite() && measured <= limit,
+        }
     }
 }
 
@@ -54,7 +75,10 @@ pub fn all_cases() -> Vec<(&'static str, CaseFn)> {
 }
 
 pub fn run_case(name: &str, engine: EngineChoice) -> Result<Vec<Check>> {
-    let (_, f) = all_cases().into_iter().find(|(n, _)| *n == name).ok_or_else(|| anyhow!("no validation case named \"{name}\""))?;
+    let (_, f) = all_cases()
+        .into_iter()
+        .find(|(n, _)| *n == name)
+        .ok_or_else(|| anyhow!("no validation case named \"{name}\""))?;
     f(engine)
 }
 
@@ -68,11 +92,16 @@ pub(crate) fn base_config(name: &str) -> SceneConfig {
         "energy_audit" => include_str!("../../configs/validation/energy_audit.json"),
         other => panic!("no compiled-in validation config {other}"),
     };
-    parse_scene(text, &format!("configs/validation/{name}.json")).expect("shipped validation configs parse")
+    parse_scene(text, &format!("configs/validation/{name}.json"))
+        .expect("shipped validation configs parse")
 }
 
 pub(crate) fn resolve(cfg: &SceneConfig) -> Result<Scene> {
-    Ok(scene::resolve(cfg, std::path::Path::new("configs/validation"), "validation")?)
+    Ok(scene::resolve(
+        cfg,
+        std::path::Path::new("configs/validation"),
+        "validation",
+    )?)
 }
 
 pub(crate) fn engine_for(choice: EngineChoice, scene: Scene) -> Result<Box<dyn Engine>> {
@@ -80,8 +109,20 @@ pub(crate) fn engine_for(choice: EngineChoice, scene: Scene) -> Result<Box<dyn E
     Ok(engine::create_quiet(choice, e)?)
 }
 
-pub(crate) fn entry(species: &str, pos: [f64; 3], vel: [f64; 3], spin: [f64; 3], fixed: bool) -> ListEntry {
-    ListEntry { species: species.into(), pos, vel, spin, fixed }
+pub(crate) fn entry(
+    species: &str,
+    pos: [f64; 3],
+    vel: [f64; 3],
+    spin: [f64; 3],
+    fixed: bool,
+) -> ListEntry {
+    ListEntry {
+        species: species.into(),
+        pos,
+        vel,
+        spin,
+        fixed,
+    }
 }
 
 /// The validation table as Markdown.

@@ -52,7 +52,11 @@ fn body(c: &ContactInputs, i: usize) -> PairBody {
 }
 
 /// Partners of i that overlap it, sorted by id, kept up to the slot count; and how many there were.
-fn find_partners(c: &ContactInputs, i: usize, found: &mut [u32; MAX_CANDIDATES]) -> Result<(usize, usize), EngineError> {
+fn find_partners(
+    c: &ContactInputs,
+    i: usize,
+    found: &mut [u32; MAX_CANDIDATES],
+) -> Result<(usize, usize), EngineError> {
     let e = c.e;
     let k = e.scene_of[i] as usize;
     let mut kept = 0;
@@ -69,7 +73,12 @@ fn find_partners(c: &ContactInputs, i: usize, found: &mut [u32; MAX_CANDIDATES])
             if d2 == 0.0 {
                 let (a, b) = (i.min(j), i.max(j));
                 let (_, la) = e.locate(a);
-                return Err(EngineError::Coincident { scene: e.scenes[k].name.clone(), step: c.step, i: la, j: la + b - a });
+                return Err(EngineError::Coincident {
+                    scene: e.scenes[k].name.clone(),
+                    step: c.step,
+                    i: la,
+                    j: la + b - a,
+                });
             }
             if d2 < s * s {
                 total += 1;
@@ -85,7 +94,11 @@ fn find_partners(c: &ContactInputs, i: usize, found: &mut [u32; MAX_CANDIDATES])
 }
 
 /// Contacts of particle i: returns its force and torque sums and writes its new slots.
-pub fn particle_contacts(c: &ContactInputs, i: usize, slots: &mut [Slot]) -> Result<ParticleContacts, EngineError> {
+pub fn particle_contacts(
+    c: &ContactInputs,
+    i: usize,
+    slots: &mut [Slot],
+) -> Result<ParticleContacts, EngineError> {
     let e = c.e;
     let k = e.scene_of[i] as usize;
     let ms = e.max_slots;
@@ -107,7 +120,10 @@ pub fn particle_contacts(c: &ContactInputs, i: usize, slots: &mut [Slot]) -> Res
     for (slot, &j) in partners.iter().enumerate() {
         let j = j as usize;
         let (p, n) = if i < j { (i, j) } else { (j, i) };
-        let prev = old.iter().find(|s| s.partner == j as u32).map(|s| &s.history);
+        let prev = old
+            .iter()
+            .find(|s| s.partner == j as u32)
+            .map(|s| &s.history);
         let r = contact_pair(pc, c.pos[n] - c.pos[p], &body(c, p), &body(c, n), prev);
         if i == p {
             out.force += r.force_p;
@@ -118,18 +134,31 @@ pub fn particle_contacts(c: &ContactInputs, i: usize, slots: &mut [Slot]) -> Res
             out.torque += r.torque_n;
             out.spring_force -= r.spring_force_p;
         }
-        slots[slot] = Slot { partner: j as u32, history: r.history };
+        slots[slot] = Slot {
+            partner: j as u32,
+            history: r.history,
+        };
         out.released += 0.5 * r.released;
         let frac = r.overlap / e.radius[i].min(e.radius[j]);
         out.peak_overlap = out.peak_overlap.max(frac);
         if frac > DEEP_OVERLAP {
             let (_, lp) = e.locate(p);
-            return Err(EngineError::DeepOverlap { scene: e.scenes[k].name.clone(), step: c.step, i: lp, j: lp + n - p, fraction: frac });
+            return Err(EngineError::DeepOverlap {
+                scene: e.scenes[k].name.clone(),
+                step: c.step,
+                i: lp,
+                j: lp + n - p,
+                fraction: frac,
+            });
         }
     }
     // Contacts that ended take their history springs' energy with them.
-    for s in old.iter().filter(|s| s.partner != NO_PARTNER && !partners.contains(&s.partner)) {
-        out.released += 0.5 * history_energy(&pc.m, e.radius[i], e.radius[s.partner as usize], &s.history);
+    for s in old
+        .iter()
+        .filter(|s| s.partner != NO_PARTNER && !partners.contains(&s.partner))
+    {
+        out.released +=
+            0.5 * history_energy(&pc.m, e.radius[i], e.radius[s.partner as usize], &s.history);
     }
     Ok(out)
 }

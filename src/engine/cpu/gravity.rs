@@ -7,7 +7,9 @@ use glam::DVec3;
 /// Gravitational acceleration of particle i, j in increasing order.
 pub fn acceleration(e: &Ensemble, pos: &[DVec3], i: usize) -> DVec3 {
     let k = e.scene_of[i] as usize;
-    let Some(g) = e.scenes[k].gravity else { return DVec3::ZERO };
+    let Some(g) = e.scenes[k].gravity else {
+        return DVec3::ZERO;
+    };
     let ri = pos[i];
     let si = e.radius[i];
     let mut a = DVec3::ZERO;

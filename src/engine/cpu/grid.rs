@@ -80,7 +80,14 @@ pub fn neighbour_cells(e: &Ensemble, k: usize, x: DVec3) -> [u32; 27] {
     for dx in [GRID_DIM - 1, 0, 1] {
         for dy in [GRID_DIM - 1, 0, 1] {
             for dz in [GRID_DIM - 1, 0, 1] {
-                out[n] = e.cell_id(k, [(c[0] + dx) % GRID_DIM, (c[1] + dy) % GRID_DIM, (c[2] + dz) % GRID_DIM]);
+                out[n] = e.cell_id(
+                    k,
+                    [
+                        (c[0] + dx) % GRID_DIM,
+                        (c[1] + dy) % GRID_DIM,
+                        (c[2] + dz) % GRID_DIM,
+                    ],
+                );
                 n += 1;
             }
         }

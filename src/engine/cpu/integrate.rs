@@ -16,7 +16,12 @@ pub struct Predicted {
 impl Predicted {
     pub fn new(n: usize) -> Self {
         let z = vec![DVec3::ZERO; n];
-        Predicted { vel_half: z.clone(), spin_half: z.clone(), vel_pred: z.clone(), spin_pred: z }
+        Predicted {
+            vel_half: z.clone(),
+            spin_half: z.clone(),
+            vel_pred: z.clone(),
+            spin_pred: z,
+        }
     }
     /// Before the first force evaluation the "predicted" state is the initial one.
     pub fn at_rest_of(&mut self, st: &EngineState) {
@@ -58,7 +63,11 @@ pub fn kick(e: &Ensemble, st: &mut EngineState, p: &Predicted) {
 /// this step and the first of the next; together they change the kinetic energy by exactly
 /// F . v_{n+1} dt. So the non-conservative forces' work charged on v_{n+1}, less what the
 /// history springs stored, closes the energy audit up to the integrator's bounded error.
-pub fn charge_dissipation(e: &Ensemble, st: &mut EngineState, sums: &[Result<super::contacts::ParticleContacts, crate::engine::EngineError>]) {
+pub fn charge_dissipation(
+    e: &Ensemble,
+    st: &mut EngineState,
+    sums: &[Result<super::contacts::ParticleContacts, crate::engine::EngineError>],
+) {
     for (i, r) in sums.iter().enumerate() {
         if let Ok(c) = r {
             let work = (c.force - c.spring_force).dot(st.vel[i]) + c.torque.dot(st.spin[i]);

@@ -40,7 +40,10 @@ impl CpuEngine {
 
     fn with_state(e: Ensemble, st: EngineState) -> Self {
         let n = e.len();
-        let threads = std::thread::available_parallelism().map(|t| t.get()).unwrap_or(1).min(16);
+        let threads = std::thread::available_parallelism()
+            .map(|t| t.get())
+            .unwrap_or(1)
+            .min(16);
         CpuEngine {
             grid: Grid::new(&e),
             pred: Predicted::new(n),
@@ -66,7 +69,9 @@ impl CpuEngine {
         grid::bin(e, &self.st.pos, &mut self.grid);
 
         let pos = &self.st.pos;
-        par_items(self.threads, &mut self.grav, 1, |i, a| a[0] = gravity::acceleration(e, pos, i));
+        par_items(self.threads, &mut self.grav, 1, |i, a| {
+            a[0] = gravity::acceleration(e, pos, i)
+        });
 
         let inputs = ContactInputs {
             e,
@@ -82,9 +87,15 @@ impl CpuEngine {
         let mut sums: Vec<Result<ParticleContacts, EngineError>> = std::mem::take(&mut self.sums);
         sums.clear();
         sums.resize_with(e.len(), || Ok(ParticleContacts::default()));
-        par_pairs(self.threads, &mut self.new_slots, ms, &mut sums, |i, slots, out| {
-            *out = particle_contacts(&inputs, i, slots);
-        });
+        par_pairs(
+            self.threads,
+            &mut self.new_slots,
+            ms,
+            &mut sums,
+            |i, slots, out| {
+                *out = particle_contacts(&inputs, i, slots);
+            },
+        );
 
         let mut first_error = None;
         for (i, r) in sums.iter().enumerate() {
@@ -92,7 +103,11 @@ impl CpuEngine {
                 Ok(c) => {
                     let free = e.inv_mass[i] > 0.0;
                     let ext = e.scenes[e.scene_of[i] as usize].external_acceleration;
-                    self.st.acc[i] = if free { c.force * e.inv_mass[i] + self.grav[i] + ext } else { DVec3::ZERO };
+                    self.st.acc[i] = if free {
+                        c.force * e.inv_mass[i] + self.grav[i] + ext
+                    } else {
+                        DVec3::ZERO
+                    };
                     self.st.spin_acc[i] = c.torque * e.inv_inertia[i];
                     self.st.peak_overlap[i] = self.st.peak_overlap[i].max(c.peak_overlap);
                     if c.overflow > 0 {
@@ -120,12 +135,20 @@ impl CpuEngine {
     }
 
     fn check_finite(&self) -> Result<(), EngineError> {
-        let bad = (0..self.e.len()).find(|&i| !(self.st.pos[i].is_finite() && self.st.vel[i].is_finite() && self.st.spin[i].is_finite()));
+        let bad = (0..self.e.len()).find(|&i| {
+            !(self.st.pos[i].is_finite()
+                && self.st.vel[i].is_finite()
+                && self.st.spin[i].is_finite())
+        });
         match bad {
             None => Ok(()),
             Some(i) => {
                 let (k, local) = self.e.locate(i);
-                Err(EngineError::NonFinite { scene: self.e.scenes[k].name.clone(), step: self.st.step, particle: local })
+                Err(EngineError::NonFinite {
+                    scene: self.e.scenes[k].name.clone(),
+                    step: self.st.step,
+                    particle: local,
+                })
             }
         }
     }
@@ -139,7 +162,13 @@ fn par_items<A: Send>(threads: usize, a: &mut [A], per: usize, f: impl Fn(usize,
 }
 
 /// Like `par_items`, with one result slot per item as well.
-fn par_pairs<A: Send, R: Send>(threads: usize, a: &mut [A], per: usize, r: &mut [R], f: impl Fn(usize, &mut [A], &mut R) + Sync) {
+fn par_pairs<A: Send, R: Send>(
+    threads: usize,
+    a: &mut [A],
+    per: usize,
+    r: &mut [R],
+    f: impl Fn(usize, &mut [A], &mut R) + Sync,
+) {
     let n = r.len();
     if threads <= 1 || n < 2 {
         for (i, (ai, ri)) in a.chunks_mut(per).zip(r.iter_mut()).enumerate() {
@@ -149,7 +178,11 @@ fn par_pairs<A: Send, R: Send>(threads: usize, a: &mut [A], per: usize, r: &mut 
     }
     let block = n.div_ceil(threads);
     std::thread::scope(|s| {
-        for (b, (ab, rb)) in a.chunks_mut(block * per).zip(r.chunks_mut(block)).enumerate() {
+        for (b, (ab, rb)) in a
+            .chunks_mut(block * per)
+            .zip(r.chunks_mut(block))
+            .enumerate()
+        {
             let f = &f;
             s.spawn(move || {
                 for (k, (ai, ri)) in ab.chunks_mut(per).zip(rb.iter_mut()).enumerate() {

@@ -20,7 +20,10 @@ pub fn is_software(info: &wgpu::AdapterInfo) -> bool {
 
 /// One line per adapter for `rubblepile info`.
 pub fn describe(info: &wgpu::AdapterInfo) -> String {
-    format!("{} ({:?}, {:?}, driver {} {})", info.name, info.backend, info.device_type, info.driver, info.driver_info)
+    format!(
+        "{} ({:?}, {:?}, driver {} {})",
+        info.name, info.backend, info.device_type, info.driver, info.driver_info
+    )
 }
 
 /// All adapters wgpu can see.
@@ -48,7 +51,9 @@ pub fn choose_adapter(policy: AdapterPolicy) -> Result<wgpu::Adapter, String> {
         });
     match pick {
         Some(a) => Ok(a.clone()),
-        None if policy == AdapterPolicy::HardwareOnly => Err("no hardware GPU adapter with SHADER_F64 found".into()),
+        None if policy == AdapterPolicy::HardwareOnly => {
+            Err("no hardware GPU adapter with SHADER_F64 found".into())
+        }
         None => Err("no adapter has SHADER_F64, which the engine needs for positions".into()),
     }
 }
@@ -72,10 +77,21 @@ pub fn info_report() -> String {
             l.max_compute_invocations_per_workgroup
         );
     }
-    for (label, policy) in [("--engine gpu", AdapterPolicy::Any), ("--engine auto", AdapterPolicy::HardwareOnly)] {
+    for (label, policy) in [
+        ("--engine gpu", AdapterPolicy::Any),
+        ("--engine auto", AdapterPolicy::HardwareOnly),
+    ] {
         let _ = match choose_adapter(policy) {
             Ok(a) => writeln!(o, "{label}: {}", describe(&a.get_info())),
-            Err(why) => writeln!(o, "{label}: {why}{}", if policy == AdapterPolicy::HardwareOnly { "; runs the CPU engine" } else { "" }),
+            Err(why) => writeln!(
+                o,
+                "{label}: {why}{}",
+                if policy == AdapterPolicy::HardwareOnly {
+                    "; runs the CPU engine"
+                } else {
+                    ""
+                }
+            ),
         };
     }
     o

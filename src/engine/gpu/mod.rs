@@ -1,49 +1,405 @@
-//! The GPU engine (wgpu + WGSL). Adapter discovery lives in `context`.
+//! The GPU engine: the whole step in WGSL through wgpu. The host records many steps into one
+//! compute pass, reads back only when asked (samples, snapshots, checkpoints), and checks the
+//! fault words the kernels raise (slot overflow, coincident or deeply overlapping particles,
+//! non-finite state) after every advance.
 
+pub mod buffers;
 pub mod context;
+pub mod kernels;
+pub mod layout;
+pub mod shaders;
 
 use super::{Engine, EngineError, EngineState, Ensemble};
+use buffers::Buffers;
 use glam::DVec3;
+use kernels::Kernels;
 
 pub use context::AdapterPolicy;
 
-/// Placeholder until the WGSL step lands (issue 3): construction fails with a clear message, so
-/// `--engine auto` falls back to the CPU engine and `--engine gpu` says what is missing.
+/// Precision of forces, torques and contact histories on the GPU. Positions, velocities, spins,
+/// accelerations and accumulated dissipation are always f64: at 800 m an f32 position has a
+/// 6e-5 m ulp, and `x += v dt` in f32 drifts by a contact overlap within one P16 run
+/// (../shared/performance.md). f64 is exact for add/mul/div/sqrt on every adapter we target;
+/// transcendentals (only the twist rotation's cos/sin) run in f32.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Precision {
+    F32,
+    F64,
+}
+
+/// Steps recorded into one command buffer; bounds its size, not the work per submit.
+const STEPS_PER_SUBMIT: u64 = 256;
+
 pub struct GpuEngine {
     e: Ensemble,
+    device: wgpu::Device,
+    queue: wgpu::Queue,
+    b: Buffers,
+    k: Kernels,
+    precision: Precision,
+    step: u64,
+    label: String,
+    uses_gravity: bool,
+    uses_contacts: bool,
+}
+
+/// What the grid kernels produced, for the integer equality tests.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GridReadback {
+    pub cell_of: Vec<u32>,
+    pub counts: Vec<u32>,
+    pub starts: Vec<u32>,
+    pub sorted: Vec<u32>,
+}
+
+fn gpu_err(e: impl std::fmt::Display) -> EngineError {
+    EngineError::Gpu(e.to_string())
 }
 
 impl GpuEngine {
+    /// The default precision: f64 forces, so the GPU is held to the same validation tolerances
+    /// as the CPU reference; see docs/PERFORMANCE.md for what f32 costs and saves.
     pub fn new(e: Ensemble, policy: AdapterPolicy) -> Result<Self, EngineError> {
+        Self::with_precision(e, policy, Precision::F64)
+    }
+
+    pub fn with_precision(
+        e: Ensemble,
+        policy: AdapterPolicy,
+        precision: Precision,
+    ) -> Result<Self, EngineError> {
+        if e.len() >= 1 << 24 {
+            return Err(EngineError::Gpu(
+                "more than 16.7 million particles: slot partner ids would not be exact in f32"
+                    .into(),
+            ));
+        }
         let adapter = context::choose_adapter(policy).map_err(EngineError::Gpu)?;
-        let _ = (&e, adapter);
-        Err(EngineError::Gpu("the GPU step is not implemented in this build yet; use --engine cpu".into()))
+        let info = adapter.get_info();
+        let mut limits = wgpu::Limits::default();
+        limits.max_storage_buffers_per_shader_stage = 16;
+        limits.max_storage_buffer_binding_size = adapter.limits().max_storage_buffer_binding_size;
+        limits.max_buffer_size = adapter.limits().max_buffer_size;
+        let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
+            label: Some("rubblepile"),
+            required_features: wgpu::Features::SHADER_F64,
+            required_limits: limits,
+            experimental_features: wgpu::ExperimentalFeatures::disabled(),
+            memory_hints: wgpu::MemoryHints::Performance,
+            trace: wgpu::Trace::Off,
+        }))
+        .map_err(|err| EngineError::Gpu(format!("cannot open {} ({err})", info.name)))?;
+        let b = Buffers::new(&device, &e, precision);
+        let k = Kernels::new(&device, &e, &b, precision);
+        let uses_gravity = e.scenes.iter().any(|s| s.gravity.is_some());
+        let uses_contacts = e.scenes.iter().any(|s| s.material.is_some());
+        let label = format!("gpu ({precision:?} forces) on {}", context::describe(&info));
+        let mut eng = GpuEngine {
+            e,
+            device,
+            queue,
+            b,
+            k,
+            precision,
+            step: 0,
+            label,
+            uses_gravity,
+            uses_contacts,
+        };
+        let st = eng.e.initial_state();
+        eng.start_from(&st, true)?;
+        Ok(eng)
+    }
+
+    pub fn precision(&self) -> Precision {
+        self.precision
+    }
+
+    /// Upload a state; with `evaluate`, compute its forces first (a dry run: histories dropped).
+    fn start_from(&mut self, st: &EngineState, evaluate: bool) -> Result<(), EngineError> {
+        self.b.upload(&self.queue, &self.e, self.precision, st);
+        self.step = st.step;
+        if evaluate {
+            self.b
+                .upload_prediction_at_rest(&self.queue, self.precision, st);
+            let mut enc = self.device.create_command_encoder(&Default::default());
+            {
+                let mut pass = enc.begin_compute_pass(&Default::default());
+                self.record_forces(&mut pass);
+                self.k.initial_accelerations.dispatch(&mut pass, 0);
+            }
+            self.queue.submit([enc.finish()]);
+            self.check_faults()?;
+        }
+        Ok(())
+    }
+
+    /// Grid, gravity and contacts at the current positions and predicted velocities.
+    fn record_forces(&self, pass: &mut wgpu::ComputePass<'_>) {
+        if self.uses_contacts {
+            self.k.cell_ids.dispatch(pass, 0);
+            self.k.prefix_sum.dispatch(pass, 0);
+            self.k.scatter.dispatch(pass, 0);
+        }
+        if self.uses_gravity {
+            self.k.gravity.dispatch(pass, 0);
+        }
+        if self.uses_contacts {
+            self.k.contacts.dispatch(pass, (self.step % 2) as usize);
+        }
+    }
+
+    /// Dispatches per step, for the bench.
+    pub fn dispatches_per_step(&self) -> usize {
+        2 + if self.uses_contacts { 4 } else { 0 } + usize::from(self.uses_gravity)
+    }
+
+    /// Copy buffers into the staging buffer and read them back.
+    fn read(&self, what: &[(&wgpu::Buffer, u64)]) -> Result<Vec<Vec<u8>>, EngineError> {
+        let total: u64 = what.iter().map(|(_, n)| n).sum();
+        let temp;
+        let staging = if total <= self.b.staging.size() {
+            &self.b.staging
+        } else {
+            temp = self.device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("staging (large)"),
+                size: total,
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            });
+            &temp
+        };
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        let mut off = 0;
+        for (buf, n) in what {
+            enc.copy_buffer_to_buffer(buf, 0, staging, off, *n);
+            off += n;
+        }
+        self.queue.submit([enc.finish()]);
+        let slice = staging.slice(0..total);
+        let (tx, rx) = futures_intrusive::channel::shared::oneshot_channel();
+        slice.map_async(wgpu::MapMode::Read, move |r| {
+            let _ = tx.send(r);
+        });
+        self.device
+            .poll(wgpu::PollType::wait_indefinitely())
+            .map_err(gpu_err)?;
+        pollster::block_on(rx.receive())
+            .ok_or_else(|| EngineError::Gpu("readback channel closed".into()))?
+            .map_err(gpu_err)?;
+        let data = slice.get_mapped_range().map_err(gpu_err)?;
+        let mut out = Vec::with_capacity(what.len());
+        let mut off = 0usize;
+        for (_, n) in what {
+            out.push(data[off..off + *n as usize].to_vec());
+            off += *n as usize;
+        }
+        drop(data);
+        staging.unmap();
+        Ok(out)
+    }
+
+    /// Turn raised fault words into the error for the lowest particle id of the first kind found.
+    fn check_faults(&mut self) -> Result<(), EngineError> {
+        use layout::*;
+        let words = self
+            .read(&[(&self.b.status, (STATUS_WORDS * 4) as u64)])?
+            .remove(0);
+        let w: Vec<u32> = words
+            .chunks_exact(4)
+            .map(|c| u32::from_le_bytes(c.try_into().expect("4 bytes")))
+            .collect();
+        let raised = |code: usize| w[4 * code] > 0;
+        let at = |code: usize| {
+            (
+                w[4 * code + 1] as usize,
+                w[4 * code + 2] as u64,
+                w[4 * code + 3] as usize,
+            )
+        };
+        for code in [
+            FAULT_NON_FINITE,
+            FAULT_COINCIDENT,
+            FAULT_DEEP_OVERLAP,
+            FAULT_OVERFLOW,
+        ] {
+            if !raised(code) {
+                continue;
+            }
+            let (i, step, other) = at(code);
+            let (k, local) = self.e.locate(i);
+            let scene = self.e.scenes[k].name.clone();
+            self.queue
+                .write_buffer(&self.b.status, 0, &buffers::status_reset());
+            return Err(match code {
+                FAULT_NON_FINITE => EngineError::NonFinite {
+                    scene,
+                    step,
+                    particle: local,
+                },
+                FAULT_COINCIDENT => EngineError::Coincident {
+                    scene,
+                    step,
+                    i: local,
+                    j: local + other - i,
+                },
+                FAULT_DEEP_OVERLAP => {
+                    let st = self.state()?;
+                    let d = st.pos[i].distance(st.pos[other]);
+                    let fraction = (self.e.radius[i] + self.e.radius[other] - d)
+                        / self.e.radius[i].min(self.e.radius[other]);
+                    EngineError::DeepOverlap {
+                        scene,
+                        step,
+                        i: local,
+                        j: local + other - i,
+                        fraction,
+                    }
+                }
+                _ => EngineError::SlotOverflow {
+                    scene,
+                    step,
+                    particle: local,
+                    contacts: other,
+                    slots: self.e.max_slots,
+                },
+            });
+        }
+        Ok(())
+    }
+
+    /// Run only the binning stages at the current positions and read every stage's output.
+    pub fn bin_for_test(&mut self) -> Result<GridReadback, EngineError> {
+        let n = self.e.len() as u64;
+        let cells = self.e.total_cells() as u64;
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.k.cell_ids.dispatch(&mut pass, 0);
+        }
+        self.queue.submit([enc.finish()]);
+        let counts = self.read(&[(&self.b.counts, cells * 4)])?.remove(0);
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.k.prefix_sum.dispatch(&mut pass, 0);
+            self.k.scatter.dispatch(&mut pass, 0);
+        }
+        self.queue.submit([enc.finish()]);
+        let r = self.read(&[
+            (&self.b.cell_of, n * 4),
+            (&self.b.starts, (cells + 1) * 4),
+            (&self.b.sorted, n * 4),
+        ])?;
+        let words = |b: &[u8]| {
+            b.chunks_exact(4)
+                .map(|c| u32::from_le_bytes(c.try_into().expect("4 bytes")))
+                .collect::<Vec<u32>>()
+        };
+        Ok(GridReadback {
+            cell_of: words(&r[0]),
+            counts: words(&counts),
+            starts: words(&r[1]),
+            sorted: words(&r[2]),
+        })
     }
 }
 
 impl Engine for GpuEngine {
     fn label(&self) -> String {
-        "gpu".into()
+        self.label.clone()
     }
     fn ensemble(&self) -> &Ensemble {
         &self.e
     }
     fn step_count(&self) -> u64 {
-        0
+        self.step
     }
-    fn advance(&mut self, _steps: u64) -> Result<(), EngineError> {
-        unreachable!("GpuEngine cannot be constructed yet")
+
+    fn advance(&mut self, steps: u64) -> Result<(), EngineError> {
+        let mut done = 0;
+        while done < steps {
+            let chunk = (steps - done).min(STEPS_PER_SUBMIT);
+            let mut enc = self.device.create_command_encoder(&Default::default());
+            {
+                let mut pass = enc.begin_compute_pass(&Default::default());
+                for _ in 0..chunk {
+                    self.k.kick_drift.dispatch(&mut pass, 0);
+                    self.record_forces(&mut pass);
+                    self.k.kick.dispatch(&mut pass, 0);
+                    self.step += 1;
+                }
+            }
+            self.queue.submit([enc.finish()]);
+            done += chunk;
+        }
+        self.check_faults()
     }
+
     fn state(&mut self) -> Result<EngineState, EngineError> {
-        unreachable!("GpuEngine cannot be constructed yet")
+        let n = self.e.len() as u64;
+        let b = &self.b;
+        let slots_bytes = b.slots[0].size();
+        let r = self.read(&[
+            (&b.pos, n * 32),
+            (&b.vel, n * 32),
+            (&b.spin, n * 32),
+            (&b.acc, 2 * n * 32),
+            (&b.slots[(self.step % 2) as usize], slots_bytes),
+            (&b.dissipated, n * 8),
+            (&b.peak, n * 4),
+            (&b.overflow, n * 4),
+        ])?;
+        let acc = buffers::decode_vec4s(&r[3]);
+        let mut slots = buffers::decode_slots(self.precision, &r[4]);
+        slots.truncate(self.e.len() * self.e.max_slots);
+        Ok(EngineState {
+            step: self.step,
+            pos: buffers::decode_vec4s(&r[0]),
+            vel: buffers::decode_vec4s(&r[1]),
+            spin: buffers::decode_vec4s(&r[2]),
+            acc: acc.iter().step_by(2).copied().collect(),
+            spin_acc: acc.iter().skip(1).step_by(2).copied().collect(),
+            slots,
+            dissipated: r[5]
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+                .collect(),
+            peak_overlap: r[6]
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")) as f64)
+                .collect(),
+            overflow: r[7]
+                .chunks_exact(4)
+                .map(|c| u32::from_le_bytes(c.try_into().expect("4 bytes")))
+                .collect(),
+        })
     }
-    fn set_state(&mut self, _state: &EngineState) -> Result<(), EngineError> {
-        unreachable!("GpuEngine cannot be constructed yet")
+
+    fn set_state(&mut self, state: &EngineState) -> Result<(), EngineError> {
+        state.check_shape(&self.e)?;
+        self.start_from(state, false)
     }
-    fn set_velocities(&mut self, _vel: &[DVec3]) -> Result<(), EngineError> {
-        unreachable!("GpuEngine cannot be constructed yet")
+
+    fn set_velocities(&mut self, vel: &[DVec3]) -> Result<(), EngineError> {
+        let v: Vec<DVec3> = vel
+            .iter()
+            .enumerate()
+            .map(|(i, v)| {
+                if self.e.inv_mass[i] > 0.0 {
+                    *v
+                } else {
+                    DVec3::ZERO
+                }
+            })
+            .collect();
+        self.queue.write_buffer(&self.b.vel, 0, &buffers::vec4s(&v));
+        Ok(())
     }
+
     fn reset_peaks(&mut self) -> Result<(), EngineError> {
-        unreachable!("GpuEngine cannot be constructed yet")
+        self.queue
+            .write_buffer(&self.b.peak, 0, &vec![0u8; self.e.len() * 4]);
+        Ok(())
     }
 }

@@ -1,0 +1,73 @@
+// common.wgsl: the prelude every kernel is composed with. Mirrors src/engine/gpu/layout.rs.
+
+// Precision of forces, torques and histories. The host composes the shaders with this line as is
+// (fast mode) or with f64 (reference mode); positions, velocities and spins are always f64.
+alias real = f32;
+alias vr = vec3<real>;
+
+// Per-scene f64 parameters: scene_f[SCENE_F_STRIDE * k + index].
+const SCENE_F_STRIDE: u32 = 16u;
+const SF_KN: u32 = 0u;
+const SF_KT: u32 = 1u;
+const SF_CN_FACTOR: u32 = 2u;
+const SF_CT_FACTOR: u32 = 3u;
+const SF_MU_S: u32 = 4u;
+const SF_MU_R: u32 = 5u;
+const SF_MU_T: u32 = 6u;
+const SF_BETA: u32 = 7u;
+const SF_G: u32 = 8u;
+const SF_INV_CELL: u32 = 9u;
+const SF_EXT_X: u32 = 10u;
+const SF_EXT_Y: u32 = 11u;
+const SF_EXT_Z: u32 = 12u;
+const SF_DT: u32 = 13u;
+
+// Per-scene u32 parameters: scene_u[SCENE_U_STRIDE * k + index].
+const SCENE_U_STRIDE: u32 = 4u;
+const SU_START: u32 = 0u;
+const SU_END: u32 = 1u;
+const SU_FLAGS: u32 = 2u;
+
+const FLAG_GRAVITY: u32 = 1u;
+const FLAG_CONTACTS: u32 = 2u;
+const FLAG_TANGENTIAL: u32 = 4u;
+const FLAG_ROLLING: u32 = 8u;
+const FLAG_ROLLING_SPRING: u32 = 16u;
+
+// Grid: GRID_DIM cells per axis per scene, wrapped; see src/engine/layout.rs.
+const GRID_DIM: u32 = 16u;
+const CELLS_PER_SCENE: u32 = 4096u;
+const CELL_OFFSET: f64 = 1048576.0;
+
+// Contact slots: SLOT_VEC4 vec4<real> per slot, max_slots per particle.
+//   [0] = (S.xyz, bitcast partner id)   [1] = (n_old.xyz, theta_t)   [2] = (theta_r.xyz, 0)
+const SLOT_VEC4: u32 = 3u;
+const NO_PARTNER: u32 = 0xffffffffu;
+// Candidates a particle can hold while searching; slots per particle are at most this.
+const MAX_CANDIDATES: u32 = 64u;
+
+// Per-particle contact output: CONTACT_VEC4 vec4<real> per particle.
+//   [0] = (force.xyz, released energy)  [1] = (torque.xyz, 0)  [2] = (spring force.xyz, 0)
+const CONTACT_VEC4: u32 = 3u;
+
+// Status words (atomic u32): for each fault code c, [4c] = count, [4c+1] = lowest particle id,
+// [4c+2] = first step (atomicMin), [4c+3] = its partner (written racily, advisory).
+const FAULT_COINCIDENT: u32 = 0u;
+const FAULT_OVERFLOW: u32 = 1u;
+const FAULT_DEEP_OVERLAP: u32 = 2u;
+const FAULT_NON_FINITE: u32 = 3u;
+const STATUS_WORDS: u32 = 16u;
+
+const DEEP_OVERLAP: f64 = 0.5;
+
+fn cell_coord(x: f64, inv_cell: f64) -> u32 {
+    return u32(i32(x * inv_cell + CELL_OFFSET)) % GRID_DIM;
+}
+
+fn cell_id(scene: u32, c: vec3<u32>) -> u32 {
+    return scene * CELLS_PER_SCENE + (c.x * GRID_DIM + c.y) * GRID_DIM + c.z;
+}
+
+fn to_real3(v: vec3<f64>) -> vr {
+    return vr(v);
+}

@@ -1,0 +1,71 @@
+// gravity.wgsl: tiled direct-sum self-gravity within each scene (CPU twin:
+// src/engine/cpu/gravity.rs). a_i = G sum_j m_j (r_j - r_i) / max(d, s_i + s_j)^3, j in
+// increasing order, so the sum does not depend on scheduling. A workgroup walks the union of its
+// particles' scene ranges in tiles held in workgroup memory; each thread skips partners outside
+// its own scene, so a scene gets the same bits alone or in an ensemble.
+
+@group(0) @binding(0) var<storage, read> pos: array<vec4<f64>>;
+@group(0) @binding(1) var<storage, read> body: array<vec4<f64>>;
+@group(0) @binding(2) var<storage, read> body_scene: array<u32>;
+@group(0) @binding(3) var<storage, read> scene_u: array<u32>;
+@group(0) @binding(4) var<storage, read> scene_f: array<f64>;
+@group(0) @binding(5) var<storage, read_write> grav: array<vec4<real>>;
+
+override WG: u32 = 64u;
+
+var<workgroup> tile_pos: array<vec4<f64>, WG>;
+var<workgroup> tile_body: array<vec2<f64>, WG>;
+var<workgroup> range_lo: u32;
+var<workgroup> range_hi: u32;
+
+@compute @workgroup_size(WG)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32,
+        @builtin(workgroup_id) wid: vec3<u32>) {
+    let n = arrayLength(&body_scene);
+    let i = gid.x;
+    if (lid == 0u) {
+        let first = wid.x * WG;
+        let last = min(first + WG, n) - 1u;
+        range_lo = scene_u[SCENE_U_STRIDE * body_scene[first] + SU_START];
+        range_hi = scene_u[SCENE_U_STRIDE * body_scene[last] + SU_END];
+    }
+    let lo = workgroupUniformLoad(&range_lo);
+    let hi = workgroupUniformLoad(&range_hi);
+
+    let live = i < n;
+    var k = 0u;
+    var my_lo = 0u;
+    var my_hi = 0u;
+    var ri = vec3<f64>(0.0);
+    var si = real(0.0);
+    if (live) {
+        k = body_scene[i];
+        my_lo = scene_u[SCENE_U_STRIDE * k + SU_START];
+        my_hi = scene_u[SCENE_U_STRIDE * k + SU_END];
+        ri = pos[i].xyz;
+        si = real(body[i].x);
+    }
+    var a = vr(0.0);
+    for (var base = lo; base < hi; base += WG) {
+        let j = base + lid;
+        if (j < hi) {
+            tile_pos[lid] = pos[j];
+            tile_body[lid] = vec2<f64>(body[j].x, body[j].w);
+        }
+        workgroupBarrier();
+        let m = min(WG, hi - base);
+        for (var t = 0u; t < m; t++) {
+            let jj = base + t;
+            if (jj >= my_lo && jj < my_hi && jj != i) {
+                let rho = vr(tile_pos[t].xyz - ri);
+                let d = max(length(rho), si + real(tile_body[t].x));
+                a += rho * (real(tile_body[t].y) / (d * d * d));
+            }
+        }
+        workgroupBarrier();
+    }
+    if (live) {
+        let g = real(scene_f[SCENE_F_STRIDE * k + SF_G]);
+        grav[i] = vec4<real>(a * g, 0.0);
+    }
+}

@@ -1,0 +1,108 @@
+// integrate.wgsl: leapfrog kick-drift-kick with predicted velocities (CPU twin:
+// src/engine/cpu/integrate.rs). State is f64; what the force kernels read is converted to `real`.
+
+@group(0) @binding(0) var<storage, read_write> pos: array<vec4<f64>>;
+@group(0) @binding(1) var<storage, read_write> vel: array<vec4<f64>>;
+@group(0) @binding(2) var<storage, read_write> spin: array<vec4<f64>>;
+@group(0) @binding(3) var<storage, read_write> acc: array<vec4<f64>>;      // (acc, spin_acc) per particle
+@group(0) @binding(4) var<storage, read_write> half_step: array<vec4<f64>>; // (vel_half, spin_half)
+@group(0) @binding(5) var<storage, read_write> pred: array<vec4<real>>;     // (vel_pred, spin_pred, spin_half)
+@group(0) @binding(6) var<storage, read> body: array<vec4<f64>>;
+@group(0) @binding(7) var<storage, read> body_scene: array<u32>;
+@group(0) @binding(8) var<storage, read> scene_f: array<f64>;
+@group(0) @binding(9) var<storage, read> grav: array<vec4<real>>;
+@group(0) @binding(10) var<storage, read> contact_out: array<vec4<real>>;
+@group(0) @binding(11) var<storage, read_write> dissipated: array<f64>;
+@group(0) @binding(12) var<storage, read_write> status: array<atomic<u32>>;
+@group(0) @binding(13) var<storage, read_write> clock: array<u32>;
+
+override WG: u32 = 64u;
+
+fn dt_of(k: u32) -> f64 {
+    return scene_f[SCENE_F_STRIDE * k + SF_DT];
+}
+
+@compute @workgroup_size(WG)
+fn kick_drift(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i == 0u) {
+        // The step being computed; the later kernels of this step read it for fault reports.
+        clock[0] = clock[0] + 1u;
+    }
+    if (i >= arrayLength(&body_scene) || body[i].y == 0.0) {
+        return;
+    }
+    let dt = dt_of(body_scene[i]);
+    let h = 0.5 * dt;
+    let a = acc[2u * i].xyz;
+    let wdot = acc[2u * i + 1u].xyz;
+    let vh = vel[i].xyz + h * a;
+    let wh = spin[i].xyz + h * wdot;
+    pos[i] = vec4<f64>(pos[i].xyz + dt * vh, 0.0);
+    half_step[2u * i] = vec4<f64>(vh, 0.0);
+    half_step[2u * i + 1u] = vec4<f64>(wh, 0.0);
+    pred[3u * i] = vec4<real>(vr(vh + h * a), 0.0);
+    pred[3u * i + 1u] = vec4<real>(vr(wh + h * wdot), 0.0);
+    pred[3u * i + 2u] = vec4<real>(vr(wh), 0.0);
+}
+
+// Accelerations from this step's forces; fixed particles get none.
+fn accelerations(i: u32) -> bool {
+    let b = body[i];
+    if (b.y == 0.0) {
+        acc[2u * i] = vec4<f64>(0.0);
+        acc[2u * i + 1u] = vec4<f64>(0.0);
+        return false;
+    }
+    let k = body_scene[i];
+    let base = SCENE_F_STRIDE * k;
+    let ext = vec3<f64>(scene_f[base + SF_EXT_X], scene_f[base + SF_EXT_Y], scene_f[base + SF_EXT_Z]);
+    let f = vec3<f64>(contact_out[CONTACT_VEC4 * i].xyz);
+    let t = vec3<f64>(contact_out[CONTACT_VEC4 * i + 1u].xyz);
+    acc[2u * i] = vec4<f64>(f * b.y + vec3<f64>(grav[i].xyz) + ext, 0.0);
+    acc[2u * i + 1u] = vec4<f64>(t * b.z, 0.0);
+    return true;
+}
+
+// The initial force evaluation: accelerations only.
+@compute @workgroup_size(WG)
+fn initial_accelerations(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i < arrayLength(&body_scene)) {
+        accelerations(i);
+    }
+}
+
+fn is_finite3(v: vec3<f64>) -> bool {
+    // NaN fails every comparison; infinities exceed any finite bound.
+    let m: f64 = 1.0e300;
+    return all(abs(v) < vec3<f64>(m));
+}
+
+@compute @workgroup_size(WG)
+fn kick(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    let n = arrayLength(&body_scene);
+    if (i >= n) {
+        return;
+    }
+    if (accelerations(i)) {
+        let dt = dt_of(body_scene[i]);
+        let h = 0.5 * dt;
+        let v = half_step[2u * i].xyz + h * acc[2u * i].xyz;
+        let w = half_step[2u * i + 1u].xyz + h * acc[2u * i + 1u].xyz;
+        vel[i] = vec4<f64>(v, 0.0);
+        spin[i] = vec4<f64>(w, 0.0);
+        // Charge the non-conservative work on v_{n+1}: see charge_dissipation in the CPU twin.
+        let c = contact_out[CONTACT_VEC4 * i];
+        let f_nc = vec3<f64>(c.xyz) - vec3<f64>(contact_out[CONTACT_VEC4 * i + 2u].xyz);
+        let t = vec3<f64>(contact_out[CONTACT_VEC4 * i + 1u].xyz);
+        dissipated[i] += f64(c.w) - dt * (dot(f_nc, v) + dot(t, w));
+        if (!(is_finite3(pos[i].xyz) && is_finite3(v) && is_finite3(w))) {
+            let s = 4u * FAULT_NON_FINITE;
+            atomicAdd(&status[s], 1u);
+            atomicMin(&status[s + 1u], i);
+            atomicMin(&status[s + 2u], clock[0]);
+        }
+    }
+}

@@ -1,0 +1,249 @@
+//! The GPU engine's buffers, and moving an EngineState in and out of them.
+
+use super::layout::{self, f64_bytes, u32_bytes, CONTACT_VEC4, SLOT_VEC4, STATUS_WORDS};
+use super::Precision;
+use crate::engine::{EngineState, Ensemble, Slot, NO_PARTNER};
+use crate::physics::pair::History;
+use glam::DVec3;
+use wgpu::util::DeviceExt;
+
+pub struct Buffers {
+    pub pos: wgpu::Buffer,
+    pub vel: wgpu::Buffer,
+    pub spin: wgpu::Buffer,
+    /// (acc, spin_acc) per particle, vec4<f64>.
+    pub acc: wgpu::Buffer,
+    pub half_step: wgpu::Buffer,
+    pub pred: wgpu::Buffer,
+    pub body: wgpu::Buffer,
+    pub body_scene: wgpu::Buffer,
+    pub scene_u: wgpu::Buffer,
+    pub scene_f: wgpu::Buffer,
+    pub cell_of: wgpu::Buffer,
+    pub counts: wgpu::Buffer,
+    pub starts: wgpu::Buffer,
+    pub cursor: wgpu::Buffer,
+    pub sorted: wgpu::Buffer,
+    pub grav: wgpu::Buffer,
+    /// Contact histories, ping-pong: after step s the current ones are in `slots[s % 2]`.
+    pub slots: [wgpu::Buffer; 2],
+    pub contact_out: wgpu::Buffer,
+    pub dissipated: wgpu::Buffer,
+    pub peak: wgpu::Buffer,
+    pub overflow: wgpu::Buffer,
+    pub status: wgpu::Buffer,
+    pub clock: wgpu::Buffer,
+    /// One persistent readback buffer big enough for the whole state.
+    pub staging: wgpu::Buffer,
+}
+
+const VEC4_F64: u64 = 32;
+
+/// Sizes are exact: kernels take particle counts from `arrayLength`.
+fn storage(device: &wgpu::Device, label: &str, size: u64) -> wgpu::Buffer {
+    device.create_buffer(&wgpu::BufferDescriptor {
+        label: Some(label),
+        size: size.max(4),
+        usage: wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_DST
+            | wgpu::BufferUsages::COPY_SRC,
+        mapped_at_creation: false,
+    })
+}
+
+fn init(device: &wgpu::Device, label: &str, bytes: &[u8]) -> wgpu::Buffer {
+    let mut padded = bytes.to_vec();
+    padded.resize(bytes.len().max(4), 0);
+    device.create_buffer_init(&wgpu::util::BufferInitDescriptor {
+        label: Some(label),
+        contents: &padded,
+        usage: wgpu::BufferUsages::STORAGE
+            | wgpu::BufferUsages::COPY_DST
+            | wgpu::BufferUsages::COPY_SRC,
+    })
+}
+
+pub fn vec4s(v: &[DVec3]) -> Vec<u8> {
+    f64_bytes(v.iter().flat_map(|x| [x.x, x.y, x.z, 0.0]))
+}
+
+/// Initial status words: zero counts, "no particle" and "no step" for the atomicMins.
+pub fn status_reset() -> Vec<u8> {
+    u32_bytes((0..STATUS_WORDS).map(|w| {
+        if w % 4 == 1 || w % 4 == 2 {
+            u32::MAX
+        } else {
+            0
+        }
+    }))
+}
+
+impl Buffers {
+    pub fn new(device: &wgpu::Device, e: &Ensemble, p: Precision) -> Buffers {
+        let n = e.len() as u64;
+        let r = p.bytes() as u64;
+        let cells = e.total_cells() as u64;
+        let slots_len = n * (e.max_slots * SLOT_VEC4) as u64 * 4 * r;
+        let state_bytes = 3 * n * VEC4_F64
+            + 2 * n * VEC4_F64
+            + 2 * slots_len / 2
+            + n * 8
+            + n * 4
+            + n * 4
+            + STATUS_WORDS as u64 * 4;
+        Buffers {
+            pos: storage(device, "pos", n * VEC4_F64),
+            vel: storage(device, "vel", n * VEC4_F64),
+            spin: storage(device, "spin", n * VEC4_F64),
+            acc: storage(device, "acc", 2 * n * VEC4_F64),
+            half_step: storage(device, "half_step", 2 * n * VEC4_F64),
+            pred: storage(device, "pred", 3 * n * 4 * r),
+            body: init(device, "body", &f64_bytes(layout::body(e))),
+            body_scene: init(device, "body_scene", &u32_bytes(e.scene_of.iter().copied())),
+            scene_u: init(device, "scene_u", &u32_bytes(layout::scene_u(e))),
+            scene_f: init(device, "scene_f", &f64_bytes(layout::scene_f(e))),
+            cell_of: storage(device, "cell_of", n * 4),
+            counts: storage(device, "counts", cells * 4),
+            starts: storage(device, "starts", (cells + 1) * 4),
+            cursor: storage(device, "cursor", cells * 4),
+            sorted: storage(device, "sorted", n * 4),
+            grav: storage(device, "grav", n * 4 * r),
+            slots: [
+                storage(device, "slots_a", slots_len),
+                storage(device, "slots_b", slots_len),
+            ],
+            contact_out: storage(device, "contact_out", n * CONTACT_VEC4 as u64 * 4 * r),
+            dissipated: storage(device, "dissipated", n * 8),
+            peak: storage(device, "peak", n * 4),
+            overflow: storage(device, "overflow", n * 4),
+            status: init(device, "status", &status_reset()),
+            clock: storage(device, "clock", 16),
+            staging: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("staging"),
+                size: state_bytes.max((cells + 1) * 4 * 3 + n * 8).max(64),
+                usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
+                mapped_at_creation: false,
+            }),
+        }
+    }
+
+    /// Upload a complete state; its slots go to `slots[state.step % 2]`.
+    pub fn upload(&self, queue: &wgpu::Queue, e: &Ensemble, p: Precision, st: &EngineState) {
+        queue.write_buffer(&self.pos, 0, &vec4s(&st.pos));
+        queue.write_buffer(&self.vel, 0, &vec4s(&st.vel));
+        queue.write_buffer(&self.spin, 0, &vec4s(&st.spin));
+        let acc: Vec<DVec3> = st
+            .acc
+            .iter()
+            .zip(&st.spin_acc)
+            .flat_map(|(a, w)| [*a, *w])
+            .collect();
+        queue.write_buffer(&self.acc, 0, &vec4s(&acc));
+        queue.write_buffer(
+            &self.slots[(st.step % 2) as usize],
+            0,
+            &encode_slots(p, &st.slots),
+        );
+        queue.write_buffer(
+            &self.dissipated,
+            0,
+            &f64_bytes(st.dissipated.iter().copied()),
+        );
+        queue.write_buffer(
+            &self.peak,
+            0,
+            &st.peak_overlap
+                .iter()
+                .flat_map(|v| (*v as f32).to_le_bytes())
+                .collect::<Vec<u8>>(),
+        );
+        queue.write_buffer(&self.overflow, 0, &u32_bytes(st.overflow.iter().copied()));
+        queue.write_buffer(&self.clock, 0, &u32_bytes([st.step as u32, 0, 0, 0]));
+        queue.write_buffer(&self.status, 0, &status_reset());
+        let _ = e;
+    }
+
+    /// The predicted state the first force evaluation reads: the state itself.
+    pub fn upload_prediction_at_rest(&self, queue: &wgpu::Queue, p: Precision, st: &EngineState) {
+        let mut bytes = Vec::with_capacity(st.vel.len() * 12 * p.bytes());
+        for i in 0..st.vel.len() {
+            for v in [st.vel[i], st.spin[i], st.spin[i]] {
+                for c in [v.x, v.y, v.z, 0.0] {
+                    p.push(&mut bytes, c);
+                }
+            }
+        }
+        queue.write_buffer(&self.pred, 0, &bytes);
+        queue.write_buffer(
+            &self.half_step,
+            0,
+            &vec4s(
+                &st.vel
+                    .iter()
+                    .zip(&st.spin)
+                    .flat_map(|(v, w)| [*v, *w])
+                    .collect::<Vec<_>>(),
+            ),
+        );
+    }
+}
+
+pub fn encode_slots(p: Precision, slots: &[Slot]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(slots.len() * SLOT_VEC4 * 4 * p.bytes());
+    for s in slots {
+        let h = &s.history;
+        let partner = if s.partner == NO_PARTNER {
+            -1.0
+        } else {
+            s.partner as f64
+        };
+        for c in [
+            h.s.x,
+            h.s.y,
+            h.s.z,
+            partner,
+            h.n_old.x,
+            h.n_old.y,
+            h.n_old.z,
+            h.theta_t,
+            h.theta_r.x,
+            h.theta_r.y,
+            h.theta_r.z,
+            0.0,
+        ] {
+            p.push(&mut out, c);
+        }
+    }
+    out
+}
+
+pub fn decode_slots(p: Precision, bytes: &[u8]) -> Vec<Slot> {
+    p.decode(bytes)
+        .chunks_exact(SLOT_VEC4 * 4)
+        .map(|w| {
+            if w[3] < 0.0 {
+                Slot::EMPTY
+            } else {
+                Slot {
+                    partner: w[3] as u32,
+                    history: History {
+                        s: DVec3::new(w[0], w[1], w[2]),
+                        n_old: DVec3::new(w[4], w[5], w[6]),
+                        theta_r: DVec3::new(w[8], w[9], w[10]),
+                        theta_t: w[7],
+                    },
+                }
+            }
+        })
+        .collect()
+}
+
+pub fn decode_vec4s(bytes: &[u8]) -> Vec<DVec3> {
+    bytes
+        .chunks_exact(32)
+        .map(|c| {
+            let f = |k: usize| f64::from_le_bytes(c[8 * k..8 * k + 8].try_into().expect("8 bytes"));
+            DVec3::new(f(0), f(1), f(2))
+        })
+        .collect()
+}

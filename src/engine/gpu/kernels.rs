@@ -1,0 +1,282 @@
+//! One struct per kernel entry point: its pipeline, its bind group (built once) and its
+//! workgroup arithmetic. All bindings are storage buffers, listed in shader binding order.
+
+use super::buffers::Buffers;
+use super::shaders;
+use super::Precision;
+use crate::engine::Ensemble;
+
+pub const WG: u32 = 64;
+
+pub struct Kernel {
+    pub pipeline: wgpu::ComputePipeline,
+    /// One bind group, or two for kernels that read and write the ping-pong slots.
+    pub groups: Vec<wgpu::BindGroup>,
+    /// Workgroups per dispatch.
+    pub workgroups: u32,
+}
+
+impl Kernel {
+    /// Record one dispatch; `parity` picks the bind group for ping-pong kernels.
+    pub fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, parity: usize) {
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, &self.groups[parity % self.groups.len()], &[]);
+        pass.dispatch_workgroups(self.workgroups, 1, 1);
+    }
+}
+
+pub struct Kernels {
+    pub kick_drift: Kernel,
+    pub initial_accelerations: Kernel,
+    pub kick: Kernel,
+    pub cell_ids: Kernel,
+    pub prefix_sum: Kernel,
+    pub scatter: Kernel,
+    pub gravity: Kernel,
+    pub contacts: Kernel,
+}
+
+struct Module<'a> {
+    device: &'a wgpu::Device,
+    module: wgpu::ShaderModule,
+    layout: wgpu::BindGroupLayout,
+    pipeline_layout: wgpu::PipelineLayout,
+    name: &'static str,
+}
+
+impl<'a> Module<'a> {
+    /// `read_only[b]` says whether binding b is read-only storage.
+    fn new(
+        device: &'a wgpu::Device,
+        name: &'static str,
+        src: &str,
+        p: Precision,
+        read_only: &[bool],
+    ) -> Module<'a> {
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some(name),
+            source: wgpu::ShaderSource::Wgsl(shaders::compose(src, p).into()),
+        });
+        let entries: Vec<wgpu::BindGroupLayoutEntry> = read_only
+            .iter()
+            .enumerate()
+            .map(|(b, ro)| wgpu::BindGroupLayoutEntry {
+                binding: b as u32,
+                visibility: wgpu::ShaderStages::COMPUTE,
+                ty: wgpu::BindingType::Buffer {
+                    ty: wgpu::BufferBindingType::Storage { read_only: *ro },
+                    has_dynamic_offset: false,
+                    min_binding_size: None,
+                },
+                count: None,
+            })
+            .collect();
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some(name),
+            entries: &entries,
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some(name),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        Module {
+            device,
+            module,
+            layout,
+            pipeline_layout,
+            name,
+        }
+    }
+
+    fn group(&self, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
+        let entries: Vec<wgpu::BindGroupEntry> = buffers
+            .iter()
+            .enumerate()
+            .map(|(b, buf)| wgpu::BindGroupEntry {
+                binding: b as u32,
+                resource: buf.as_entire_binding(),
+            })
+            .collect();
+        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some(self.name),
+            layout: &self.layout,
+            entries: &entries,
+        })
+    }
+
+    fn kernel(
+        &self,
+        entry: &str,
+        constants: &[(&str, f64)],
+        groups: Vec<wgpu::BindGroup>,
+        workgroups: u32,
+    ) -> Kernel {
+        let pipeline = self
+            .device
+            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                label: Some(entry),
+                layout: Some(&self.pipeline_layout),
+                module: &self.module,
+                entry_point: Some(entry),
+                compilation_options: wgpu::PipelineCompilationOptions {
+                    constants,
+                    zero_initialize_workgroup_memory: true,
+                },
+                cache: None,
+            });
+        Kernel {
+            pipeline,
+            groups,
+            workgroups,
+        }
+    }
+}
+
+/// Which optional parts of the contact law any scene of the ensemble needs.
+pub struct ModelNeeds {
+    pub tangential: bool,
+    pub rolling: bool,
+    pub spring_rolling: bool,
+}
+
+impl ModelNeeds {
+    pub fn of(e: &Ensemble) -> ModelNeeds {
+        let flags: u32 = (0..e.scenes.len())
+            .map(|k| super::layout::scene_flags(e, k))
+            .fold(0, |a, f| a | f);
+        ModelNeeds {
+            tangential: flags & super::layout::FLAG_TANGENTIAL != 0,
+            rolling: flags & super::layout::FLAG_ROLLING != 0,
+            spring_rolling: flags & super::layout::FLAG_ROLLING_SPRING != 0,
+        }
+    }
+}
+
+impl Kernels {
+    pub fn new(device: &wgpu::Device, e: &Ensemble, b: &Buffers, p: Precision) -> Kernels {
+        let per_particle = (e.len() as u32).div_ceil(WG);
+        let wg = [("WG", WG as f64)];
+
+        let integ = Module::new(
+            device,
+            "integrate",
+            shaders::INTEGRATE,
+            p,
+            &[
+                false, false, false, false, false, false, true, true, true, true, true, false,
+                false, false,
+            ],
+        );
+        let ig = || {
+            integ.group(&[
+                &b.pos,
+                &b.vel,
+                &b.spin,
+                &b.acc,
+                &b.half_step,
+                &b.pred,
+                &b.body,
+                &b.body_scene,
+                &b.scene_f,
+                &b.grav,
+                &b.contact_out,
+                &b.dissipated,
+                &b.status,
+                &b.clock,
+            ])
+        };
+
+        let grid = Module::new(
+            device,
+            "grid",
+            shaders::GRID,
+            p,
+            &[true, true, true, false, false, false, false, false],
+        );
+        let gg = || {
+            grid.group(&[
+                &b.pos,
+                &b.body_scene,
+                &b.scene_f,
+                &b.cell_of,
+                &b.counts,
+                &b.starts,
+                &b.cursor,
+                &b.sorted,
+            ])
+        };
+
+        let grav = Module::new(
+            device,
+            "gravity",
+            shaders::GRAVITY,
+            p,
+            &[true, true, true, true, true, false],
+        );
+        let gravity_group = grav.group(&[
+            &b.pos,
+            &b.body,
+            &b.body_scene,
+            &b.scene_u,
+            &b.scene_f,
+            &b.grav,
+        ]);
+
+        let cont = Module::new(
+            device,
+            "contacts",
+            shaders::CONTACTS,
+            p,
+            &[
+                true, true, true, true, true, true, true, true, true, false, false, false, false,
+                false, true,
+            ],
+        );
+        // Step s+1 reads the slots of step s (slots[s % 2]) and writes slots[(s + 1) % 2].
+        let cg = |from: usize| {
+            cont.group(&[
+                &b.pos,
+                &b.pred,
+                &b.body,
+                &b.body_scene,
+                &b.scene_u,
+                &b.scene_f,
+                &b.starts,
+                &b.sorted,
+                &b.slots[from],
+                &b.slots[1 - from],
+                &b.contact_out,
+                &b.peak,
+                &b.overflow,
+                &b.status,
+                &b.clock,
+            ])
+        };
+        let need = ModelNeeds::of(e);
+        let flag = |b: bool| if b { 1.0 } else { 0.0 };
+        let contact_constants = [
+            ("WG", WG as f64),
+            ("MAX_SLOTS", e.max_slots as f64),
+            ("HAS_TANGENTIAL", flag(need.tangential)),
+            ("HAS_ROLLING", flag(need.rolling)),
+            ("HAS_SPRING_ROLLING", flag(need.spring_rolling)),
+        ];
+
+        Kernels {
+            kick_drift: integ.kernel("kick_drift", &wg, vec![ig()], per_particle),
+            initial_accelerations: integ.kernel(
+                "initial_accelerations",
+                &wg,
+                vec![ig()],
+                per_particle,
+            ),
+            kick: integ.kernel("kick", &wg, vec![ig()], per_particle),
+            cell_ids: grid.kernel("cell_ids", &wg, vec![gg()], per_particle),
+            prefix_sum: grid.kernel("prefix_sum", &wg, vec![gg()], 1),
+            scatter: grid.kernel("scatter", &wg, vec![gg()], per_particle),
+            gravity: grav.kernel("main", &wg, vec![gravity_group], per_particle),
+            contacts: cont.kernel("main", &contact_constants, vec![cg(0), cg(1)], per_particle),
+        }
+    }
+}

@@ -1,0 +1,202 @@
+//! Host mirrors of the WGSL data layout (shaders/common.wgsl) and the packing of an ensemble into
+//! GPU words. A test checks every constant here against the shader text.
+
+use super::Precision;
+use crate::engine::Ensemble;
+use crate::physics::RollingModel;
+
+pub const SCENE_F_STRIDE: usize = 16;
+pub const SF_KN: usize = 0;
+pub const SF_KT: usize = 1;
+pub const SF_CN_FACTOR: usize = 2;
+pub const SF_CT_FACTOR: usize = 3;
+pub const SF_MU_S: usize = 4;
+pub const SF_MU_R: usize = 5;
+pub const SF_MU_T: usize = 6;
+pub const SF_BETA: usize = 7;
+pub const SF_G: usize = 8;
+pub const SF_INV_CELL: usize = 9;
+pub const SF_EXT_X: usize = 10;
+pub const SF_EXT_Y: usize = 11;
+pub const SF_EXT_Z: usize = 12;
+pub const SF_DT: usize = 13;
+
+pub const SCENE_U_STRIDE: usize = 4;
+pub const SU_START: usize = 0;
+pub const SU_END: usize = 1;
+pub const SU_FLAGS: usize = 2;
+
+pub const FLAG_GRAVITY: u32 = 1;
+pub const FLAG_CONTACTS: u32 = 2;
+pub const FLAG_TANGENTIAL: u32 = 4;
+pub const FLAG_ROLLING: u32 = 8;
+pub const FLAG_ROLLING_SPRING: u32 = 16;
+
+pub const SLOT_VEC4: usize = 3;
+pub const CONTACT_VEC4: usize = 3;
+pub const MAX_CANDIDATES: usize = 64;
+pub const STATUS_WORDS: usize = 16;
+pub const FAULT_COINCIDENT: usize = 0;
+pub const FAULT_OVERFLOW: usize = 1;
+pub const FAULT_DEEP_OVERLAP: usize = 2;
+pub const FAULT_NON_FINITE: usize = 3;
+
+impl Precision {
+    pub fn bytes(self) -> usize {
+        match self {
+            Precision::F32 => 4,
+            Precision::F64 => 8,
+        }
+    }
+    /// Append `v` as one `real`.
+    pub fn push(self, out: &mut Vec<u8>, v: f64) {
+        match self {
+            Precision::F32 => out.extend_from_slice(&(v as f32).to_le_bytes()),
+            Precision::F64 => out.extend_from_slice(&v.to_le_bytes()),
+        }
+    }
+    /// Decode a buffer of `real`s.
+    pub fn decode(self, bytes: &[u8]) -> Vec<f64> {
+        match self {
+            Precision::F32 => bytes
+                .chunks_exact(4)
+                .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")) as f64)
+                .collect(),
+            Precision::F64 => bytes
+                .chunks_exact(8)
+                .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+                .collect(),
+        }
+    }
+}
+
+/// Flags of scene k: which parts of the model its kernels must run.
+pub fn scene_flags(e: &Ensemble, k: usize) -> u32 {
+    let s = &e.scenes[k];
+    let mut f = 0;
+    if s.gravity.is_some() {
+        f |= FLAG_GRAVITY;
+    }
+    if let Some(m) = &s.material {
+        f |= FLAG_CONTACTS;
+        if m.has_tangential() {
+            f |= FLAG_TANGENTIAL;
+        }
+        if m.has_rolling() {
+            f |= FLAG_ROLLING;
+            if m.rolling == RollingModel::Spring {
+                f |= FLAG_ROLLING_SPRING;
+            }
+        }
+    }
+    f
+}
+
+pub fn scene_f(e: &Ensemble) -> Vec<f64> {
+    let mut out = vec![0.0; SCENE_F_STRIDE * e.scenes.len()];
+    for (k, s) in e.scenes.iter().enumerate() {
+        let w = &mut out[SCENE_F_STRIDE * k..SCENE_F_STRIDE * (k + 1)];
+        if let Some(pc) = &e.pair[k] {
+            let m = &pc.m;
+            w[SF_KN] = m.k_n;
+            w[SF_KT] = m.k_t;
+            w[SF_CN_FACTOR] = pc.cn_factor;
+            w[SF_CT_FACTOR] = pc.ct_factor;
+            w[SF_MU_S] = m.mu_s;
+            w[SF_MU_R] = m.mu_r;
+            w[SF_MU_T] = m.mu_t;
+            w[SF_BETA] = m.beta;
+        }
+        w[SF_G] = s.gravity.unwrap_or(0.0);
+        w[SF_INV_CELL] = e.inv_cell[k];
+        w[SF_EXT_X] = s.external_acceleration.x;
+        w[SF_EXT_Y] = s.external_acceleration.y;
+        w[SF_EXT_Z] = s.external_acceleration.z;
+        w[SF_DT] = e.dt;
+    }
+    out
+}
+
+pub fn scene_u(e: &Ensemble) -> Vec<u32> {
+    let mut out = vec![0u32; SCENE_U_STRIDE * e.scenes.len()];
+    for k in 0..e.scenes.len() {
+        out[SCENE_U_STRIDE * k + SU_START] = e.offsets[k] as u32;
+        out[SCENE_U_STRIDE * k + SU_END] = e.offsets[k + 1] as u32;
+        out[SCENE_U_STRIDE * k + SU_FLAGS] = scene_flags(e, k);
+    }
+    out
+}
+
+/// Per particle (radius, inv_mass, inv_inertia, mass) as f64.
+pub fn body(e: &Ensemble) -> Vec<f64> {
+    (0..e.len())
+        .flat_map(|i| [e.radius[i], e.inv_mass[i], e.inv_inertia[i], e.mass[i]])
+        .collect()
+}
+
+pub fn f64_bytes(v: impl IntoIterator<Item = f64>) -> Vec<u8> {
+    v.into_iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+pub fn u32_bytes(v: impl IntoIterator<Item = u32>) -> Vec<u8> {
+    v.into_iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every layout constant appears in shaders/common.wgsl with the same value.
+    #[test]
+    fn host_layout_matches_the_shader_prelude() {
+        let wgsl = super::super::shaders::COMMON;
+        let expect = [
+            ("SCENE_F_STRIDE", SCENE_F_STRIDE as u32),
+            ("SF_KN", SF_KN as u32),
+            ("SF_KT", SF_KT as u32),
+            ("SF_CN_FACTOR", SF_CN_FACTOR as u32),
+            ("SF_CT_FACTOR", SF_CT_FACTOR as u32),
+            ("SF_MU_S", SF_MU_S as u32),
+            ("SF_MU_R", SF_MU_R as u32),
+            ("SF_MU_T", SF_MU_T as u32),
+            ("SF_BETA", SF_BETA as u32),
+            ("SF_G", SF_G as u32),
+            ("SF_INV_CELL", SF_INV_CELL as u32),
+            ("SF_EXT_X", SF_EXT_X as u32),
+            ("SF_EXT_Y", SF_EXT_Y as u32),
+            ("SF_EXT_Z", SF_EXT_Z as u32),
+            ("SF_DT", SF_DT as u32),
+            ("SCENE_U_STRIDE", SCENE_U_STRIDE as u32),
+            ("SU_START", SU_START as u32),
+            ("SU_END", SU_END as u32),
+            ("SU_FLAGS", SU_FLAGS as u32),
+            ("FLAG_GRAVITY", FLAG_GRAVITY),
+            ("FLAG_CONTACTS", FLAG_CONTACTS),
+            ("FLAG_TANGENTIAL", FLAG_TANGENTIAL),
+            ("FLAG_ROLLING", FLAG_ROLLING),
+            ("FLAG_ROLLING_SPRING", FLAG_ROLLING_SPRING),
+            ("SLOT_VEC4", SLOT_VEC4 as u32),
+            ("CONTACT_VEC4", CONTACT_VEC4 as u32),
+            ("MAX_CANDIDATES", MAX_CANDIDATES as u32),
+            ("STATUS_WORDS", STATUS_WORDS as u32),
+            ("FAULT_COINCIDENT", FAULT_COINCIDENT as u32),
+            ("FAULT_OVERFLOW", FAULT_OVERFLOW as u32),
+            ("FAULT_DEEP_OVERLAP", FAULT_DEEP_OVERLAP as u32),
+            ("FAULT_NON_FINITE", FAULT_NON_FINITE as u32),
+            ("GRID_DIM", crate::engine::layout::GRID_DIM),
+            ("CELLS_PER_SCENE", crate::engine::layout::CELLS_PER_SCENE),
+        ];
+        for (name, v) in expect {
+            let line = format!("const {name}: u32 = {v}u;");
+            assert!(wgsl.contains(&line), "common.wgsl lacks `{line}`");
+        }
+        assert!(wgsl.contains(&format!(
+            "const CELL_OFFSET: f64 = {:.1};",
+            crate::engine::layout::CELL_OFFSET
+        )));
+        assert!(wgsl.contains(&format!(
+            "const DEEP_OVERLAP: f64 = {};",
+            crate::engine::cpu::contacts::DEEP_OVERLAP
+        )));
+    }
+}

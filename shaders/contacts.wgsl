@@ -78,10 +78,23 @@ fn sign0(v: real) -> real {
     return 0.0;
 }
 
+// cos and sin of the twist angle. f64 transcendentals are not trustworthy on every backend, and
+// f32 ones would round cos(1e-4) to 1; the angle is dt times a spin, far below 0.1 rad, where
+// these series are exact to f64 rounding (next terms < 3e-17). Larger angles fall back to f32.
+fn cos_sin(t: real) -> vec2<real> {
+    if (abs(t) < 0.1) {
+        let t2 = t * t;
+        let c = 1.0 - t2 / 2.0 * (1.0 - t2 / 12.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0)));
+        let s = t * (1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0 * (1.0 - t2 / 72.0))));
+        return vec2<real>(c, s);
+    }
+    return vec2<real>(real(cos(f32(t))), real(sin(f32(t))));
+}
+
 // Twist about the mean normal by the mean spin, then tilt from the old normal onto the new.
-// cos/sin run in f32: f64 transcendentals are not trustworthy on every backend.
 fn carry_into_frame(v: vr, n_old: vr, nhat: vr, twist: real, mhat: vr) -> vr {
-    var out = rotate(v, mhat, real(cos(f32(twist))), real(sin(f32(twist))));
+    let cs = cos_sin(twist);
+    var out = rotate(v, mhat, cs.x, cs.y);
     let axis = cross(n_old, nhat);
     let s = length(axis);
     if (s > 0.0) {

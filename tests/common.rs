@@ -2,6 +2,7 @@
 #![allow(dead_code)]
 
 use rubblepile::config::parse_scene;
+use rubblepile::engine::gpu::{AdapterPolicy, GpuEngine, Precision};
 use rubblepile::engine::{self, Engine, EngineChoice, Ensemble};
 use rubblepile::scene::{self, Scene};
 use rubblepile::validation::Check;
@@ -35,5 +36,43 @@ pub fn dense_cloud(seed: u64, mu_s: f64) -> String {
   "species": [ {{ "name": "small", "count": 500, "radius": 40.0, "density": 3000.0 }},
                {{ "name": "large", "count": 500, "radius": 80.0, "density": 3000.0 }} ],
   "particles": {{ "generator": "random_cube", "side": 2000.0, "seed": {seed} }} }}"#
+    )
+}
+
+pub fn ensemble(json: &str) -> Ensemble {
+    Ensemble::new(vec![scene_from(json).unwrap()]).unwrap()
+}
+
+/// A GPU engine, or None (with a note) where no adapter exists and CI did not demand one.
+pub fn gpu(e: Ensemble, p: Precision) -> Option<GpuEngine> {
+    match GpuEngine::with_precision(e, AdapterPolicy::Any, p) {
+        Ok(g) => Some(g),
+        Err(err) if std::env::var_os("RUBBLEPILE_REQUIRE_GPU").is_none() && err.to_string().contains("no GPU adapter") => {
+            eprintln!("GPU tests skipped: {err}");
+            None
+        }
+        Err(err) => panic!("GPU engine failed: {err}"),
+    }
+}
+
+/// Is a GPU adapter present (or demanded by CI)? Prints that GPU tests are skipped otherwise.
+pub fn gpu_available() -> bool {
+    let present = !rubblepile::engine::gpu::context::adapters().is_empty();
+    if !present && std::env::var_os("RUBBLEPILE_REQUIRE_GPU").is_none() {
+        eprintln!("GPU tests skipped: no GPU adapter found");
+        return false;
+    }
+    true
+}
+
+/// A cloud of `n` particles (half small, half large) with G x 100, contact-rich within ~500 steps.
+pub fn small_cloud(n: u32, side: f64, seed: u64) -> String {
+    format!(
+        r#"{{ "name": "cloud{seed}", "dt": 0.08523, "gravity": {{ "G": 6.674e-9 }},
+  "contact": {{ "k_n": 4.856e9, "eps_n": 0.2, "eps_t": 0.5, "mu_s": 0.7, "mu_r": 0.1, "rolling_model": "spring" }},
+  "species": [ {{ "name": "small", "count": {h}, "radius": 40.0, "density": 3000.0 }},
+               {{ "name": "large", "count": {h}, "radius": 80.0, "density": 3000.0 }} ],
+  "particles": {{ "generator": "random_cube", "side": {side}, "seed": {seed} }} }}"#,
+        h = n / 2
     )
 }

@@ -156,8 +156,12 @@ pub trait Engine {
 pub enum EngineChoice {
     /// GPU on a hardware adapter, otherwise the CPU engine.
     Auto,
-    /// GPU engine on any adapter, software ones included.
+    /// GPU engine on any adapter, software ones included; f64 forces (reference precision).
     Gpu,
+    /// GPU engine with f32 forces, torques and histories (positions and velocities stay f64).
+    #[value(name = "gpu-f32")]
+    #[serde(rename = "gpu-f32")]
+    GpuF32,
     /// The f64 CPU reference engine.
     Cpu,
 }
@@ -185,6 +189,11 @@ fn build(
         EngineChoice::Gpu => Ok(Box::new(gpu::GpuEngine::new(
             ensemble,
             gpu::AdapterPolicy::Any,
+        )?)),
+        EngineChoice::GpuF32 => Ok(Box::new(gpu::GpuEngine::with_precision(
+            ensemble,
+            gpu::AdapterPolicy::Any,
+            gpu::Precision::F32,
         )?)),
         EngineChoice::Auto => {
             match gpu::GpuEngine::new(ensemble.clone(), gpu::AdapterPolicy::HardwareOnly) {

@@ -64,10 +64,11 @@ fn rotate(v: vr, axis: vr, c: real, s: real) -> vr {
     return v * c + cross(axis, v) * s + axis * (dot(axis, v) * (1.0 - c));
 }
 
+// Multiplies by the reciprocal, as glam's normalize_or_zero does, so f64 results match the CPU.
 fn normalize_or_zero(v: vr) -> vr {
     let l = length(v);
     if (l > 0.0) {
-        return v / l;
+        return v * (1.0 / l);
     }
     return vr(0.0);
 }
@@ -80,7 +81,8 @@ fn sign0(v: real) -> real {
 
 // cos and sin of the twist angle. f64 transcendentals are not trustworthy on every backend, and
 // f32 ones would round cos(1e-4) to 1; the angle is dt times a spin, far below 0.1 rad, where
-// these series are exact to f64 rounding (next terms < 3e-17). Larger angles fall back to f32.
+// these series are accurate to a few f64 ulps (src/physics/pair.rs has the same operations, so
+// both engines agree to the bit). Larger angles fall back to f32.
 fn cos_sin(t: real) -> vec2<real> {
     if (abs(t) < 0.1) {
         let t2 = t * t;

@@ -47,7 +47,10 @@ pub fn ensemble(json: &str) -> Ensemble {
 pub fn gpu(e: Ensemble, p: Precision) -> Option<GpuEngine> {
     match GpuEngine::with_precision(e, AdapterPolicy::Any, p) {
         Ok(g) => Some(g),
-        Err(err) if std::env::var_os("RUBBLEPILE_REQUIRE_GPU").is_none() && err.to_string().contains("no GPU adapter") => {
+        Err(err)
+            if std::env::var_os("RUBBLEPILE_REQUIRE_GPU").is_none()
+                && err.to_string().contains("no GPU adapter") =>
+        {
             eprintln!("GPU tests skipped: {err}");
             None
         }

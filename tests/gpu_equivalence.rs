@@ -3,8 +3,8 @@
 //! without any adapter skips these tests and says so.
 mod common;
 
-use rubblepile::engine::cpu::{grid, CpuEngine};
 use common::gpu;
+use rubblepile::engine::cpu::{grid, CpuEngine};
 use rubblepile::engine::gpu::Precision;
 use rubblepile::engine::{Engine, Ensemble, NO_PARTNER};
 
@@ -49,11 +49,22 @@ fn gravity_matches_the_f64_reference() {
         let e = ensemble(&json);
         let cpu = CpuEngine::new(e.clone()).unwrap().state().unwrap();
         for (p, tol) in [(Precision::F32, 1e-5), (Precision::F64, 1e-12)] {
-            let Some(mut g) = gpu(e.clone(), p) else { return };
+            let Some(mut g) = gpu(e.clone(), p) else {
+                return;
+            };
             let st = g.state().unwrap();
-            let worst = (0..e.len()).map(|i| rel(st.acc[i], cpu.acc[i], cpu.acc[i].length())).fold(0.0, f64::max);
-            assert!(worst <= tol, "N = {}: worst relative gravity error {worst:e} > {tol:e} ({p:?})", 2 * count);
-            eprintln!("gravity N = {}, {p:?}: worst relative error {worst:.2e}", 2 * count);
+            let worst = (0..e.len())
+                .map(|i| rel(st.acc[i], cpu.acc[i], cpu.acc[i].length()))
+                .fold(0.0, f64::max);
+            assert!(
+                worst <= tol,
+                "N = {}: worst relative gravity error {worst:e} > {tol:e} ({p:?})",
+                2 * count
+            );
+            eprintln!(
+                "gravity N = {}, {p:?}: worst relative error {worst:.2e}",
+                2 * count
+            );
         }
     }
 }
@@ -68,7 +79,13 @@ fn random_pairs(mu_s: f64, mu_r: f64, mu_t: f64, model: &str) -> String {
         let (a, b) = [("small", "small"), ("small", "large"), ("large", "large")][k % 3];
         let radius = |s: &str| if s == "small" { 40.0f64 } else { 80.0 };
         let (ra, rb) = (radius(a), radius(b));
-        let mut r3 = |s: f64| glam::DVec3::new(rng.random_range(-s..s), rng.random_range(-s..s), rng.random_range(-s..s));
+        let mut r3 = |s: f64| {
+            glam::DVec3::new(
+                rng.random_range(-s..s),
+                rng.random_range(-s..s),
+                rng.random_range(-s..s),
+            )
+        };
         let dir = r3(1.0).normalize();
         let c = glam::DVec3::new((k % 8) as f64 * 1000.0, (k / 8) as f64 * 1000.0, 0.0);
         let (va, vb, wa, wb) = (r3(0.3), r3(0.3), r3(3e-3), r3(3e-3));
@@ -99,7 +116,12 @@ fn overlapped(e: &Ensemble) -> rubblepile::engine::EngineState {
 /// history (one step later), both rolling models, with and without friction.
 #[test]
 fn contact_forces_match_the_f64_reference() {
-    let cases = [(0.0, 0.0, 0.0, "constant_torque"), (0.7, 0.1, 0.1, "constant_torque"), (0.7, 0.1, 0.1, "spring"), (0.3, 0.0, 0.0, "spring")];
+    let cases = [
+        (0.0, 0.0, 0.0, "constant_torque"),
+        (0.7, 0.1, 0.1, "constant_torque"),
+        (0.7, 0.1, 0.1, "spring"),
+        (0.3, 0.0, 0.0, "spring"),
+    ];
     for (mu_s, mu_r, mu_t, model) in cases {
         let e = ensemble(&random_pairs(mu_s, mu_r, mu_t, model));
         let start = overlapped(&e);
@@ -107,11 +129,21 @@ fn contact_forces_match_the_f64_reference() {
         cpu.set_state(&start).unwrap();
         cpu.advance(1).unwrap();
         let fresh = cpu.state().unwrap();
-        assert_eq!(fresh.slots.iter().filter(|s| s.partner != NO_PARTNER).count(), 128, "every pair is in contact");
+        assert_eq!(
+            fresh
+                .slots
+                .iter()
+                .filter(|s| s.partner != NO_PARTNER)
+                .count(),
+            128,
+            "every pair is in contact"
+        );
         cpu.advance(1).unwrap();
         let reference = cpu.state().unwrap();
         for (p, tol) in [(Precision::F32, 1e-4), (Precision::F64, 1e-10)] {
-            let Some(mut g) = gpu(e.clone(), p) else { return };
+            let Some(mut g) = gpu(e.clone(), p) else {
+                return;
+            };
             g.set_state(&start).unwrap();
             g.advance(1).unwrap();
             let first = g.state().unwrap();
@@ -119,13 +151,26 @@ fn contact_forces_match_the_f64_reference() {
             g.set_state(&fresh).unwrap();
             g.advance(1).unwrap();
             let second = g.state().unwrap();
-            for (got, want, what) in [(&first, &fresh, "fresh"), (&second, &reference, "with history")] {
+            for (got, want, what) in [
+                (&first, &fresh, "fresh"),
+                (&second, &reference, "with history"),
+            ] {
                 for i in 0..e.len() {
                     let fa = rel(got.acc[i], want.acc[i], want.acc[i].length());
-                    let ta = rel(got.spin_acc[i], want.spin_acc[i], want.spin_acc[i].length().max(1e-300));
-                    assert!(fa <= tol, "{model} mu_s {mu_s} {what} {p:?}: particle {i} force error {fa:e}");
+                    let ta = rel(
+                        got.spin_acc[i],
+                        want.spin_acc[i],
+                        want.spin_acc[i].length().max(1e-300),
+                    );
+                    assert!(
+                        fa <= tol,
+                        "{model} mu_s {mu_s} {what} {p:?}: particle {i} force error {fa:e}"
+                    );
                     if want.spin_acc[i].length() > 0.0 {
-                        assert!(ta <= tol, "{model} mu_s {mu_s} {what} {p:?}: particle {i} torque error {ta:e}");
+                        assert!(
+                            ta <= tol,
+                            "{model} mu_s {mu_s} {what} {p:?}: particle {i} torque error {ta:e}"
+                        );
                     }
                 }
                 let gp: Vec<u32> = got.slots.iter().map(|s| s.partner).collect();
@@ -136,39 +181,82 @@ fn contact_forces_match_the_f64_reference() {
     }
 }
 
-/// A colliding 1000-particle cloud (contacts established by 1500 CPU steps), then 1000 steps on
-/// each engine from the same state; prints the divergence against step count.
+/// Max position difference between two engines started from `start`, at each mark.
+fn divergence(
+    e: &Ensemble,
+    start: &rubblepile::engine::EngineState,
+    p: Precision,
+    marks: &[u64],
+) -> Option<Vec<f64>> {
+    let mut cpu = CpuEngine::new(e.clone()).unwrap();
+    cpu.set_state(start).unwrap();
+    let mut g = gpu(e.clone(), p)?;
+    g.set_state(start).unwrap();
+    let mut at = 0;
+    let mut out = Vec::new();
+    for &m in marks {
+        cpu.advance(m - at).unwrap();
+        g.advance(m - at).unwrap();
+        at = m;
+        let (a, b) = (cpu.state().unwrap(), g.state().unwrap());
+        out.push(
+            (0..e.len())
+                .map(|i| a.pos[i].distance(b.pos[i]))
+                .fold(0.0, f64::max),
+        );
+    }
+    let shown: Vec<String> = out.iter().map(|d| format!("{d:.3e}")).collect();
+    eprintln!("divergence {p:?} after {marks:?} steps: {shown:?} m");
+    Some(out)
+}
+
+/// A violently colliding 1000-particle cloud (G x 100, 7 m/s impacts, friction), contacts
+/// established by 1500 CPU steps. Dense granular contact networks are chaotic: a difference
+/// grows about e-fold every 30 steps (measured), so the bounds are set where that growth leaves
+/// them meaningful. f64 forces do the CPU's operations in the CPU's order: the same bits on
+/// lavapipe; 1e-6 m allows another adapter's contraction of a multiply-add. f32 forces carry
+/// 6e-8 relative error per evaluation: within 1e-5 m after 100 steps (measured 7e-7 m); by 1000
+/// steps this cloud has forgotten its initial state (measured 18 m) and only statistics compare.
 #[test]
-fn short_trajectories_stay_close_to_the_reference() {
+fn short_trajectories_in_a_colliding_cloud() {
     let e = ensemble(&common::dense_cloud(3, 0.7));
     let mut cpu = CpuEngine::new(e.clone()).unwrap();
     cpu.advance(1500).unwrap();
     let start = cpu.state().unwrap();
-    let contacts = start.slots.iter().filter(|s| s.partner != NO_PARTNER).count() / 2;
-    assert!(contacts > 100, "the scenario must be contact-dominated ({contacts} contacts)");
-    let marks = [1u64, 10, 100, 1000];
-    let mut reference = Vec::new();
-    for w in marks.windows(2).fold(vec![marks[0]], |mut v, w| { v.push(w[1] - w[0]); v }) {
-        cpu.advance(w).unwrap();
-        reference.push(cpu.state().unwrap());
-    }
-    // Bounds: f64 forces differ from the CPU only by rounding (contraction, operation order), so
-    // after 1000 steps the positions must agree far below a micrometre; f32 forces carry 6e-8
-    // relative error per evaluation, amplified by the contact network; 1 mm after 1000 steps is
-    // still 400x below the 0.4 m overlaps that matter (1% of a small radius).
-    for (p, bound) in [(Precision::F64, 1e9), (Precision::F32, 1e9)] {
-        let Some(mut g) = gpu(e.clone(), p) else { return };
-        g.set_state(&start).unwrap();
-        let mut at = 0;
-        for (k, &m) in marks.iter().enumerate() {
-            g.advance(m - at).unwrap();
-            at = m;
-            let st = g.state().unwrap();
-            let worst = (0..e.len()).map(|i| st.pos[i].distance(reference[k].pos[i])).fold(0.0, f64::max);
-            eprintln!("trajectory {p:?}: after {m} steps max |dx| = {worst:.3e} m");
-            if m == 1000 {
-                assert!(worst < bound, "{p:?}: divergence {worst:e} m after 1000 steps exceeds {bound:e} m");
-            }
-        }
+    let contacts = start
+        .slots
+        .iter()
+        .filter(|s| s.partner != NO_PARTNER)
+        .count()
+        / 2;
+    assert!(
+        contacts > 100,
+        "the scenario must be contact-dominated ({contacts} contacts)"
+    );
+    let Some(d64) = divergence(&e, &start, Precision::F64, &[10, 100, 1000]) else {
+        return;
+    };
+    assert!(
+        d64[2] <= 1e-6,
+        "f64 forces: {:e} m after 1000 steps",
+        d64[2]
+    );
+    let d32 = divergence(&e, &start, Precision::F32, &[10, 100, 1000]).unwrap();
+    assert!(d32[1] <= 1e-5, "f32 forces: {:e} m after 100 steps", d32[1]);
+}
+
+/// A settled aggregate (the frictionless pile of tests/data) is far less chaotic: 1000 steps of
+/// f32 forces stay within 1e-5 m of the f64 reference (measured 8.5e-7 m), 4e4 times below the
+/// 0.4 m overlaps that matter.
+#[test]
+fn short_trajectories_in_a_settled_aggregate() {
+    let json = include_str!("data/pile200.json");
+    let e = ensemble(json);
+    let start = rubblepile::io::checkpoint::decode(include_bytes!("data/pile200.ckpt")).unwrap();
+    for (p, bound) in [(Precision::F64, 1e-6), (Precision::F32, 1e-5)] {
+        let Some(d) = divergence(&e, &start, p, &[10, 100, 1000]) else {
+            return;
+        };
+        assert!(d[2] <= bound, "{p:?}: {:e} m after 1000 steps", d[2]);
     }
 }

@@ -32,6 +32,9 @@ case!(energy_audit);
 fn every_case_is_tested_here() {
     let here = include_str!("validation_gpu.rs");
     for (n, _) in rubblepile::validation::all_cases() {
-        assert!(here.contains(&format!("case!({n});")), "validation case {n} has no GPU test");
+        assert!(
+            here.contains(&format!("case!({n});")),
+            "validation case {n} has no GPU test"
+        );
     }
 }

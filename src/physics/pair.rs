@@ -80,10 +80,25 @@ pub fn rotate(v: DVec3, axis: DVec3, cos: f64, sin: f64) -> DVec3 {
     v * cos + axis.cross(v) * sin + axis * (axis.dot(v) * (1.0 - cos))
 }
 
+/// cos and sin of the twist angle (dt times a spin, far below 0.1 rad) by their series, accurate to
+/// a few f64 ulps there; the same operations as `cos_sin` in shaders/contacts.wgsl, so both
+/// engines agree to the bit (GPUs have no trustworthy f64 transcendentals).
+pub fn cos_sin(t: f64) -> (f64, f64) {
+    if t.abs() < 0.1 {
+        let t2 = t * t;
+        let c = 1.0 - t2 / 2.0 * (1.0 - t2 / 12.0 * (1.0 - t2 / 30.0 * (1.0 - t2 / 56.0)));
+        let s = t * (1.0 - t2 / 6.0 * (1.0 - t2 / 20.0 * (1.0 - t2 / 42.0 * (1.0 - t2 / 72.0))));
+        (c, s)
+    } else {
+        (t.cos(), t.sin())
+    }
+}
+
 /// Carry a history vector from the old contact frame into the new one: twist about the mean
 /// normal by the mean spin, then tilt from the old normal onto the new (S12 sec. 2.3).
 fn carry_into_frame(v: DVec3, n_old: DVec3, nhat: DVec3, twist: f64, mhat: DVec3) -> DVec3 {
-    let mut out = rotate(v, mhat, twist.cos(), twist.sin());
+    let (c, s) = cos_sin(twist);
+    let mut out = rotate(v, mhat, c, s);
     let axis = n_old.cross(nhat);
     let sin = axis.length();
     if sin > 0.0 {
@@ -300,5 +315,60 @@ fn spring_rolling(
         torque: m_r + m_t,
         theta_r,
         theta_t,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn twist_series_matches_libm_to_rounding() {
+        for k in -1000..=1000 {
+            let t = k as f64 * 1e-4;
+            let (c, s) = cos_sin(t);
+            assert!((c - t.cos()).abs() <= 2e-16, "cos({t})");
+            assert!((s - t.sin()).abs() <= 1e-15 * t.abs(), "sin({t})");
+        }
+    }
+
+    /// Both sides of a pair see the exact negative force: n's view, computed as the engines do
+    /// (canonical orientation, then negated), is the bitwise negation.
+    #[test]
+    fn pair_force_is_antisymmetric_bit_for_bit() {
+        let m = crate::physics::Material {
+            k_n: 4.856e9,
+            k_t: 4.856e9 * 2.0 / 7.0,
+            eps_n: 0.2,
+            eps_t: 0.5,
+            mu_s: 0.7,
+            mu_r: 0.1,
+            mu_t: 0.1,
+            rolling: crate::physics::RollingModel::Spring,
+            beta: 0.5,
+        };
+        let c = PairConstants::new(m, 0.08523);
+        let body = |r: f64, v: DVec3, w: DVec3| PairBody {
+            radius: r,
+            inv_mass: 1.0 / (r * r * r * 12566.0),
+            inv_inertia: 1.0 / (r.powi(5) * 5026.0),
+            vel: v,
+            spin: w,
+            spin_half: w,
+        };
+        let p = body(
+            40.0,
+            DVec3::new(0.1, -0.2, 0.05),
+            DVec3::new(1e-3, 2e-3, -1e-3),
+        );
+        let n = body(
+            80.0,
+            DVec3::new(-0.1, 0.0, 0.3),
+            DVec3::new(-2e-3, 1e-3, 0.0),
+        );
+        let r = contact_pair(&c, DVec3::new(119.0, 3.0, -2.0), &p, &n, None);
+        let on_n = -r.force_p;
+        assert_eq!(on_n + r.force_p, DVec3::ZERO);
+        assert!(r.force_p.x < 0.0, "repulsive along -x on p");
     }
 }

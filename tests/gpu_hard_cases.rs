@@ -157,21 +157,17 @@ fn non_finite_state_is_reported_not_propagated() {
 
 #[test]
 fn slot_overflow_is_reported() {
-    // Two slots cannot hold a settled pile's contacts: building the engine (its first force
-    // evaluation) already fails, on both engines.
-    let (e, _) = pile(2);
-    let mut errors = vec![CpuEngine::new(e.clone())
-        .err()
-        .expect("the CPU engine must refuse two slots")];
-    if common::gpu_available() {
+    // Two slots cannot hold a settled pile's contacts (up to 12 per particle).
+    let (e, st) = pile(2);
+    let mut cpu = CpuEngine::new(e.clone()).unwrap();
+    cpu.set_state(&st).unwrap();
+    let mut errors = vec![cpu
+        .advance(1)
+        .expect_err("the CPU engine must report the overflow")];
+    if let Some(mut g) = engine_at(&e, &st, Precision::F32) {
         errors.push(
-            rubblepile::engine::gpu::GpuEngine::with_precision(
-                e,
-                rubblepile::engine::gpu::AdapterPolicy::Any,
-                Precision::F32,
-            )
-            .err()
-            .expect("the GPU engine must refuse"),
+            g.advance(1)
+                .expect_err("the GPU engine must report the overflow"),
         );
     }
     for err in errors {

@@ -1,6 +1,8 @@
 //! rubblepile: soft-sphere DEM for self-gravitating rubble piles on the GPU (wgpu + WGSL), with an
 //! f64 CPU reference engine that the tests hold the GPU to. See README.md and docs/.
 
+pub mod analysis;
+pub mod bench;
 pub mod config;
 pub mod driver;
 pub mod engine;

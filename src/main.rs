@@ -50,6 +50,15 @@ enum Cmd {
         #[arg(long = "case")]
         cases: Vec<String>,
     },
+    /// Throughput per engine and adapter, and speed against error for each accuracy lever.
+    Bench {
+        /// Smaller sizes and fewer repeats (about 3 minutes on 2 cores with lavapipe).
+        #[arg(long)]
+        quick: bool,
+        /// Also write the report as JSON.
+        #[arg(long)]
+        json: Option<PathBuf>,
+    },
     /// Adapters found, the one chosen and why.
     Info,
 }
@@ -115,6 +124,15 @@ fn real_main() -> Result<()> {
             json,
             cases,
         } => validate(engine, json, cases),
+        Cmd::Bench { quick, json } => {
+            let report = rubblepile::bench::run(quick, |line| eprintln!("{line}"))?;
+            print!("{}", rubblepile::bench::markdown(&report));
+            if let Some(path) = json {
+                std::fs::write(&path, serde_json::to_string_pretty(&report)?)
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+            Ok(())
+        }
         Cmd::Info => {
             print!("{}", rubblepile::engine::gpu::context::info_report());
             Ok(())

@@ -1,10 +1,41 @@
 //! Direct-sum self-gravity within each scene, the CPU twin of `shaders/gravity.wgsl`.
-//! a_i = sum_j G m_j (r_j - r_i) / max(d, s_i + s_j)^3, summed in j order (physics.md sec. 6).
+//! a_i = G sum_j m_j (r_j - r_i) / max(d, s_i + s_j)^3, summed in j order (physics.md sec. 6).
+//!
+//! Speed without giving up the order: LANES particles i share one pass over j, each lane keeping
+//! its own sum in j order, so the compiler can vectorize across lanes (not across j, which would
+//! reassociate the sum) and every lane gets the bits the scalar loop would give.
 
 use crate::engine::Ensemble;
 use glam::DVec3;
 
-/// Gravitational acceleration of particle i, j in increasing order.
+pub const LANES: usize = 4;
+
+/// Positions, radii and masses split into plain arrays, the layout the lanes stream through.
+#[derive(Debug, Clone, Default)]
+pub struct Columns {
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+    pub z: Vec<f64>,
+    pub r: Vec<f64>,
+    pub m: Vec<f64>,
+}
+
+impl Columns {
+    pub fn fill(&mut self, e: &Ensemble, pos: &[DVec3]) {
+        self.x.clear();
+        self.y.clear();
+        self.z.clear();
+        self.x.extend(pos.iter().map(|p| p.x));
+        self.y.extend(pos.iter().map(|p| p.y));
+        self.z.extend(pos.iter().map(|p| p.z));
+        if self.r.len() != e.len() {
+            self.r = e.radius.clone();
+            self.m = e.mass.clone();
+        }
+    }
+}
+
+/// Gravitational acceleration of particle i, j in increasing order (the plain reference form).
 pub fn acceleration(e: &Ensemble, pos: &[DVec3], i: usize) -> DVec3 {
     let k = e.scene_of[i] as usize;
     let Some(g) = e.scenes[k].gravity else {
@@ -22,4 +53,66 @@ pub fn acceleration(e: &Ensemble, pos: &[DVec3], i: usize) -> DVec3 {
         a += rho * (e.mass[j] / (d * d * d));
     }
     a * g
+}
+
+/// Accelerations of the LANES particles starting at `i0` (all in one scene; lanes past the scene
+/// end repeat its last particle and are ignored by the caller). Bit-identical to `acceleration`:
+/// for j == i the difference is +0 and adds nothing.
+pub fn acceleration_block(e: &Ensemble, c: &Columns, i0: usize) -> [DVec3; LANES] {
+    let k = e.scene_of[i0] as usize;
+    let Some(g) = e.scenes[k].gravity else {
+        return [DVec3::ZERO; LANES];
+    };
+    let range = e.scene_range(k);
+    let lane = |l: usize| (i0 + l).min(range.end - 1);
+    let (mut xi, mut yi, mut zi, mut si) = ([0.0; LANES], [0.0; LANES], [0.0; LANES], [0.0; LANES]);
+    for l in 0..LANES {
+        (xi[l], yi[l], zi[l], si[l]) = (c.x[lane(l)], c.y[lane(l)], c.z[lane(l)], c.r[lane(l)]);
+    }
+    let (mut ax, mut ay, mut az) = ([0.0f64; LANES], [0.0f64; LANES], [0.0f64; LANES]);
+    for j in range {
+        let (xj, yj, zj, rj, mj) = (c.x[j], c.y[j], c.z[j], c.r[j], c.m[j]);
+        for l in 0..LANES {
+            let (dx, dy, dz) = (xj - xi[l], yj - yi[l], zj - zi[l]);
+            let d = (dx * dx + dy * dy + dz * dz).sqrt().max(si[l] + rj);
+            let w = mj / (d * d * d);
+            ax[l] += dx * w;
+            ay[l] += dy * w;
+            az[l] += dz * w;
+        }
+    }
+    std::array::from_fn(|l| DVec3::new(ax[l], ay[l], az[l]) * g)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lanes_give_the_scalar_bits() {
+        let json = r#"{ "name": "c", "dt": 1.0, "contact": { "enabled": false },
+            "species": [ { "name": "a", "count": 37, "radius": 40.0, "density": 3000.0 },
+                         { "name": "b", "count": 30, "radius": 80.0, "density": 3000.0 } ],
+            "particles": { "generator": "random_cube", "side": 1500.0, "seed": 4 } }"#;
+        let cfg = crate::config::parse_scene(json, "t").unwrap();
+        let s = crate::scene::resolve(&cfg, std::path::Path::new("."), "t").unwrap();
+        let e = Ensemble::new(vec![s.clone(), s]).unwrap();
+        let pos = e.initial_state().pos;
+        let mut c = Columns::default();
+        c.fill(&e, &pos);
+        for k in 0..2 {
+            let r = e.scene_range(k);
+            for i0 in r.clone().step_by(LANES) {
+                let block = acceleration_block(&e, &c, i0);
+                for l in 0..LANES.min(r.end - i0) {
+                    assert_eq!(
+                        block[l],
+                        acceleration(&e, &pos, i0 + l),
+                        "particle {}",
+                        i0 + l
+                    );
+                }
+            }
+        }
+    }
 }

@@ -22,6 +22,10 @@ pub struct CpuEngine {
     grid: Grid,
     pred: Predicted,
     grav: Vec<DVec3>,
+    /// Gravity works on blocks of LANES particles within one scene; `blocks` holds their starts.
+    columns: gravity::Columns,
+    blocks: Vec<usize>,
+    grav_blocks: Vec<[DVec3; gravity::LANES]>,
     new_slots: Vec<Slot>,
     sums: Vec<Result<ParticleContacts, EngineError>>,
     threads: usize,
@@ -44,7 +48,13 @@ impl CpuEngine {
             .map(|t| t.get())
             .unwrap_or(1)
             .min(16);
+        let blocks: Vec<usize> = (0..e.scenes.len())
+            .flat_map(|k| e.scene_range(k).step_by(gravity::LANES))
+            .collect();
         CpuEngine {
+            columns: gravity::Columns::default(),
+            grav_blocks: vec![[DVec3::ZERO; gravity::LANES]; blocks.len()],
+            blocks,
             grid: Grid::new(&e),
             pred: Predicted::new(n),
             grav: vec![DVec3::ZERO; n],
@@ -69,9 +79,18 @@ impl CpuEngine {
         grid::bin(e, &self.st.pos, &mut self.grid);
 
         let pos = &self.st.pos;
-        par_items(self.threads, &mut self.grav, 1, |i, a| {
-            a[0] = gravity::acceleration(e, pos, i)
+        self.columns.fill(e, pos);
+        let cols = &self.columns;
+        let starts = &self.blocks;
+        par_items(self.threads, &mut self.grav_blocks, 1, |b, out| {
+            out[0] = gravity::acceleration_block(e, cols, starts[b])
         });
+        for (b, &i0) in self.blocks.iter().enumerate() {
+            let end = e.scene_range(e.scene_of[i0] as usize).end;
+            for l in 0..gravity::LANES.min(end - i0) {
+                self.grav[i0 + l] = self.grav_blocks[b][l];
+            }
+        }
 
         let inputs = ContactInputs {
             e,

@@ -149,6 +149,24 @@ impl GpuEngine {
         }
     }
 
+    /// Host time to record one step's dispatches into a compute pass (median of `steps` steps
+    /// recorded and dropped unsubmitted), for the bench.
+    pub fn host_record_seconds_per_step(&self, steps: u32) -> f64 {
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        let t0 = std::time::Instant::now();
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            for _ in 0..steps {
+                self.k.kick_drift.dispatch(&mut pass, 0);
+                self.record_forces(&mut pass);
+                self.k.kick.dispatch(&mut pass, 0);
+            }
+        }
+        let secs = t0.elapsed().as_secs_f64() / steps as f64;
+        drop(enc);
+        secs
+    }
+
     /// Dispatches per step, for the bench.
     pub fn dispatches_per_step(&self) -> usize {
         2 + if self.uses_contacts { 4 } else { 0 } + usize::from(self.uses_gravity)

@@ -1,0 +1,432 @@
+//! `rubblepile bench`: throughput per engine and adapter, and speed against error for each
+//! accuracy lever, measured in one run so ratios compare like with like.
+
+use crate::config::parse_scene;
+use crate::engine::cpu::CpuEngine;
+use crate::engine::gpu::{AdapterPolicy, GpuEngine, Precision};
+use crate::engine::{Engine, EngineState, Ensemble};
+
+use crate::scene::{self, Scene};
+use anyhow::{anyhow, Result};
+use std::time::Instant;
+
+/// P16 steps per run (516 shakes x 200,000 steps) and runs in the campaign.
+pub const P16_STEPS: f64 = 516.0 * 200_000.0;
+pub const P16_RUNS: usize = 12;
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Row {
+    pub engine: String,
+    pub case: String,
+    pub particles: usize,
+    pub scenes: usize,
+    /// Median seconds per step over the repeats.
+    pub seconds_per_step: f64,
+    pub steps_per_second: f64,
+    pub particle_steps_per_second: f64,
+    /// Gravity pair interactions per second (N_scene (N_scene - 1) per scene per step).
+    pub pair_interactions_per_second: f64,
+    pub dispatches_per_step: Option<usize>,
+    /// Host time to encode one step's dispatches (GPU only).
+    pub host_record_seconds_per_step: Option<f64>,
+}
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct LeverRow {
+    pub lever: String,
+    pub engine: String,
+    pub steps_per_second: f64,
+    /// Largest position difference from the f64 CPU reference at the end (m).
+    pub max_position_error: f64,
+    /// |E_total(end) - E_total(0)| / |E_grav(0)|.
+    pub energy_audit_error: f64,
+    /// Sum over the 10 radial shells of |small count - reference small count|.
+    pub shell_count_change: u64,
+}
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Report {
+    pub machine: String,
+    pub adapters: Vec<String>,
+    pub throughput: Vec<Row>,
+    pub speed_vs_error: Vec<LeverRow>,
+    /// Projected wall time for the 12 P16 runs as one 12-scene ensemble, per engine (hours).
+    pub p16_projection_hours: Vec<(String, f64)>,
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn scene_from(json: &str) -> Result<Scene> {
+    let cfg = parse_scene(json, "bench")?;
+    Ok(scene::resolve(&cfg, std::path::Path::new("."), "bench")?)
+}
+
+/// A gravity-only random cloud of n particles (P16 species and density).
+fn gravity_cloud(n: usize) -> Result<Scene> {
+    let side = 4000.0 * (n as f64 / 1000.0).cbrt();
+    scene_from(&format!(
+        r#"{{ "name": "cloud{n}", "dt": 0.08523, "contact": {{ "enabled": false }},
+          "species": [ {{ "name": "small", "count": {h}, "radius": 40.0, "density": 3000.0 }},
+                       {{ "name": "large", "count": {h}, "radius": 80.0, "density": 3000.0 }} ],
+          "particles": {{ "generator": "random_cube", "side": {side}, "seed": 5 }} }}"#,
+        h = n / 2
+    ))
+}
+
+/// The bench's stand-in for the P16 aggregate until the formed one ships: 1000 P16 spheres
+/// (500 + 500, 40/80 m) settled into a frictionless pile (configs/bench/pile1000.json, a G x 100
+/// collapse; its final snapshot is pile1000.csv), with the friction the caller asks for.
+pub fn p16_pile(mu_s: f64, mu_r: f64) -> Result<Scene> {
+    let mut v: serde_json::Value =
+        serde_json::from_str(include_str!("../configs/bench/pile1000.json"))?;
+    v["contact"]["mu_s"] = mu_s.into();
+    v["contact"]["mu_r"] = mu_r.into();
+    let mut s = scene_from(&v.to_string())?;
+    s.particles =
+        crate::io::snapshot::parse_particles(include_str!("../configs/bench/pile1000.csv"), &s)
+            .map_err(|e| anyhow!(e))?;
+    Ok(s)
+}
+
+/// Which engines to measure: the CPU reference, and the GPU in both precisions if an adapter exists.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Which {
+    Cpu,
+    Gpu(Precision),
+}
+
+fn build(w: Which, e: Ensemble) -> Result<Box<dyn Engine>> {
+    Ok(match w {
+        Which::Cpu => Box::new(CpuEngine::new(e)?),
+        Which::Gpu(p) => Box::new(GpuEngine::with_precision(e, AdapterPolicy::Any, p)?),
+    })
+}
+
+fn name(w: Which) -> &'static str {
+    match w {
+        Which::Cpu => "cpu",
+        Which::Gpu(Precision::F64) => "gpu",
+        Which::Gpu(Precision::F32) => "gpu-f32",
+    }
+}
+
+/// Time `steps` steps `repeats` times (after one warm-up chunk); median seconds per step.
+fn time_steps(eng: &mut dyn Engine, steps: u64, repeats: usize) -> Result<f64> {
+    eng.advance(steps.min(4))?;
+    eng.state()?; // waits for the GPU
+    let mut t = Vec::new();
+    for _ in 0..repeats {
+        let t0 = Instant::now();
+        eng.advance(steps)?;
+        eng.state()?;
+        t.push(t0.elapsed().as_secs_f64() / steps as f64);
+    }
+    Ok(median(t))
+}
+
+fn row(
+    w: Which,
+    eng: &mut dyn Engine,
+    case: &str,
+    scenes: usize,
+    steps: u64,
+    repeats: usize,
+    gpu: Option<&GpuEngine>,
+) -> Result<Row> {
+    let e = eng.ensemble();
+    let n = e.len();
+    let pairs: f64 = (0..e.scenes.len())
+        .filter(|&k| e.scenes[k].gravity.is_some())
+        .map(|k| e.scene_range(k).len() as f64)
+        .map(|m| m * (m - 1.0))
+        .sum();
+    let s = time_steps(eng, steps, repeats)?;
+    Ok(Row {
+        engine: name(w).into(),
+        case: case.into(),
+        particles: n,
+        scenes,
+        seconds_per_step: s,
+        steps_per_second: 1.0 / s,
+        particle_steps_per_second: n as f64 / s,
+        pair_interactions_per_second: pairs / s,
+        dispatches_per_step: gpu.map(|g| g.dispatches_per_step()),
+        host_record_seconds_per_step: gpu.map(|g| g.host_record_seconds_per_step(200)),
+    })
+}
+
+fn measure(w: Which, e: Ensemble, case: &str, steps: u64, repeats: usize) -> Result<Row> {
+    let scenes = e.scenes.len();
+    let mut eng = build(w, e.clone())?;
+    let probe = match w {
+        Which::Gpu(p) => Some(GpuEngine::with_precision(e, AdapterPolicy::Any, p)?),
+        Which::Cpu => None,
+    };
+    row(w, &mut *eng, case, scenes, steps, repeats, probe.as_ref())
+}
+
+/// Radial shell counts of small particles: 10 shells of equal particle number by rank of distance
+/// from the centre of mass (the paper's analysis), for one scene's positions.
+pub fn small_per_shell(scene: &Scene, pos: &[glam::DVec3]) -> Vec<u64> {
+    let n = pos.len();
+    let masses: Vec<f64> = (0..n).map(|i| scene.mass(i)).collect();
+    let mt: f64 = masses.iter().sum();
+    let com = masses
+        .iter()
+        .zip(pos)
+        .map(|(m, p)| *m * *p)
+        .sum::<glam::DVec3>()
+        / mt;
+    let mut order: Vec<usize> = (0..n).collect();
+    order.sort_by(|&a, &b| {
+        pos[a]
+            .distance(com)
+            .total_cmp(&pos[b].distance(com))
+            .then(a.cmp(&b))
+    });
+    let small = scene
+        .species
+        .iter()
+        .enumerate()
+        .min_by(|a, b| a.1.radius.total_cmp(&b.1.radius))
+        .map(|(k, _)| k as u32)
+        .unwrap_or(0);
+    let per = n.div_ceil(10);
+    let mut out = vec![0u64; 10];
+    for (rank, &i) in order.iter().enumerate() {
+        if scene.particles.species[i] == small {
+            out[(rank / per).min(9)] += 1;
+        }
+    }
+    out
+}
+
+/// One shake (v_max = 0.25 of the pile's escape speed) and `settle` steps, on a lever's engine and
+/// dt; errors against the f64 CPU engine at P16's dt on the same scenario.
+fn lever_scenario(
+    w: Which,
+    dt_fraction: f64,
+    settle: u64,
+) -> Result<(f64, EngineState, f64, Scene)> {
+    let mut s = p16_pile(0.0, 0.0)?;
+    s.dt *= dt_fraction;
+    let e = Ensemble::new(vec![s.clone()]).map_err(|m| anyhow!(m))?;
+    let mut eng = build(w, e)?;
+    // A shake at a quarter of the pile's escape speed, drawn like a protocol's shake.
+    let b = crate::params::bulk(
+        s.gravity.unwrap_or(0.0),
+        &(0..s.particles.len())
+            .map(|i| s.mass(i))
+            .collect::<Vec<_>>(),
+        &s.particles.pos,
+    );
+    let shake = crate::driver::Shake {
+        cycle: 0,
+        v_max: 0.25 * b.escape_speed,
+        seed: 12,
+    };
+    eng.set_velocities(&crate::driver::shake_velocities(&s.particles, &shake))?;
+    let d0 = eng.diagnostics()?[0].clone();
+    let steps = (settle as f64 / dt_fraction).round() as u64;
+    let t0 = Instant::now();
+    eng.advance(steps)?;
+    let end = eng.state()?;
+    let secs = t0.elapsed().as_secs_f64();
+    let d1 = crate::engine::diagnostics::compute(eng.ensemble(), &end)[0].clone();
+    let audit = (d1.total_energy() - d0.total_energy()).abs() / d0.gravitational.abs();
+    Ok((steps as f64 / secs, end, audit, s))
+}
+
+pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
+    let adapters: Vec<String> = crate::engine::gpu::context::adapters()
+        .iter()
+        .map(|a| crate::engine::gpu::context::describe(&a.get_info()))
+        .collect();
+    let mut engines = vec![Which::Cpu];
+    if crate::engine::gpu::context::choose_adapter(AdapterPolicy::Any).is_ok() {
+        engines.push(Which::Gpu(Precision::F32));
+        engines.push(Which::Gpu(Precision::F64));
+    }
+    let repeats = if quick { 3 } else { 5 };
+    let mut rows = Vec::new();
+
+    let sizes: &[usize] = if quick {
+        &[1000, 4096]
+    } else {
+        &[1000, 4096, 16384]
+    };
+    for &n in sizes {
+        let e = Ensemble::new(vec![gravity_cloud(n)?]).map_err(|m| anyhow!(m))?;
+        for &w in &engines {
+            let steps = ((2e7 / (n * n) as f64).ceil() as u64).clamp(2, 200);
+            let r = measure(
+                w,
+                e.clone(),
+                &format!("gravity only, N = {n}"),
+                steps,
+                repeats,
+            )?;
+            log(&format!(
+                "{:<8} {:<28} {:>10.3} ms/step  {:>9.3e} pairs/s",
+                r.engine,
+                r.case,
+                1e3 * r.seconds_per_step,
+                r.pair_interactions_per_second
+            ));
+            rows.push(r);
+        }
+    }
+
+    let pile = p16_pile(0.0, 0.0)?;
+    let ensembles: &[usize] = if quick { &[1, 12] } else { &[1, 12, 96] };
+    for &copies in ensembles {
+        let e = Ensemble::new(vec![pile.clone(); copies]).map_err(|m| anyhow!(m))?;
+        for &w in &engines {
+            let steps = if w == Which::Cpu {
+                (200 / copies as u64).max(4)
+            } else {
+                (400 / copies as u64).max(8)
+            };
+            let r = measure(
+                w,
+                e.clone(),
+                &format!("P16 pile x {copies}"),
+                steps,
+                repeats,
+            )?;
+            log(&format!(
+                "{:<8} {:<28} {:>10.3} ms/step  {:>9.3e} particle-steps/s{}",
+                r.engine,
+                r.case,
+                1e3 * r.seconds_per_step,
+                r.particle_steps_per_second,
+                r.dispatches_per_step
+                    .map(|d| format!(
+                        "  ({d} dispatches/step, host {:.1} us/step)",
+                        1e6 * r.host_record_seconds_per_step.unwrap_or(0.0)
+                    ))
+                    .unwrap_or_default()
+            ));
+            rows.push(r);
+        }
+    }
+
+    let p16_projection_hours: Vec<(String, f64)> = rows
+        .iter()
+        .filter(|r| r.case == "P16 pile x 12")
+        .map(|r| (r.engine.clone(), r.seconds_per_step * P16_STEPS / 3600.0))
+        .collect();
+
+    // Speed against error: every lever on the same shake-and-settle scenario.
+    let settle = if quick { 300 } else { 2000 };
+    let (ref_rate, ref_end, ref_audit, ref_scene) = lever_scenario(Which::Cpu, 1.0, settle)?;
+    let ref_shells = small_per_shell(&ref_scene, &ref_end.pos);
+    let mut levers = vec![LeverRow {
+        lever: "reference: f64 CPU, P16 dt".into(),
+        engine: "cpu".into(),
+        steps_per_second: ref_rate,
+        max_position_error: 0.0,
+        energy_audit_error: ref_audit,
+        shell_count_change: 0,
+    }];
+    let mut candidates: Vec<(String, Which, f64)> = vec![("CPU, dt / 2".into(), Which::Cpu, 0.5)];
+    for &w in &engines[1..] {
+        candidates.push((format!("{}, P16 dt", name(w)), w, 1.0));
+    }
+    for (lever, w, frac) in candidates {
+        let (rate, end, audit, scene) = lever_scenario(w, frac, settle)?;
+        let err = (0..end.pos.len())
+            .map(|i| end.pos[i].distance(ref_end.pos[i]))
+            .fold(0.0, f64::max);
+        let shells = small_per_shell(&scene, &end.pos);
+        let change = shells
+            .iter()
+            .zip(&ref_shells)
+            .map(|(a, b)| a.abs_diff(*b))
+            .sum();
+        log(&format!("lever {lever:<24} {rate:>10.1} steps/s  max |dx| {err:.3e} m  audit {audit:.2e}  shell change {change}"));
+        levers.push(LeverRow {
+            lever,
+            engine: name(w).into(),
+            steps_per_second: rate,
+            max_position_error: err,
+            energy_audit_error: audit,
+            shell_count_change: change,
+        });
+    }
+
+    Ok(Report {
+        machine: machine(),
+        adapters,
+        throughput: rows,
+        speed_vs_error: levers,
+        p16_projection_hours,
+    })
+}
+
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let cores = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
+    format!("{cpu}, {cores} cores")
+}
+
+/// The report as Markdown tables (what docs/PERFORMANCE.md quotes).
+pub fn markdown(r: &Report) -> String {
+    let mut s = format!(
+        "Machine: {}\n\nAdapters: {}\n\n",
+        r.machine,
+        if r.adapters.is_empty() {
+            "none".into()
+        } else {
+            r.adapters.join("; ")
+        }
+    );
+    s += "| engine | case | particles | ms/step (median) | steps/s | particle-steps/s | pair interactions/s | dispatches/step | host us/step |\n|---|---|---|---|---|---|---|---|---|\n";
+    for x in &r.throughput {
+        s += &format!(
+            "| {} | {} | {} | {:.3} | {:.1} | {:.3e} | {:.3e} | {} | {} |\n",
+            x.engine,
+            x.case,
+            x.particles,
+            1e3 * x.seconds_per_step,
+            x.steps_per_second,
+            x.particle_steps_per_second,
+            x.pair_interactions_per_second,
+            x.dispatches_per_step
+                .map(|d| d.to_string())
+                .unwrap_or("-".into()),
+            x.host_record_seconds_per_step
+                .map(|h| format!("{:.1}", 1e6 * h))
+                .unwrap_or("-".into())
+        );
+    }
+    s += "\nProjected wall time for the 12 P16 runs (1.032e8 steps of a 12-scene ensemble):\n\n";
+    for (e, h) in &r.p16_projection_hours {
+        s += &format!("- {e}: {h:.1} h\n");
+    }
+    s += "\n| lever | engine | steps/s | max position error (m) | energy audit error | shell count change |\n|---|---|---|---|---|---|\n";
+    for l in &r.speed_vs_error {
+        s += &format!(
+            "| {} | {} | {:.1} | {:.3e} | {:.2e} | {} |\n",
+            l.lever,
+            l.engine,
+            l.steps_per_second,
+            l.max_position_error,
+            l.energy_audit_error,
+            l.shell_count_change
+        );
+    }
+    s
+}

@@ -1,6 +1,7 @@
 //! The thin host driver: walks the protocol (settle, shake cycles), decides when to step, when to
 //! shake and when to read back (samples, snapshots, checkpoints), and writes the run directory.
 
+use crate::analysis::sorting;
 use crate::config::ProtocolStep;
 use crate::engine::{self, Diagnostics, Engine, EngineChoice, Ensemble};
 use crate::io::{checkpoint, run_dir::RunDir, snapshot};
@@ -106,6 +107,10 @@ pub struct RunOutcome {
 }
 
 pub const SERIES_HEADER: &str = "scene,name,step,time,kinetic_translational,kinetic_rotational,gravitational,spring,dissipated,total_energy,px,py,pz,lx,ly,lz,contacts,max_overlap_fraction,slot_overflows";
+
+fn series_header() -> String {
+    format!("{SERIES_HEADER},{}", sorting::CSV_HEADER)
+}
 
 fn series_row(d: &Diagnostics, name: &str) -> String {
     let [px, py, pz] = d.momentum;
@@ -250,7 +255,7 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
         );
     } else {
         series = std::fs::File::create(dir.series())?;
-        writeln!(series, "{SERIES_HEADER}")?;
+        writeln!(series, "{}", series_header())?;
     }
     dir.write_manifest(&manifest(&req, &label, "running", eng.step_count()))
         .map_err(anyhow::Error::msg)?;
@@ -322,14 +327,27 @@ fn run_loop(
     bar: &indicatif::ProgressBar,
 ) -> Result<Vec<Diagnostics>> {
     let mut last = Vec::new();
+    let baselines: Vec<Option<sorting::Baseline>> =
+        e.scenes.iter().map(sorting::Baseline::of).collect();
     loop {
         let step = eng.step_count();
         let resumed_here = skip_sample_at == Some(step);
         let end = step >= total;
         if !resumed_here && (is_due(step, out.sample_every) || end) {
-            last = eng.diagnostics()?;
+            let st = eng.state()?;
+            last = crate::engine::diagnostics::compute(e, &st);
+            eng.reset_peaks()?;
             for d in &last {
-                writeln!(series, "{}", series_row(d, &e.scenes[d.scene].name))?;
+                let scene = &e.scenes[d.scene];
+                let sort = baselines[d.scene]
+                    .as_ref()
+                    .map(|b| sorting::sample(scene, b, &st.pos[e.scene_range(d.scene)]));
+                writeln!(
+                    series,
+                    "{},{}",
+                    series_row(d, &scene.name),
+                    sorting::csv_fields(sort.as_ref())
+                )?;
             }
             series.flush()?;
         }

@@ -9,5 +9,6 @@ pub mod engine;
 pub mod io;
 pub mod params;
 pub mod physics;
+pub mod report;
 pub mod scene;
 pub mod validation;

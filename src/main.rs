@@ -37,6 +37,8 @@ enum Cmd {
         #[arg(long)]
         quiet: bool,
     },
+    /// Tables and figures of the paper for a run directory (finished or running).
+    Report { dir: PathBuf },
     /// Derived constants of a scene: masses, damping, contact durations, steps per contact.
     Params { scene: PathBuf },
     /// Run the physics validation cases (physics.md sec. 10) and print a table.
@@ -112,6 +114,16 @@ fn real_main() -> Result<()> {
                     100.0 * x.max_overlap_fraction
                 );
             }
+            Ok(())
+        }
+        Cmd::Report { dir } => {
+            let out = rubblepile::report::report(&dir)?;
+            print!("{}", rubblepile::report::shell_table_markdown(&out.shells));
+            println!(
+                "wrote {} files to {}",
+                out.files.len(),
+                dir.join("report").display()
+            );
             Ok(())
         }
         Cmd::Params { scene: path } => {

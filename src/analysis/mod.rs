@@ -3,3 +3,4 @@
 
 pub mod ks;
 pub mod radial;
+pub mod sorting;

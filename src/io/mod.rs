@@ -3,3 +3,4 @@
 pub mod checkpoint;
 pub mod run_dir;
 pub mod snapshot;
+pub mod vtk;

@@ -1,0 +1,474 @@
+//! `rubblepile report DIR`: the paper's tables and figures for a finished or running run:
+//! the shell table (percent change of small particles per shell, final counts in parentheses),
+//! K-S probability against time (three panels), small count per shell against time, 20 m radial
+//! histograms, radial tracks, PNG pictures (outside and cut open) and a ParaView time series.
+
+pub mod render;
+pub mod svg;
+
+use crate::analysis::radial::{count_per_shell, distances, histogram, shell_of, SHELLS};
+use crate::io::run_dir::RunDir;
+use crate::io::vtk;
+use anyhow::{anyhow, bail, Context, Result};
+use glam::DVec3;
+use rand::{Rng, SeedableRng};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use svg::{Panel, Series};
+
+/// One snapshot as read back from CSV.
+pub struct Snap {
+    pub step: u64,
+    pub species: Vec<String>,
+    pub radius: Vec<f64>,
+    pub mass: Vec<f64>,
+    pub pos: Vec<DVec3>,
+    pub vel: Vec<DVec3>,
+}
+
+impl Snap {
+    fn small_name(&self) -> String {
+        let i = (0..self.radius.len())
+            .min_by(|&a, &b| self.radius[a].total_cmp(&self.radius[b]))
+            .unwrap_or(0);
+        self.species.get(i).cloned().unwrap_or_default()
+    }
+    fn is_small(&self) -> Vec<bool> {
+        let s = self.small_name();
+        self.species.iter().map(|x| *x == s).collect()
+    }
+}
+
+pub fn read_snapshot(path: &Path, step: u64) -> Result<Snap> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut s = Snap {
+        step,
+        species: vec![],
+        radius: vec![],
+        mass: vec![],
+        pos: vec![],
+        vel: vec![],
+    };
+    for (ln, line) in text.lines().enumerate().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        if f.len() != 13 {
+            bail!("{} line {}: expected 13 columns", path.display(), ln + 1);
+        }
+        let n = |k: usize| {
+            f[k].parse::<f64>().map_err(|_| {
+                anyhow!(
+                    "{} line {}: `{}` is not a number",
+                    path.display(),
+                    ln + 1,
+                    f[k]
+                )
+            })
+        };
+        s.species.push(f[1].to_string());
+        s.radius.push(n(2)?);
+        s.mass.push(n(3)?);
+        s.pos.push(DVec3::new(n(4)?, n(5)?, n(6)?));
+        s.vel.push(DVec3::new(n(7)?, n(8)?, n(9)?));
+    }
+    Ok(s)
+}
+
+/// Snapshot files of one scene, by step.
+fn snapshots_of(dir: &RunDir, scene: &str) -> Result<Vec<(u64, PathBuf)>> {
+    let mut v = Vec::new();
+    for entry in std::fs::read_dir(dir.snapshots())
+        .with_context(|| format!("cannot list {}", dir.snapshots().display()))?
+    {
+        let p = entry?.path();
+        let Some(stem) = p.file_stem().and_then(|s| s.to_str()) else {
+            continue;
+        };
+        if let Some(step) = stem
+            .strip_prefix(&format!("{scene}-"))
+            .and_then(|s| s.parse::<u64>().ok())
+        {
+            v.push((step, p));
+        }
+    }
+    v.sort();
+    Ok(v)
+}
+
+/// series.csv rows of one scene: column name -> values, in row order.
+fn series_columns(dir: &RunDir, scene: usize) -> Result<BTreeMap<String, Vec<f64>>> {
+    let text = std::fs::read_to_string(dir.series())
+        .with_context(|| format!("cannot read {}", dir.series().display()))?;
+    let mut lines = text.lines();
+    let header: Vec<String> = lines
+        .next()
+        .ok_or_else(|| anyhow!("{} is empty", dir.series().display()))?
+        .split(',')
+        .map(String::from)
+        .collect();
+    let mut cols: BTreeMap<String, Vec<f64>> =
+        header.iter().map(|h| (h.clone(), Vec::new())).collect();
+    for line in lines {
+        let f: Vec<&str> = line.split(',').collect();
+        if f.first().and_then(|s| s.parse::<usize>().ok()) != Some(scene) {
+            continue;
+        }
+        for (h, v) in header.iter().zip(&f) {
+            cols.get_mut(h)
+                .expect("header column")
+                .push(v.parse::<f64>().unwrap_or(f64::NAN));
+        }
+    }
+    Ok(cols)
+}
+
+pub struct ShellRow {
+    pub scene: String,
+    pub initial: [u64; SHELLS],
+    pub last: [u64; SHELLS],
+    pub total: [u64; SHELLS],
+}
+
+fn shell_counts(s: &Snap) -> ([u64; SHELLS], [u64; SHELLS]) {
+    let shells = shell_of(&distances(&s.mass, &s.pos));
+    let small: Vec<u32> = s.is_small().iter().map(|b| u32::from(*b)).collect();
+    let all = vec![1u32; small.len()];
+    (
+        count_per_shell(&shells, &small, 1),
+        count_per_shell(&shells, &all, 1),
+    )
+}
+
+/// The paper's table: shells from the centre (1) outwards; percent change of the small count
+/// from the first snapshot to the last, the final count in parentheses.
+pub fn shell_table_markdown(rows: &[ShellRow]) -> String {
+    let mut s = String::from("| shell |");
+    for r in rows {
+        s += &format!(" {} |", r.scene);
+    }
+    s += "\n|---|";
+    s += &"---|".repeat(rows.len());
+    s += "\n";
+    for k in 0..SHELLS {
+        s += &format!("| {} |", k + 1);
+        for r in rows {
+            let pct = if r.initial[k] > 0 {
+                format!(
+                    "{:+.1}%",
+                    100.0 * (r.last[k] as f64 - r.initial[k] as f64) / r.initial[k] as f64
+                )
+            } else {
+                "n/a".into()
+            };
+            s += &format!(" {pct} ({}) |", r.last[k]);
+        }
+        s += "\n";
+    }
+    s
+}
+
+fn write(path: PathBuf, text: &str, files: &mut Vec<PathBuf>) -> Result<()> {
+    std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
+    files.push(path);
+    Ok(())
+}
+
+/// Everything `report` wrote, and the shell table.
+pub struct Outcome {
+    pub files: Vec<PathBuf>,
+    pub shells: Vec<ShellRow>,
+}
+
+pub fn report(root: &Path) -> Result<Outcome> {
+    let dir = RunDir::open(root).map_err(|m| anyhow!(m))?;
+    let manifest = dir.read_manifest().map_err(|m| anyhow!(m))?;
+    let names: Vec<String> = manifest["scenes"]
+        .as_array()
+        .ok_or_else(|| {
+            anyhow!(
+                "{} has no scene list; it is not a rubblepile manifest",
+                dir.manifest().display()
+            )
+        })?
+        .iter()
+        .map(|s| s["name"].as_str().unwrap_or("").to_string())
+        .collect();
+    let dt = manifest["dt"].as_f64().unwrap_or(1.0);
+    let out = dir.report();
+    std::fs::create_dir_all(out.join("vtk"))
+        .with_context(|| format!("cannot create {}", out.display()))?;
+    let mut files = Vec::new();
+    let mut shells = Vec::new();
+    let mut ks_panels: Vec<Panel> = [
+        "large vs small",
+        "large vs initial large",
+        "small vs initial small",
+    ]
+    .iter()
+    .map(|t| Panel {
+        title: format!("K-S p: {t}"),
+        xlabel: "time (h)".into(),
+        ylabel: "p (moving average of 5)".into(),
+        series: vec![],
+        y_range: Some((0.0, 1.0)),
+        hlines: vec![(0.05, "0.05".into())],
+    })
+    .collect();
+
+    for (k, name) in names.iter().enumerate() {
+        let snaps = snapshots_of(&dir, name)?;
+        if snaps.is_empty() {
+            bail!(
+                "{} has no snapshots of scene \"{name}\" yet; wait for the first one",
+                dir.snapshots().display()
+            );
+        }
+        let first = read_snapshot(&snaps[0].1, snaps[0].0)?;
+        let mid = read_snapshot(&snaps[snaps.len() / 2].1, snaps[snaps.len() / 2].0)?;
+        let last = read_snapshot(&snaps[snaps.len() - 1].1, snaps[snaps.len() - 1].0)?;
+        let (initial, _) = shell_counts(&first);
+        let (final_small, total) = shell_counts(&last);
+        shells.push(ShellRow {
+            scene: name.clone(),
+            initial,
+            last: final_small,
+            total,
+        });
+
+        // K-S and shell counts from the series (sample cadence).
+        let cols = series_columns(&dir, k)?;
+        let hours: Vec<f64> = cols
+            .get("time")
+            .cloned()
+            .unwrap_or_default()
+            .iter()
+            .map(|t| t / 3600.0)
+            .collect();
+        for (panel, key) in ks_panels.iter_mut().zip(["ks_ls_p", "ks_l0_p", "ks_s0_p"]) {
+            if let Some(p) = cols.get(key) {
+                let pts: Vec<(f64, f64)> = hours.iter().copied().zip(p.iter().copied()).collect();
+                panel.series.push(Series {
+                    label: name.clone(),
+                    color: svg::color(k),
+                    points: svg::moving_average(&pts, 5),
+                });
+            }
+        }
+        let shell_series: Vec<Series> = (0..SHELLS)
+            .filter_map(|s| cols.get(&format!("small_shell_{}", s + 1)).map(|c| (s, c)))
+            .map(|(s, c)| Series {
+                label: format!("shell {}", s + 1),
+                color: svg::color(s),
+                points: hours.iter().copied().zip(c.iter().copied()).collect(),
+            })
+            .collect();
+        let shell_panel = Panel {
+            title: format!("{name}: small particles per shell"),
+            xlabel: "time (h)".into(),
+            ylabel: "count".into(),
+            series: shell_series,
+            y_range: None,
+            hlines: vec![],
+        };
+        write(
+            out.join(format!("shells-{name}.svg")),
+            &svg::render(&[shell_panel], 640.0, 420.0),
+            &mut files,
+        )?;
+
+        // 20 m radial histograms at start, middle and end.
+        let hist_panel = |s: &Snap, label: &str| {
+            let r = distances(&s.mass, &s.pos);
+            let small = s.is_small();
+            let bins = ((r.iter().cloned().fold(0.0, f64::max) / 20.0) as usize + 1).min(500);
+            let part = |want: bool| {
+                r.iter()
+                    .zip(&small)
+                    .filter(|(_, s)| **s == want)
+                    .map(|(x, _)| *x)
+                    .collect::<Vec<f64>>()
+            };
+            let steps = |h: Vec<u64>| {
+                h.iter()
+                    .enumerate()
+                    .flat_map(|(b, c)| {
+                        [
+                            (b as f64 * 20.0, *c as f64),
+                            ((b + 1) as f64 * 20.0, *c as f64),
+                        ]
+                    })
+                    .collect::<Vec<_>>()
+            };
+            Panel {
+                title: format!("{label} (step {})", s.step),
+                xlabel: "distance from centre of mass (m)".into(),
+                ylabel: "particles per 20 m".into(),
+                series: vec![
+                    Series {
+                        label: "small".into(),
+                        color: "#d4a017".into(),
+                        points: steps(histogram(&part(true), 20.0, bins)),
+                    },
+                    Series {
+                        label: "large".into(),
+                        color: "#c0392b".into(),
+                        points: steps(histogram(&part(false), 20.0, bins)),
+                    },
+                ],
+                y_range: None,
+                hlines: vec![],
+            }
+        };
+        let hp = [
+            hist_panel(&first, "start"),
+            hist_panel(&mid, "middle"),
+            hist_panel(&last, "end"),
+        ];
+        write(
+            out.join(format!("histograms-{name}.svg")),
+            &svg::render(&hp, 480.0, 380.0),
+            &mut files,
+        )?;
+
+        // Radial tracks of 8 large and 8 small particles that start at r >= 400 m.
+        let all: Vec<Snap> = snaps
+            .iter()
+            .map(|(st, p)| read_snapshot(p, *st))
+            .collect::<Result<_>>()?;
+        let r0 = distances(&first.mass, &first.pos);
+        let small0 = first.is_small();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(42);
+        let mut pick = |want: bool| {
+            let mut c: Vec<usize> = (0..r0.len())
+                .filter(|&i| small0[i] == want && r0[i] >= 400.0)
+                .collect();
+            let mut chosen = Vec::new();
+            while chosen.len() < 8 && !c.is_empty() {
+                chosen.push(c.swap_remove(rng.random_range(0..c.len())));
+            }
+            chosen
+        };
+        let track_panel = |ids: Vec<usize>, label: &str| {
+            let series = ids
+                .iter()
+                .enumerate()
+                .map(|(n, &i)| Series {
+                    label: String::new(),
+                    color: svg::color(n),
+                    points: all
+                        .iter()
+                        .map(|s| (s.step as f64 * dt / 3600.0, distances(&s.mass, &s.pos)[i]))
+                        .collect(),
+                })
+                .collect();
+            Panel {
+                title: format!("{name}: {label} particles starting at r >= 400 m"),
+                xlabel: "time (h)".into(),
+                ylabel: "r (m)".into(),
+                series,
+                y_range: None,
+                hlines: vec![],
+            }
+        };
+        let tp = [
+            track_panel(pick(false), "8 large"),
+            track_panel(pick(true), "8 small"),
+        ];
+        write(
+            out.join(format!("tracks-{name}.svg")),
+            &svg::render(&tp, 560.0, 400.0),
+            &mut files,
+        )?;
+
+        // Pictures: outside and cut open, at start, middle and end.
+        for (label, s) in [("start", &first), ("middle", &mid), ("end", &last)] {
+            let mt: f64 = s.mass.iter().sum();
+            let com = s
+                .mass
+                .iter()
+                .zip(&s.pos)
+                .map(|(m, p)| *m * *p)
+                .sum::<DVec3>()
+                / mt;
+            let small = s.is_small();
+            let spheres: Vec<render::Sphere> = (0..s.pos.len())
+                .map(|i| render::Sphere {
+                    c: s.pos[i],
+                    r: s.radius[i],
+                    large: !small[i],
+                })
+                .collect();
+            // Frame the body, not the few escapers: the 98th percentile of the extent.
+            let mut ext: Vec<f64> = (0..s.pos.len())
+                .map(|i| (s.pos[i] - com).truncate().abs().max_element() + s.radius[i])
+                .collect();
+            ext.sort_by(f64::total_cmp);
+            let extent = ext[(ext.len() * 98 / 100).min(ext.len() - 1)] * 1.1;
+            for (view, cut) in [("outside", false), ("cut", true)] {
+                let path = out.join(format!("{name}-{label}-{view}.png"));
+                render::write_png(&path, &render::render(&spheres, com, extent, 600, cut), 600)
+                    .map_err(|e| anyhow!(e))?;
+                files.push(path);
+            }
+        }
+
+        // ParaView time series.
+        let mut entries = Vec::new();
+        let species_index = |s: &Snap| {
+            s.is_small()
+                .iter()
+                .map(|b| if *b { 0 } else { 1 })
+                .collect::<Vec<u32>>()
+        };
+        for s in &all {
+            let f = format!("{name}-{:010}.vtp", s.step);
+            let sp = species_index(s);
+            write(
+                out.join("vtk").join(&f),
+                &vtk::vtp(&vtk::Points {
+                    pos: &s.pos,
+                    vel: &s.vel,
+                    radius: &s.radius,
+                    species: &sp,
+                }),
+                &mut files,
+            )?;
+            entries.push((s.step as f64 * dt, f));
+        }
+        write(
+            out.join("vtk").join(format!("{name}.pvd")),
+            &vtk::pvd(&entries),
+            &mut files,
+        )?;
+    }
+    write(
+        out.join("ks.svg"),
+        &svg::render(&ks_panels, 480.0, 400.0),
+        &mut files,
+    )?;
+
+    let md = shell_table_markdown(&shells);
+    write(out.join("shells.md"), &format!("Percent change of small particles per shell, first to last snapshot (final count in parentheses); shell 1 is the centre.\n\n{md}"), &mut files)?;
+    let mut csv =
+        String::from("scene,shell,small_initial,small_final,particles_final,percent_change\n");
+    for r in &shells {
+        for k in 0..SHELLS {
+            let pct = if r.initial[k] > 0 {
+                100.0 * (r.last[k] as f64 - r.initial[k] as f64) / r.initial[k] as f64
+            } else {
+                f64::NAN
+            };
+            csv += &format!(
+                "{},{},{},{},{},{}\n",
+                r.scene,
+                k + 1,
+                r.initial[k],
+                r.last[k],
+                r.total[k],
+                pct
+            );
+        }
+    }
+    write(out.join("shells.csv"), &csv, &mut files)?;
+    Ok(Outcome { files, shells })
+}

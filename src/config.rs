@@ -224,3 +224,49 @@ pub fn load_scene_file(path: &Path) -> Result<(SceneConfig, PathBuf), ConfigErro
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
     Ok((cfg, dir))
 }
+
+/// A campaign: several scene files run together as one ensemble, each optionally replicated
+/// with other shake seeds.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CampaignConfig {
+    pub name: String,
+    /// Scene files, relative to the campaign file.
+    pub scenes: Vec<String>,
+    /// Realisations per scene: replica r (from 0) adds r * 1_000_003 to every shake seed.
+    #[serde(default = "one")]
+    pub replicas: u32,
+}
+
+fn one() -> u32 {
+    1
+}
+
+pub fn load_campaign_file(path: &Path) -> Result<CampaignConfig, ConfigError> {
+    let text = std::fs::read_to_string(path).map_err(|e| ConfigError {
+        file: path.display().to_string(),
+        path: "(file)".into(),
+        message: format!("cannot read the campaign file ({e}); check the path"),
+    })?;
+    let de = &mut serde_json::Deserializer::from_str(&text);
+    let cfg: CampaignConfig = serde_path_to_error::deserialize(de).map_err(|e| ConfigError {
+        file: path.display().to_string(),
+        path: display_path(&e.path().to_string()),
+        message: format!(
+            "{}; a campaign is {{ \"name\", \"scenes\": [files], \"replicas\" }}",
+            e.inner()
+        ),
+    })?;
+    let err = |p: &str, m: &str| ConfigError {
+        file: path.display().to_string(),
+        path: p.into(),
+        message: m.into(),
+    };
+    if cfg.scenes.is_empty() {
+        return Err(err("scenes", "the campaign lists no scene files"));
+    }
+    if cfg.replicas == 0 {
+        return Err(err("replicas", "must be at least 1"));
+    }
+    Ok(cfg)
+}

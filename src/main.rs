@@ -39,6 +39,20 @@ enum Cmd {
     },
     /// Tables and figures of the paper for a run directory (finished or running).
     Report { dir: PathBuf },
+    /// Run many scenes (and replicas) as one ensemble; see README "Campaigns".
+    Campaign {
+        campaign: PathBuf,
+        #[arg(long)]
+        out: PathBuf,
+        #[arg(long, value_enum, default_value = "auto")]
+        engine: EngineChoice,
+        #[arg(long, conflicts_with = "force")]
+        resume: bool,
+        #[arg(long)]
+        force: bool,
+        #[arg(long)]
+        quiet: bool,
+    },
     /// Derived constants of a scene: masses, damping, contact durations, steps per contact.
     Params { scene: PathBuf },
     /// Run the physics validation cases (physics.md sec. 10) and print a table.
@@ -87,7 +101,7 @@ fn real_main() -> Result<()> {
                 eprintln!("warning: {w}");
             }
             let cfg_value = scene_config_value(&path)?;
-            let outcome = driver::run(driver::RunRequest {
+            let request = driver::RunRequest {
                 scenes: vec![sc],
                 configs: vec![cfg_value],
                 engine,
@@ -95,26 +109,29 @@ fn real_main() -> Result<()> {
                 resume,
                 force,
                 progress: !quiet,
-            })?;
-            let d = &outcome.final_diagnostics;
-            println!(
-                "done: {} steps on {} in {:.1} s ({:.0} steps/s); results in {}",
-                outcome.steps,
-                outcome.engine,
-                outcome.wall_seconds,
-                outcome.steps as f64 / outcome.wall_seconds.max(1e-9),
-                out.display()
-            );
-            for x in d {
-                println!(
-                    "  scene {}: kinetic {:.4e} J, contacts {}, max overlap {:.2}%",
-                    x.scene,
-                    x.kinetic(),
-                    x.contacts,
-                    100.0 * x.max_overlap_fraction
-                );
-            }
-            Ok(())
+            };
+            finish(driver::run(request)?, &out)
+        }
+        Cmd::Campaign {
+            campaign,
+            out,
+            engine,
+            resume,
+            force,
+            quiet,
+        } => {
+            let (scenes, configs) = campaign_scenes(&campaign)?;
+            eprintln!("campaign: {} scenes in one ensemble", scenes.len());
+            let request = driver::RunRequest {
+                scenes,
+                configs,
+                engine,
+                out: out.clone(),
+                resume,
+                force,
+                progress: !quiet,
+            };
+            finish(driver::run(request)?, &out)
         }
         Cmd::Report { dir } => {
             let out = rubblepile::report::report(&dir)?;
@@ -150,6 +167,61 @@ fn real_main() -> Result<()> {
             Ok(())
         }
     }
+}
+
+fn finish(outcome: driver::RunOutcome, out: &std::path::Path) -> Result<()> {
+    println!(
+        "done: {} steps on {} in {:.1} s ({:.0} steps/s); results in {}",
+        outcome.steps,
+        outcome.engine,
+        outcome.wall_seconds,
+        outcome.steps as f64 / outcome.wall_seconds.max(1e-9),
+        out.display()
+    );
+    for x in &outcome.final_diagnostics {
+        println!(
+            "  scene {}: kinetic {:.4e} J, contacts {}, max overlap {:.2}%",
+            x.scene,
+            x.kinetic(),
+            x.contacts,
+            100.0 * x.max_overlap_fraction
+        );
+    }
+    Ok(())
+}
+
+/// The scenes of a campaign, replicas included (names get -rK, shake seeds move by K * 1_000_003).
+fn campaign_scenes(path: &std::path::Path) -> Result<(Vec<scene::Scene>, Vec<serde_json::Value>)> {
+    let c = rubblepile::config::load_campaign_file(path)?;
+    let dir = path
+        .parent()
+        .map(std::path::Path::to_path_buf)
+        .unwrap_or_default();
+    let mut scenes = Vec::new();
+    let mut configs = Vec::new();
+    for file in &c.scenes {
+        let p = dir.join(file);
+        let base = scene::load(&p)?;
+        for w in &base.warnings {
+            eprintln!("warning: {}: {w}", p.display());
+        }
+        for r in 0..c.replicas {
+            let mut s = base.clone();
+            if c.replicas > 1 {
+                s.name = format!("{}-r{r}", base.name);
+                for step in &mut s.protocol {
+                    if let rubblepile::config::ProtocolStep::Shake(sh) = step {
+                        sh.seed = sh.seed.wrapping_add(r as u64 * 1_000_003);
+                    }
+                }
+            }
+            let mut v = scene_config_value(&p)?;
+            v["replica"] = r.into();
+            scenes.push(s);
+            configs.push(v);
+        }
+    }
+    Ok((scenes, configs))
 }
 
 /// The scene file as parsed JSON, for the manifest (and the resume check).

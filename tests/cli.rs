@@ -296,3 +296,121 @@ fn validate_prints_a_table_and_json() {
     assert!(!r.status.success());
     assert!(stderr(&r).contains("no validation case named"));
 }
+
+/// Issue 4's end-to-end check: a two-scene campaign through run, kill, resume and report.
+#[test]
+fn campaign_run_kill_resume_report() {
+    let d = scratch("campaign");
+    let a = write_scene(&d);
+    let b_text = std::fs::read_to_string(&a)
+        .unwrap()
+        .replace("\"name\": \"tiny\"", "\"name\": \"tiny2\"")
+        .replace("\"seed\": 2 }", "\"seed\": 3 }");
+    std::fs::write(d.join("tiny2.json"), b_text).unwrap();
+    std::fs::write(
+        d.join("campaign.json"),
+        r#"{ "name": "two", "scenes": ["tiny.json", "tiny2.json"] }"#,
+    )
+    .unwrap();
+    let camp = d.join("campaign.json");
+    let out = d.join("out");
+    let args = |extra: &[&str]| {
+        let mut v = vec![
+            "campaign",
+            camp.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--engine",
+            "cpu",
+            "--quiet",
+        ];
+        v.extend_from_slice(extra);
+        v.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    let run = |extra: &[&str]| {
+        let a = args(extra);
+        rubblepile(&a.iter().map(String::as_str).collect::<Vec<_>>())
+    };
+    let o = run(&[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let finals: Vec<String> = ["tiny", "tiny2"]
+        .iter()
+        .map(|n| {
+            std::fs::read_to_string(out.join(format!("snapshots/{n}-0000000600.csv"))).unwrap()
+        })
+        .collect();
+    assert_ne!(finals[0], finals[1]);
+
+    // The kill: the final checkpoint and snapshots are gone; resume from step 500.
+    std::fs::remove_file(out.join("checkpoint/step-000000000600.ckpt")).unwrap();
+    for n in ["tiny", "tiny2"] {
+        std::fs::remove_file(out.join(format!("snapshots/{n}-0000000600.csv"))).unwrap();
+    }
+    let r = run(&["--resume"]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    for (k, n) in ["tiny", "tiny2"].iter().enumerate() {
+        assert_eq!(
+            std::fs::read_to_string(out.join(format!("snapshots/{n}-0000000600.csv"))).unwrap(),
+            finals[k],
+            "scene {n} after resume"
+        );
+    }
+
+    let rep = rubblepile(&["report", out.to_str().unwrap()]);
+    assert!(rep.status.success(), "{}", stderr(&rep));
+    for f in [
+        "shells.md",
+        "shells.csv",
+        "ks.svg",
+        "shells-tiny.svg",
+        "histograms-tiny2.svg",
+        "tracks-tiny.svg",
+        "tiny-end-cut.png",
+        "tiny2-start-outside.png",
+        "vtk/tiny.pvd",
+    ] {
+        assert!(
+            out.join("report").join(f).is_file(),
+            "report/{f} is missing"
+        );
+    }
+    // The shell table adds up: every shell of a 30-particle scene holds 3 particles.
+    let csv = std::fs::read_to_string(out.join("report/shells.csv")).unwrap();
+    let rows: Vec<Vec<&str>> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(rows.len(), 20);
+    for r in &rows {
+        assert_eq!(r[4], "3", "particles per shell: {r:?}");
+        assert!(r[3].parse::<u64>().unwrap() <= 3);
+    }
+    let small_total: u64 = rows
+        .iter()
+        .filter(|r| r[0] == "tiny")
+        .map(|r| r[3].parse::<u64>().unwrap())
+        .sum();
+    assert_eq!(small_total, 20, "all 20 small particles are in some shell");
+
+    let bad = rubblepile(&["report", d.to_str().unwrap()]);
+    assert!(!bad.status.success());
+    assert!(
+        stderr(&bad).contains("not a rubblepile run directory"),
+        "{}",
+        stderr(&bad)
+    );
+    std::fs::write(
+        d.join("bad_campaign.json"),
+        r#"{ "name": "x", "scenes": [] }"#,
+    )
+    .unwrap();
+    let bc = rubblepile(&[
+        "campaign",
+        d.join("bad_campaign.json").to_str().unwrap(),
+        "--out",
+        d.join("o2").to_str().unwrap(),
+    ]);
+    assert!(!bc.status.success());
+    assert!(stderr(&bc).contains("`scenes`"), "{}", stderr(&bc));
+}

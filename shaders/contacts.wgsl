@@ -332,9 +332,14 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             let nhat = vr(rho / d);
             var has_past = false;
             var prev = Hist(vr(0.0), vr(0.0), vr(0.0), 0.0);
+            // Slots are packed from the front: the old contacts end at the first empty one.
             for (var o = 0u; o < MAX_SLOTS; o++) {
                 let b = slot_base + SLOT_VEC4 * o;
-                if (slot_partner(b) == j) {
+                let old = slot_partner(b);
+                if (old == NO_PARTNER) {
+                    break;
+                }
+                if (old == j) {
                     has_past = true;
                     prev = read_hist(b);
                     break;
@@ -366,7 +371,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             let b = slot_base + SLOT_VEC4 * o;
             let j = slot_partner(b);
             if (j == NO_PARTNER) {
-                continue;
+                break;
             }
             var still = false;
             for (var q = 0u; q < kept; q++) {

@@ -116,7 +116,12 @@ pub fn particle_contacts(
     let (kept, total) = find_partners(c, i, &mut found)?;
     out.overflow = total - kept;
     let partners = &found[..kept];
-    let old = &c.old_slots[i * ms..(i + 1) * ms];
+    // Slots are packed from the front, so the old contacts end at the first empty slot.
+    let all_old = &c.old_slots[i * ms..(i + 1) * ms];
+    let old = &all_old[..all_old
+        .iter()
+        .position(|s| s.partner == NO_PARTNER)
+        .unwrap_or(ms)];
     for (slot, &j) in partners.iter().enumerate() {
         let j = j as usize;
         let (p, n) = if i < j { (i, j) } else { (j, i) };
@@ -153,10 +158,7 @@ pub fn particle_contacts(
         }
     }
     // Contacts that ended take their history springs' energy with them.
-    for s in old
-        .iter()
-        .filter(|s| s.partner != NO_PARTNER && !partners.contains(&s.partner))
-    {
+    for s in old.iter().filter(|s| !partners.contains(&s.partner)) {
         out.released +=
             0.5 * history_energy(&pc.m, e.radius[i], e.radius[s.partner as usize], &s.history);
     }

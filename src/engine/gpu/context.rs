@@ -10,6 +10,9 @@ pub enum AdapterPolicy {
     HardwareOnly,
 }
 
+/// Storage buffers the widest kernel binds (contacts.wgsl binds 15).
+pub const REQUIRED_STORAGE_BUFFERS: u32 = 16;
+
 pub fn instance() -> wgpu::Instance {
     wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
 }
@@ -77,6 +80,11 @@ pub fn info_report() -> String {
             l.max_compute_invocations_per_workgroup
         );
     }
+    let _ = writeln!(
+        o,
+        "the GPU engine requests: feature SHADER_F64; max_storage_buffers_per_shader_stage = {REQUIRED_STORAGE_BUFFERS}, the adapter's max_storage_buffer_binding_size and max_buffer_size; wgpu defaults otherwise"
+    );
+    let _ = writeln!(o, "choice order: discrete, integrated, virtual, other, software (CPU) adapters; only those with SHADER_F64");
     for (label, policy) in [
         ("--engine gpu", AdapterPolicy::Any),
         ("--engine auto", AdapterPolicy::HardwareOnly),

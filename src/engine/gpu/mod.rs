@@ -77,7 +77,7 @@ impl GpuEngine {
         let adapter = context::choose_adapter(policy).map_err(EngineError::Gpu)?;
         let info = adapter.get_info();
         let mut limits = wgpu::Limits::default();
-        limits.max_storage_buffers_per_shader_stage = 16;
+        limits.max_storage_buffers_per_shader_stage = context::REQUIRED_STORAGE_BUFFERS;
         limits.max_storage_buffer_binding_size = adapter.limits().max_storage_buffer_binding_size;
         limits.max_buffer_size = adapter.limits().max_buffer_size;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {

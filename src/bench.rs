@@ -29,6 +29,8 @@ pub struct Row {
     pub dispatches_per_step: Option<usize>,
     /// Host time to encode one step's dispatches (GPU only).
     pub host_record_seconds_per_step: Option<f64>,
+    /// GPU seconds per step of each kernel, from timestamp queries (each kernel in its own pass).
+    pub kernel_seconds_per_step: Option<Vec<(String, f64)>>,
 }
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -134,7 +136,7 @@ fn row(
     scenes: usize,
     steps: u64,
     repeats: usize,
-    gpu: Option<&GpuEngine>,
+    gpu: Option<&mut GpuEngine>,
 ) -> Result<Row> {
     let e = eng.ensemble();
     let n = e.len();
@@ -153,19 +155,25 @@ fn row(
         steps_per_second: 1.0 / s,
         particle_steps_per_second: n as f64 / s,
         pair_interactions_per_second: pairs / s,
-        dispatches_per_step: gpu.map(|g| g.dispatches_per_step()),
-        host_record_seconds_per_step: gpu.map(|g| g.host_record_seconds_per_step(200)),
+        dispatches_per_step: gpu.as_ref().map(|g| g.dispatches_per_step()),
+        host_record_seconds_per_step: gpu.as_ref().map(|g| g.host_record_seconds_per_step(200)),
+        kernel_seconds_per_step: match gpu {
+            Some(g) => g
+                .profile_kernels(steps.min(20) as u32)?
+                .map(|v| v.into_iter().map(|(n, t)| (n.to_string(), t)).collect()),
+            None => None,
+        },
     })
 }
 
 fn measure(w: Which, e: Ensemble, case: &str, steps: u64, repeats: usize) -> Result<Row> {
     let scenes = e.scenes.len();
     let mut eng = build(w, e.clone())?;
-    let probe = match w {
+    let mut probe = match w {
         Which::Gpu(p) => Some(GpuEngine::with_precision(e, AdapterPolicy::Any, p)?),
         Which::Cpu => None,
     };
-    row(w, &mut *eng, case, scenes, steps, repeats, probe.as_ref())
+    row(w, &mut *eng, case, scenes, steps, repeats, probe.as_mut())
 }
 
 /// Radial shell counts of small particles: 10 shells of equal particle number by rank of distance
@@ -411,6 +419,19 @@ pub fn markdown(r: &Report) -> String {
                 .map(|h| format!("{:.1}", 1e6 * h))
                 .unwrap_or("-".into())
         );
+    }
+    s += "\nGPU time per kernel (us per step, timestamp queries, each kernel in its own pass):\n\n";
+    for x in r
+        .throughput
+        .iter()
+        .filter(|x| x.kernel_seconds_per_step.is_some())
+    {
+        let k = x.kernel_seconds_per_step.as_ref().expect("filtered");
+        let parts: Vec<String> = k
+            .iter()
+            .map(|(n, t)| format!("{n} {:.0}", 1e6 * t))
+            .collect();
+        s += &format!("- {} / {}: {}\n", x.engine, x.case, parts.join(", "));
     }
     s += "\nProjected wall time for the 12 P16 runs (1.032e8 steps of a 12-scene ensemble):\n\n";
     for (e, h) in &r.p16_projection_hours {

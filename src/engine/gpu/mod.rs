@@ -82,7 +82,9 @@ impl GpuEngine {
         limits.max_buffer_size = adapter.limits().max_buffer_size;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("rubblepile"),
-            required_features: wgpu::Features::SHADER_F64,
+            // Timestamps only feed the bench's per-kernel times; take them where offered.
+            required_features: wgpu::Features::SHADER_F64
+                | (adapter.features() & wgpu::Features::TIMESTAMP_QUERY),
             required_limits: limits,
             experimental_features: wgpu::ExperimentalFeatures::disabled(),
             memory_hints: wgpu::MemoryHints::Performance,
@@ -165,6 +167,82 @@ impl GpuEngine {
         let secs = t0.elapsed().as_secs_f64() / steps as f64;
         drop(enc);
         secs
+    }
+
+    /// GPU time per kernel (seconds per step, mean over `steps` steps) from timestamp queries,
+    /// each kernel in a pass of its own; None where the adapter has no timestamps. Advances the
+    /// state by `steps` steps.
+    pub fn profile_kernels(
+        &mut self,
+        steps: u32,
+    ) -> Result<Option<Vec<(&'static str, f64)>>, EngineError> {
+        if !self
+            .device
+            .features()
+            .contains(wgpu::Features::TIMESTAMP_QUERY)
+        {
+            return Ok(None);
+        }
+        let mut plan: Vec<(&'static str, &kernels::Kernel)> =
+            vec![("kick_drift", &self.k.kick_drift)];
+        if self.uses_contacts {
+            plan.extend([
+                ("cell_ids", &self.k.cell_ids),
+                ("prefix_sum", &self.k.prefix_sum),
+                ("scatter", &self.k.scatter),
+            ]);
+        }
+        if self.uses_gravity {
+            plan.push(("gravity", &self.k.gravity));
+        }
+        if self.uses_contacts {
+            plan.push(("contacts", &self.k.contacts));
+        }
+        plan.push(("kick", &self.k.kick));
+        let count = 2 * plan.len() as u32 * steps;
+        let qs = self.device.create_query_set(&wgpu::QuerySetDescriptor {
+            label: Some("kernel times"),
+            ty: wgpu::QueryType::Timestamp,
+            count,
+        });
+        let resolve = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("timestamps"),
+            size: count as u64 * 8,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        let mut q = 0;
+        for s in 0..steps as u64 {
+            for (name, k) in &plan {
+                let writes = wgpu::ComputePassTimestampWrites {
+                    query_set: &qs,
+                    beginning_of_pass_write_index: Some(q),
+                    end_of_pass_write_index: Some(q + 1),
+                };
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some(name),
+                    timestamp_writes: Some(writes),
+                });
+                k.dispatch(&mut pass, ((self.step + s) % 2) as usize);
+                q += 2;
+            }
+        }
+        enc.resolve_query_set(&qs, 0..count, &resolve, 0);
+        self.queue.submit([enc.finish()]);
+        self.step += steps as u64;
+        let ticks = self.read(&[(&resolve, count as u64 * 8)])?.remove(0);
+        let t: Vec<u64> = ticks
+            .chunks_exact(8)
+            .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .collect();
+        let period = self.queue.get_timestamp_period() as f64 * 1e-9;
+        let mut out: Vec<(&'static str, f64)> = plan.iter().map(|(n, _)| (*n, 0.0)).collect();
+        for (i, pair) in t.chunks_exact(2).enumerate() {
+            out[i % plan.len()].1 += pair[1].saturating_sub(pair[0]) as f64 * period / steps as f64;
+        }
+        self.check_faults()?;
+        Ok(Some(out))
     }
 
     /// Dispatches per step, for the bench.

@@ -414,3 +414,40 @@ fn campaign_run_kill_resume_report() {
     assert!(!bc.status.success());
     assert!(stderr(&bc).contains("`scenes`"), "{}", stderr(&bc));
 }
+
+#[test]
+fn replicas_run_with_other_seeds_and_report_a_spread() {
+    let d = scratch("replicas");
+    write_scene(&d);
+    std::fs::write(
+        d.join("campaign.json"),
+        r#"{ "name": "rep", "scenes": ["tiny.json"], "replicas": 3 }"#,
+    )
+    .unwrap();
+    let out = d.join("out");
+    let o = rubblepile(&[
+        "campaign",
+        d.join("campaign.json").to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--engine",
+        "cpu",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let snaps: Vec<String> = (0..3)
+        .map(|r| {
+            std::fs::read_to_string(out.join(format!("snapshots/tiny-r{r}-0000000600.csv")))
+                .unwrap()
+        })
+        .collect();
+    assert_ne!(snaps[0], snaps[1], "replicas draw other shakes");
+    assert_ne!(snaps[1], snaps[2]);
+    let rep = rubblepile(&["report", out.to_str().unwrap()]);
+    assert!(rep.status.success(), "{}", stderr(&rep));
+    let md = std::fs::read_to_string(out.join("report/shells.md")).unwrap();
+    assert!(
+        md.contains("tiny (3 replicas)") && md.contains("+-"),
+        "{md}"
+    );
+}

@@ -139,6 +139,57 @@ fn shell_counts(s: &Snap) -> ([u64; SHELLS], [u64; SHELLS]) {
     )
 }
 
+impl ShellRow {
+    fn percent_change(&self, k: usize) -> Option<f64> {
+        (self.initial[k] > 0).then(|| {
+            100.0 * (self.last[k] as f64 - self.initial[k] as f64) / self.initial[k] as f64
+        })
+    }
+}
+
+/// Replicas of one run (scenes named NAME-rK) side by side: the mean and sample standard deviation
+/// of the percent change per shell, and the mean final count. Empty when no scene is a replica.
+pub fn replica_table_markdown(rows: &[ShellRow]) -> String {
+    let mut groups: BTreeMap<String, Vec<&ShellRow>> = BTreeMap::new();
+    for r in rows {
+        if let Some((base, rep)) = r.scene.rsplit_once("-r") {
+            if rep.parse::<u32>().is_ok() {
+                groups.entry(base.to_string()).or_default().push(r);
+            }
+        }
+    }
+    if groups.is_empty() {
+        return String::new();
+    }
+    let mut s = String::from("| shell |");
+    for (base, g) in &groups {
+        s += &format!(" {base} ({} replicas) |", g.len());
+    }
+    s += "\n|---|";
+    s += &"---|".repeat(groups.len());
+    s += "\n";
+    for k in 0..SHELLS {
+        s += &format!("| {} |", k + 1);
+        for g in groups.values() {
+            let v: Vec<f64> = g.iter().filter_map(|r| r.percent_change(k)).collect();
+            let mean_count = g.iter().map(|r| r.last[k] as f64).sum::<f64>() / g.len() as f64;
+            if v.is_empty() {
+                s += &format!(" n/a ({mean_count:.1}) |");
+                continue;
+            }
+            let mean = v.iter().sum::<f64>() / v.len() as f64;
+            let sd = if v.len() > 1 {
+                (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+            } else {
+                0.0
+            };
+            s += &format!(" {mean:+.1}% +- {sd:.1} ({mean_count:.1}) |");
+        }
+        s += "\n";
+    }
+    s
+}
+
 /// The paper's table: shells from the centre (1) outwards; percent change of the small count
 /// from the first snapshot to the last, the final count in parentheses.
 pub fn shell_table_markdown(rows: &[ShellRow]) -> String {
@@ -447,7 +498,11 @@ pub fn report(root: &Path) -> Result<Outcome> {
         &mut files,
     )?;
 
-    let md = shell_table_markdown(&shells);
+    let mut md = shell_table_markdown(&shells);
+    let replicas = replica_table_markdown(&shells);
+    if !replicas.is_empty() {
+        md += &format!("\nReplicas (mean +- sample standard deviation of the percent change; mean final count):\n\n{replicas}");
+    }
     write(out.join("shells.md"), &format!("Percent change of small particles per shell, first to last snapshot (final count in parentheses); shell 1 is the centre.\n\n{md}"), &mut files)?;
     let mut csv =
         String::from("scene,shell,small_initial,small_final,particles_final,percent_change\n");

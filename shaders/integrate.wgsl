@@ -15,8 +15,12 @@
 @group(0) @binding(11) var<storage, read_write> dissipated: array<f64>;
 @group(0) @binding(12) var<storage, read_write> status: array<atomic<u32>>;
 @group(0) @binding(13) var<storage, read_write> clock: array<u32>;
+@group(0) @binding(14) var<storage, read_write> cell_of: array<u32>;
+@group(0) @binding(15) var<storage, read_write> counts: array<atomic<u32>>;
 
 override WG: u32 = 64u;
+// kick_drift also bins the new positions (the first grid stage, fused to save a dispatch).
+override BIN: bool = true;
 
 fn dt_of(k: u32) -> f64 {
     return scene_f[SCENE_F_STRIDE * k + SF_DT];
@@ -29,21 +33,33 @@ fn kick_drift(@builtin(global_invocation_id) gid: vec3<u32>) {
         // The step being computed; the later kernels of this step read it for fault reports.
         clock[0] = clock[0] + 1u;
     }
-    if (i >= arrayLength(&body_scene) || body[i].y == 0.0) {
+    if (i >= arrayLength(&body_scene)) {
         return;
     }
-    let dt = dt_of(body_scene[i]);
-    let h = 0.5 * dt;
-    let a = acc[2u * i].xyz;
-    let wdot = acc[2u * i + 1u].xyz;
-    let vh = vel[i].xyz + h * a;
-    let wh = spin[i].xyz + h * wdot;
-    pos[i] = vec4<f64>(pos[i].xyz + dt * vh, 0.0);
-    half_step[2u * i] = vec4<f64>(vh, 0.0);
-    half_step[2u * i + 1u] = vec4<f64>(wh, 0.0);
-    pred[3u * i] = vec4<real>(vr(vh + h * a), 0.0);
-    pred[3u * i + 1u] = vec4<real>(vr(wh + h * wdot), 0.0);
-    pred[3u * i + 2u] = vec4<real>(vr(wh), 0.0);
+    let k = body_scene[i];
+    var x = pos[i].xyz;
+    if (body[i].y != 0.0) {
+        let dt = dt_of(k);
+        let h = 0.5 * dt;
+        let a = acc[2u * i].xyz;
+        let wdot = acc[2u * i + 1u].xyz;
+        let vh = vel[i].xyz + h * a;
+        let wh = spin[i].xyz + h * wdot;
+        x = x + dt * vh;
+        pos[i] = vec4<f64>(x, 0.0);
+        half_step[2u * i] = vec4<f64>(vh, 0.0);
+        half_step[2u * i + 1u] = vec4<f64>(wh, 0.0);
+        pred[3u * i] = vec4<real>(vr(vh + h * a), 0.0);
+        pred[3u * i + 1u] = vec4<real>(vr(wh + h * wdot), 0.0);
+        pred[3u * i + 2u] = vec4<real>(vr(wh), 0.0);
+    }
+    if (BIN) {
+        // Same arithmetic as grid.wgsl's cell_ids.
+        let inv = scene_f[SCENE_F_STRIDE * k + SF_INV_CELL];
+        let c = cell_id(k, vec3<u32>(cell_coord(x.x, inv), cell_coord(x.y, inv), cell_coord(x.z, inv)));
+        cell_of[i] = c;
+        atomicAdd(&counts[c], 1u);
+    }
 }
 
 // Accelerations from this step's forces; fixed particles get none.

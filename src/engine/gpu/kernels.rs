@@ -135,6 +135,7 @@ impl<'a> Module<'a> {
 
 /// Which optional parts of the contact law any scene of the ensemble needs.
 pub struct ModelNeeds {
+    pub contacts: bool,
     pub tangential: bool,
     pub rolling: bool,
     pub spring_rolling: bool,
@@ -146,6 +147,7 @@ impl ModelNeeds {
             .map(|k| super::layout::scene_flags(e, k))
             .fold(0, |a, f| a | f);
         ModelNeeds {
+            contacts: flags & super::layout::FLAG_CONTACTS != 0,
             tangential: flags & super::layout::FLAG_TANGENTIAL != 0,
             rolling: flags & super::layout::FLAG_ROLLING != 0,
             spring_rolling: flags & super::layout::FLAG_ROLLING_SPRING != 0,
@@ -165,7 +167,7 @@ impl Kernels {
             p,
             &[
                 false, false, false, false, false, false, true, true, true, true, true, false,
-                false, false,
+                false, false, false, false,
             ],
         );
         let ig = || {
@@ -184,6 +186,8 @@ impl Kernels {
                 &b.dissipated,
                 &b.status,
                 &b.clock,
+                &b.cell_of,
+                &b.counts,
             ])
         };
 
@@ -264,7 +268,12 @@ impl Kernels {
         ];
 
         Kernels {
-            kick_drift: integ.kernel("kick_drift", &wg, vec![ig()], per_particle),
+            kick_drift: integ.kernel(
+                "kick_drift",
+                &[("WG", WG as f64), ("BIN", flag(ModelNeeds::of(e).contacts))],
+                vec![ig()],
+                per_particle,
+            ),
             initial_accelerations: integ.kernel(
                 "initial_accelerations",
                 &wg,

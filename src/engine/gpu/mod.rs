@@ -127,7 +127,7 @@ impl GpuEngine {
             let mut enc = self.device.create_command_encoder(&Default::default());
             {
                 let mut pass = enc.begin_compute_pass(&Default::default());
-                self.record_forces(&mut pass);
+                self.record_forces(&mut pass, false);
                 self.k.initial_accelerations.dispatch(&mut pass, 0);
             }
             self.queue.submit([enc.finish()]);
@@ -137,9 +137,12 @@ impl GpuEngine {
     }
 
     /// Grid, gravity and contacts at the current positions and predicted velocities.
-    fn record_forces(&self, pass: &mut wgpu::ComputePass<'_>) {
+    /// `binned`: kick_drift has already computed the cell ids and counts.
+    fn record_forces(&self, pass: &mut wgpu::ComputePass<'_>, binned: bool) {
         if self.uses_contacts {
-            self.k.cell_ids.dispatch(pass, 0);
+            if !binned {
+                self.k.cell_ids.dispatch(pass, 0);
+            }
             self.k.prefix_sum.dispatch(pass, 0);
             self.k.scatter.dispatch(pass, 0);
         }
@@ -160,7 +163,7 @@ impl GpuEngine {
             let mut pass = enc.begin_compute_pass(&Default::default());
             for _ in 0..steps {
                 self.k.kick_drift.dispatch(&mut pass, 0);
-                self.record_forces(&mut pass);
+                self.record_forces(&mut pass, true);
                 self.k.kick.dispatch(&mut pass, 0);
             }
         }
@@ -183,11 +186,11 @@ impl GpuEngine {
         {
             return Ok(None);
         }
+        // kick_drift includes the binning of the new positions.
         let mut plan: Vec<(&'static str, &kernels::Kernel)> =
             vec![("kick_drift", &self.k.kick_drift)];
         if self.uses_contacts {
             plan.extend([
-                ("cell_ids", &self.k.cell_ids),
                 ("prefix_sum", &self.k.prefix_sum),
                 ("scatter", &self.k.scatter),
             ]);
@@ -247,7 +250,7 @@ impl GpuEngine {
 
     /// Dispatches per step, for the bench.
     pub fn dispatches_per_step(&self) -> usize {
-        2 + if self.uses_contacts { 4 } else { 0 } + usize::from(self.uses_gravity)
+        2 + if self.uses_contacts { 3 } else { 0 } + usize::from(self.uses_gravity)
     }
 
     /// Copy buffers into the staging buffer and read them back.
@@ -421,7 +424,7 @@ impl Engine for GpuEngine {
                 let mut pass = enc.begin_compute_pass(&Default::default());
                 for _ in 0..chunk {
                     self.k.kick_drift.dispatch(&mut pass, 0);
-                    self.record_forces(&mut pass);
+                    self.record_forces(&mut pass, true);
                     self.k.kick.dispatch(&mut pass, 0);
                     self.step += 1;
                 }

@@ -229,6 +229,9 @@ fn lever_scenario(
         &(0..s.particles.len())
             .map(|i| s.mass(i))
             .collect::<Vec<_>>(),
+        &(0..s.particles.len())
+            .map(|i| s.radius(i))
+            .collect::<Vec<_>>(),
         &s.particles.pos,
     );
     let shake = crate::driver::Shake {

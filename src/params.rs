@@ -10,15 +10,18 @@ use std::fmt::Write as _;
 #[derive(Debug, Clone, Copy, serde::Serialize)]
 pub struct Bulk {
     pub mass: f64,
-    /// Radius of the uniform sphere with the same mean-square radius: sqrt(5/3 <r^2>).
+    /// Outer radius: the largest distance from the centre of mass plus that particle's radius.
+    /// Escape speed and bulk density use it: a shaken surface particle must escape from there.
     pub radius: f64,
-    /// Mass over the volume of that sphere.
+    /// Radius of the uniform sphere with the same mean-square radius, sqrt(5/3 <r^2>).
+    pub rms_radius: f64,
+    /// Mass over the volume of the outer sphere (voids included).
     pub density: f64,
-    /// sqrt(2 G M / R) at that radius.
+    /// sqrt(2 G M / R) at the outer radius.
     pub escape_speed: f64,
 }
 
-pub fn bulk(g: f64, masses: &[f64], pos: &[DVec3]) -> Bulk {
+pub fn bulk(g: f64, masses: &[f64], radii: &[f64], pos: &[DVec3]) -> Bulk {
     let mass: f64 = masses.iter().sum();
     let com = masses.iter().zip(pos).map(|(m, p)| *m * *p).sum::<DVec3>() / mass;
     let r2 = masses
@@ -27,10 +30,15 @@ pub fn bulk(g: f64, masses: &[f64], pos: &[DVec3]) -> Bulk {
         .map(|(m, p)| m * p.distance_squared(com))
         .sum::<f64>()
         / mass;
-    let radius = (5.0 / 3.0 * r2).sqrt();
+    let radius = pos
+        .iter()
+        .zip(radii)
+        .map(|(p, s)| p.distance(com) + s)
+        .fold(0.0, f64::max);
     Bulk {
         mass,
         radius,
+        rms_radius: (5.0 / 3.0 * r2).sqrt(),
         density: mass / (4.0 / 3.0 * std::f64::consts::PI * radius.powi(3)),
         escape_speed: (2.0 * g * mass / radius).sqrt(),
     }
@@ -61,13 +69,16 @@ pub fn report(s: &Scene) -> String {
     let masses: Vec<f64> = (0..s.particles.len()).map(|i| s.mass(i)).collect();
     let _ = writeln!(o, "  total mass {:.4e} kg", masses.iter().sum::<f64>());
     if let Some(g) = s.gravity {
-        let b = bulk(g, &masses, &s.particles.pos);
+        let radii: Vec<f64> = (0..s.particles.len()).map(|i| s.radius(i)).collect();
+        let b = bulk(g, &masses, &radii, &s.particles.pos);
         let _ = writeln!(
             o,
-            "  as one body: radius {:.1} m (sqrt(5/3 <r^2>)), bulk density {:.3} g/cm^3, escape speed {:.4} m/s",
+            "  as one body: outer radius {:.1} m (max r + s), bulk density {:.3} g/cm^3, escape speed {:.4} m/s at the outer radius; rms-equivalent radius {:.1} m (sqrt(5/3 <r^2>), escape speed {:.4} m/s there)",
             b.radius,
             b.density / 1000.0,
-            b.escape_speed
+            b.escape_speed,
+            b.rms_radius,
+            (2.0 * g * b.mass / b.rms_radius).sqrt()
         );
     }
     match &s.material {

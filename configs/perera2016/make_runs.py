@@ -3,7 +3,7 @@
 
 The shake amplitudes are the paper's ladder of fractions of the escape speed of the aggregate
 actually formed (aggregate.csv); the escape speed comes from `rubblepile params`, so there is one
-definition of it (sqrt(2 G M / R), R = sqrt(5/3 <r^2>) about the centre of mass).
+definition of it (sqrt(2 G M / R) at the outer radius R = max(r + s) about the centre of mass).
 Usage: python3 configs/perera2016/make_runs.py [path/to/rubblepile]
 """
 import json, os, re, subprocess, sys, tempfile
@@ -26,7 +26,7 @@ try:
     out = subprocess.run([BIN, "params", f.name], capture_output=True, text=True, check=True).stdout
 finally:
     os.unlink(f.name)
-v_esc = float(re.search(r"escape speed ([0-9.eE+-]+) m/s", out).group(1))
+v_esc = float(re.search(r"escape speed ([0-9.eE+-]+) m/s at the outer radius", out).group(1))
 print(f"escape speed of aggregate.csv: {v_esc:.4f} m/s")
 
 names = []

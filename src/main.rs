@@ -18,40 +18,58 @@ struct Cli {
     cmd: Cmd,
 }
 
+/// Where and how `run` and `campaign` run.
+#[derive(clap::Args)]
+struct RunArgs {
+    /// The run directory to write (refused if it exists, unless --resume or --force).
+    #[arg(long)]
+    out: PathBuf,
+    /// Which engine steps the scenes.
+    #[arg(long, value_enum, default_value = "auto")]
+    engine: EngineChoice,
+    /// Continue a killed run from its newest good checkpoint.
+    #[arg(long, conflicts_with = "force")]
+    resume: bool,
+    /// Overwrite an existing run directory.
+    #[arg(long)]
+    force: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+impl RunArgs {
+    fn run(self, scenes: Vec<scene::Scene>, configs: Vec<serde_json::Value>) -> Result<()> {
+        let request = driver::RunRequest {
+            scenes,
+            configs,
+            engine: self.engine,
+            out: self.out.clone(),
+            resume: self.resume,
+            force: self.force,
+            progress: !self.quiet,
+        };
+        finish(driver::run(request)?, &self.out)
+    }
+}
+
 #[derive(Subcommand)]
 enum Cmd {
     /// Run a scene's protocol and write a run directory.
     Run {
+        /// The scene JSON (see README "Scene JSON").
         scene: PathBuf,
-        #[arg(long)]
-        out: PathBuf,
-        #[arg(long, value_enum, default_value = "auto")]
-        engine: EngineChoice,
-        /// Continue a killed run from its newest good checkpoint.
-        #[arg(long, conflicts_with = "force")]
-        resume: bool,
-        /// Overwrite an existing run directory.
-        #[arg(long)]
-        force: bool,
-        /// No progress bar.
-        #[arg(long)]
-        quiet: bool,
+        #[command(flatten)]
+        how: RunArgs,
     },
     /// Tables and figures of the paper for a run directory (finished or running).
     Report { dir: PathBuf },
     /// Run many scenes (and replicas) as one ensemble; see README "Campaigns".
     Campaign {
+        /// The campaign JSON: { "name", "scenes": [files], "replicas" }.
         campaign: PathBuf,
-        #[arg(long)]
-        out: PathBuf,
-        #[arg(long, value_enum, default_value = "auto")]
-        engine: EngineChoice,
-        #[arg(long, conflicts_with = "force")]
-        resume: bool,
-        #[arg(long)]
-        force: bool,
-        #[arg(long)]
-        quiet: bool,
+        #[command(flatten)]
+        how: RunArgs,
     },
     /// Derived constants of a scene: masses, damping, contact durations, steps per contact.
     Params { scene: PathBuf },
@@ -88,50 +106,17 @@ fn main() {
 
 fn real_main() -> Result<()> {
     match Cli::parse().cmd {
-        Cmd::Run {
-            scene: path,
-            out,
-            engine,
-            resume,
-            force,
-            quiet,
-        } => {
+        Cmd::Run { scene: path, how } => {
             let sc = scene::load(&path)?;
             for w in &sc.warnings {
                 eprintln!("warning: {w}");
             }
-            let cfg_value = scene_config_value(&path)?;
-            let request = driver::RunRequest {
-                scenes: vec![sc],
-                configs: vec![cfg_value],
-                engine,
-                out: out.clone(),
-                resume,
-                force,
-                progress: !quiet,
-            };
-            finish(driver::run(request)?, &out)
+            how.run(vec![sc], vec![scene_config_value(&path)?])
         }
-        Cmd::Campaign {
-            campaign,
-            out,
-            engine,
-            resume,
-            force,
-            quiet,
-        } => {
+        Cmd::Campaign { campaign, how } => {
             let (scenes, configs) = campaign_scenes(&campaign)?;
             eprintln!("campaign: {} scenes in one ensemble", scenes.len());
-            let request = driver::RunRequest {
-                scenes,
-                configs,
-                engine,
-                out: out.clone(),
-                resume,
-                force,
-                progress: !quiet,
-            };
-            finish(driver::run(request)?, &out)
+            how.run(scenes, configs)
         }
         Cmd::Report { dir } => {
             let out = rubblepile::report::report(&dir)?;

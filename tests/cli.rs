@@ -23,6 +23,25 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
+/// `rubblepile run SCENE --out OUT --engine cpu --quiet EXTRA...`
+fn run_cpu(scene: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--engine",
+        "cpu",
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    rubblepile(&args)
+}
+
+fn read(p: PathBuf) -> String {
+    std::fs::read_to_string(&p).unwrap_or_else(|e| panic!("cannot read {}: {e}", p.display()))
+}
+
 /// A small gravitating cluster that collides within the run, with checkpoints every 100 steps.
 fn write_scene(dir: &Path) -> PathBuf {
     let scene = r#"{ "name": "tiny", "dt": 0.05, "gravity": { "G": 6.674e-8 },
@@ -68,21 +87,13 @@ fn run_writes_a_complete_run_directory_and_refuses_to_overwrite() {
     let d = scratch("run");
     let scene = write_scene(&d);
     let out = d.join("out");
-    let o = rubblepile(&[
-        "run",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--engine",
-        "cpu",
-        "--quiet",
-    ]);
+    let o = run_cpu(&scene, &out, &[]);
     assert!(o.status.success(), "{}", stderr(&o));
     let manifest: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(out.join("manifest.json")).unwrap()).unwrap();
+        serde_json::from_str(&read(out.join("manifest.json"))).unwrap();
     assert_eq!(manifest["status"], "complete");
     assert_eq!(manifest["step"], 600);
-    let series = std::fs::read_to_string(out.join("series.csv")).unwrap();
+    let series = read(out.join("series.csv"));
     assert_eq!(
         series.lines().count(),
         1 + 600 / 50 + 1,
@@ -90,27 +101,10 @@ fn run_writes_a_complete_run_directory_and_refuses_to_overwrite() {
     );
     assert!(out.join("snapshots/tiny-0000000600.csv").is_file());
 
-    let again = rubblepile(&[
-        "run",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--engine",
-        "cpu",
-        "--quiet",
-    ]);
+    let again = run_cpu(&scene, &out, &[]);
     assert!(!again.status.success());
     assert!(stderr(&again).contains("--force"), "{}", stderr(&again));
-    let forced = rubblepile(&[
-        "run",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--engine",
-        "cpu",
-        "--quiet",
-        "--force",
-    ]);
+    let forced = run_cpu(&scene, &out, &["--force"]);
     assert!(forced.status.success(), "{}", stderr(&forced));
 }
 
@@ -119,43 +113,22 @@ fn resume_from_an_older_checkpoint_ends_with_the_same_bits() {
     let d = scratch("resume");
     let scene = write_scene(&d);
     let out = d.join("out");
-    let o = rubblepile(&[
-        "run",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--engine",
-        "cpu",
-        "--quiet",
-    ]);
+    let o = run_cpu(&scene, &out, &[]);
     assert!(o.status.success(), "{}", stderr(&o));
-    let final_snapshot =
-        std::fs::read_to_string(out.join("snapshots/tiny-0000000600.csv")).unwrap();
-    let final_series = std::fs::read_to_string(out.join("series.csv")).unwrap();
+    let final_snapshot = read(out.join("snapshots/tiny-0000000600.csv"));
+    let final_series = read(out.join("series.csv"));
 
     // Simulate a kill after step 500: drop the final checkpoint and corrupt nothing else.
     std::fs::remove_file(out.join("checkpoint/step-000000000600.ckpt")).unwrap();
     std::fs::remove_file(out.join("snapshots/tiny-0000000600.csv")).unwrap();
-    let r = rubblepile(&[
-        "run",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--engine",
-        "cpu",
-        "--quiet",
-        "--resume",
-    ]);
+    let r = run_cpu(&scene, &out, &["--resume"]);
     assert!(r.status.success(), "{}", stderr(&r));
     assert!(stderr(&r).contains("resuming"), "{}", stderr(&r));
     assert_eq!(
-        std::fs::read_to_string(out.join("snapshots/tiny-0000000600.csv")).unwrap(),
+        read(out.join("snapshots/tiny-0000000600.csv")),
         final_snapshot
     );
-    assert_eq!(
-        std::fs::read_to_string(out.join("series.csv")).unwrap(),
-        final_series
-    );
+    assert_eq!(read(out.join("series.csv")), final_series);
 }
 
 #[test]
@@ -163,32 +136,12 @@ fn a_corrupted_newest_checkpoint_falls_back_to_the_previous_one() {
     let d = scratch("corrupt");
     let scene = write_scene(&d);
     let out = d.join("out");
-    assert!(rubblepile(&[
-        "run",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--engine",
-        "cpu",
-        "--quiet"
-    ])
-    .status
-    .success());
-    let final_snapshot =
-        std::fs::read_to_string(out.join("snapshots/tiny-0000000600.csv")).unwrap();
+    assert!(run_cpu(&scene, &out, &[]).status.success());
+    let final_snapshot = read(out.join("snapshots/tiny-0000000600.csv"));
     let newest = out.join("checkpoint/step-000000000600.ckpt");
     let bytes = std::fs::read(&newest).unwrap();
     std::fs::write(&newest, &bytes[..bytes.len() / 2]).unwrap();
-    let r = rubblepile(&[
-        "run",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--engine",
-        "cpu",
-        "--quiet",
-        "--resume",
-    ]);
+    let r = run_cpu(&scene, &out, &["--resume"]);
     assert!(r.status.success(), "{}", stderr(&r));
     assert!(
         stderr(&r).contains("checksum"),
@@ -196,7 +149,7 @@ fn a_corrupted_newest_checkpoint_falls_back_to_the_previous_one() {
         stderr(&r)
     );
     assert_eq!(
-        std::fs::read_to_string(out.join("snapshots/tiny-0000000600.csv")).unwrap(),
+        read(out.join("snapshots/tiny-0000000600.csv")),
         final_snapshot
     );
 }
@@ -206,31 +159,12 @@ fn resume_with_a_different_config_is_refused() {
     let d = scratch("resume-other");
     let scene = write_scene(&d);
     let out = d.join("out");
-    assert!(rubblepile(&[
-        "run",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--engine",
-        "cpu",
-        "--quiet"
-    ])
-    .status
-    .success());
+    assert!(run_cpu(&scene, &out, &[]).status.success());
     let text = std::fs::read_to_string(&scene)
         .unwrap()
         .replace("\"seed\": 9", "\"seed\": 10");
     std::fs::write(&scene, text).unwrap();
-    let r = rubblepile(&[
-        "run",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--engine",
-        "cpu",
-        "--quiet",
-        "--resume",
-    ]);
+    let r = run_cpu(&scene, &out, &["--resume"]);
     assert!(!r.status.success());
     assert!(stderr(&r).contains("config differs"), "{}", stderr(&r));
 }
@@ -335,9 +269,7 @@ fn campaign_run_kill_resume_report() {
     assert!(o.status.success(), "{}", stderr(&o));
     let finals: Vec<String> = ["tiny", "tiny2"]
         .iter()
-        .map(|n| {
-            std::fs::read_to_string(out.join(format!("snapshots/{n}-0000000600.csv"))).unwrap()
-        })
+        .map(|n| read(out.join(format!("snapshots/{n}-0000000600.csv"))))
         .collect();
     assert_ne!(finals[0], finals[1]);
 
@@ -350,7 +282,7 @@ fn campaign_run_kill_resume_report() {
     assert!(r.status.success(), "{}", stderr(&r));
     for (k, n) in ["tiny", "tiny2"].iter().enumerate() {
         assert_eq!(
-            std::fs::read_to_string(out.join(format!("snapshots/{n}-0000000600.csv"))).unwrap(),
+            read(out.join(format!("snapshots/{n}-0000000600.csv"))),
             finals[k],
             "scene {n} after resume"
         );
@@ -375,7 +307,7 @@ fn campaign_run_kill_resume_report() {
         );
     }
     // The shell table adds up: every shell of a 30-particle scene holds 3 particles.
-    let csv = std::fs::read_to_string(out.join("report/shells.csv")).unwrap();
+    let csv = read(out.join("report/shells.csv"));
     let rows: Vec<Vec<&str>> = csv
         .lines()
         .skip(1)
@@ -445,7 +377,7 @@ fn replicas_run_with_other_seeds_and_report_a_spread() {
     assert_ne!(snaps[1], snaps[2]);
     let rep = rubblepile(&["report", out.to_str().unwrap()]);
     assert!(rep.status.success(), "{}", stderr(&rep));
-    let md = std::fs::read_to_string(out.join("report/shells.md")).unwrap();
+    let md = read(out.join("report/shells.md"));
     assert!(
         md.contains("tiny (3 replicas)") && md.contains("+-"),
         "{md}"

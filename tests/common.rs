@@ -79,3 +79,34 @@ pub fn small_cloud(n: u32, side: f64, seed: u64) -> String {
         h = n / 2
     )
 }
+
+/// Can tests run on this engine here? (the CPU always; a GPU engine where an adapter exists)
+pub fn engine_available(choice: EngineChoice) -> bool {
+    choice == EngineChoice::Cpu || gpu_available()
+}
+
+/// One test per validation case on `$engine`, each failing on any failed check, plus a test that
+/// the list names every case the library has.
+#[macro_export]
+macro_rules! validation_tests {
+    ($engine:expr; $($name:ident),* $(,)?) => {
+        $(
+            #[test]
+            fn $name() {
+                if !common::engine_available($engine) {
+                    return;
+                }
+                let checks = rubblepile::validation::run_case(stringify!($name), $engine).expect("case runs");
+                common::assert_checks(&checks);
+            }
+        )*
+
+        #[test]
+        fn every_case_is_tested_here() {
+            let listed = [$(stringify!($name)),*];
+            for (n, _) in rubblepile::validation::all_cases() {
+                assert!(listed.contains(&n), "validation case {n} has no test");
+            }
+        }
+    };
+}

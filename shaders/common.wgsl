@@ -6,7 +6,7 @@ alias real = f32;
 alias vr = vec3<real>;
 
 // Per-scene f64 parameters: scene_f[SCENE_F_STRIDE * k + index].
-const SCENE_F_STRIDE: u32 = 16u;
+const SCENE_F_STRIDE: u32 = 20u;
 const SF_KN: u32 = 0u;
 const SF_KT: u32 = 1u;
 const SF_CN_FACTOR: u32 = 2u;
@@ -21,6 +21,10 @@ const SF_EXT_X: u32 = 10u;
 const SF_EXT_Y: u32 = 11u;
 const SF_EXT_Z: u32 = 12u;
 const SF_DT: u32 = 13u;
+// Reference point (the centre of mass when the state was set) for relative-mode gravity.
+const SF_REF_X: u32 = 14u;
+const SF_REF_Y: u32 = 15u;
+const SF_REF_Z: u32 = 16u;
 
 // Per-scene u32 parameters: scene_u[SCENE_U_STRIDE * k + index].
 const SCENE_U_STRIDE: u32 = 4u;

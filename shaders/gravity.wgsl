@@ -12,11 +12,22 @@
 @group(0) @binding(5) var<storage, read_write> grav: array<vec4<real>>;
 
 override WG: u32 = 64u;
+// Relative mode (f32 forces): positions enter the tile once as f32 offsets from their scene's
+// reference point (its centre of mass when the state was set), so the pair loop is pure f32
+// (6e-5 m rounding 1 km from the reference, 1e-6 of an 80 m separation; the target is 1e-5). Absolute mode (f64 forces) differences the
+// f64 positions per pair, as the CPU does, and matches it bit for bit.
+override RELATIVE: bool = false;
 
 var<workgroup> tile_pos: array<vec4<f64>, WG>;
-var<workgroup> tile_body: array<vec2<f64>, WG>;
+var<workgroup> tile_rel: array<vec4<f32>, WG>;
+var<workgroup> tile_body: array<vec2<real>, WG>;
 var<workgroup> range_lo: u32;
 var<workgroup> range_hi: u32;
+
+fn reference(k: u32) -> vec3<f64> {
+    let b = SCENE_F_STRIDE * k;
+    return vec3<f64>(scene_f[b + SF_REF_X], scene_f[b + SF_REF_Y], scene_f[b + SF_REF_Z]);
+}
 
 @compute @workgroup_size(WG)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation_index) lid: u32,
@@ -37,29 +48,40 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation
     var my_lo = 0u;
     var my_hi = 0u;
     var ri = vec3<f64>(0.0);
+    var ri_rel = vec3<f32>(0.0);
     var si = real(0.0);
     if (live) {
         k = body_scene[i];
         my_lo = scene_u[SCENE_U_STRIDE * k + SU_START];
         my_hi = scene_u[SCENE_U_STRIDE * k + SU_END];
         ri = pos[i].xyz;
+        ri_rel = vec3<f32>(ri - reference(k));
         si = real(body[i].x);
     }
     var a = vr(0.0);
     for (var base = lo; base < hi; base += WG) {
         let j = base + lid;
         if (j < hi) {
-            tile_pos[lid] = pos[j];
-            tile_body[lid] = vec2<f64>(body[j].x, body[j].w);
+            if (RELATIVE) {
+                tile_rel[lid] = vec4<f32>(vec3<f32>(pos[j].xyz - reference(body_scene[j])), 0.0);
+            } else {
+                tile_pos[lid] = pos[j];
+            }
+            tile_body[lid] = vec2<real>(real(body[j].x), real(body[j].w));
         }
         workgroupBarrier();
         let m = min(WG, hi - base);
         for (var t = 0u; t < m; t++) {
             let jj = base + t;
             if (jj >= my_lo && jj < my_hi && jj != i) {
-                let rho = vr(tile_pos[t].xyz - ri);
-                let d = max(length(rho), si + real(tile_body[t].x));
-                a += rho * (real(tile_body[t].y) / (d * d * d));
+                var rho: vr;
+                if (RELATIVE) {
+                    rho = vr(tile_rel[t].xyz - ri_rel);
+                } else {
+                    rho = vr(tile_pos[t].xyz - ri);
+                }
+                let d = max(length(rho), si + tile_body[t].x);
+                a += rho * (tile_body[t].y / (d * d * d));
             }
         }
         workgroupBarrier();

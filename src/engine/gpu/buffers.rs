@@ -101,7 +101,11 @@ impl Buffers {
             body: init(device, "body", &f64_bytes(layout::body(e))),
             body_scene: init(device, "body_scene", &u32_bytes(e.scene_of.iter().copied())),
             scene_u: init(device, "scene_u", &u32_bytes(layout::scene_u(e))),
-            scene_f: init(device, "scene_f", &f64_bytes(layout::scene_f(e))),
+            scene_f: init(
+                device,
+                "scene_f",
+                &f64_bytes(layout::scene_f(e, &e.initial_state().pos)),
+            ),
             cell_of: storage(device, "cell_of", n * 4),
             counts: storage(device, "counts", cells * 4),
             starts: storage(device, "starts", (cells + 1) * 4),
@@ -160,7 +164,7 @@ impl Buffers {
         queue.write_buffer(&self.overflow, 0, &u32_bytes(st.overflow.iter().copied()));
         queue.write_buffer(&self.clock, 0, &u32_bytes([st.step as u32, 0, 0, 0]));
         queue.write_buffer(&self.status, 0, &status_reset());
-        let _ = e;
+        queue.write_buffer(&self.scene_f, 0, &f64_bytes(layout::scene_f(e, &st.pos)));
     }
 
     /// The predicted state the first force evaluation reads: the state itself.

@@ -284,7 +284,12 @@ impl Kernels {
             cell_ids: grid.kernel("cell_ids", &wg, vec![gg()], per_particle),
             prefix_sum: grid.kernel("prefix_sum", &wg, vec![gg()], 1),
             scatter: grid.kernel("scatter", &wg, vec![gg()], per_particle),
-            gravity: grav.kernel("main", &wg, vec![gravity_group], per_particle),
+            gravity: grav.kernel(
+                "main",
+                &[("WG", WG as f64), ("RELATIVE", flag(p == Precision::F32))],
+                vec![gravity_group],
+                per_particle,
+            ),
             contacts: cont.kernel("main", &contact_constants, vec![cg(0), cg(1)], per_particle),
         }
     }

@@ -5,7 +5,7 @@ use super::Precision;
 use crate::engine::Ensemble;
 use crate::physics::RollingModel;
 
-pub const SCENE_F_STRIDE: usize = 16;
+pub const SCENE_F_STRIDE: usize = 20;
 pub const SF_KN: usize = 0;
 pub const SF_KT: usize = 1;
 pub const SF_CN_FACTOR: usize = 2;
@@ -20,6 +20,9 @@ pub const SF_EXT_X: usize = 10;
 pub const SF_EXT_Y: usize = 11;
 pub const SF_EXT_Z: usize = 12;
 pub const SF_DT: usize = 13;
+pub const SF_REF_X: usize = 14;
+pub const SF_REF_Y: usize = 15;
+pub const SF_REF_Z: usize = 16;
 
 pub const SCENE_U_STRIDE: usize = 4;
 pub const SU_START: usize = 0;
@@ -92,7 +95,9 @@ pub fn scene_flags(e: &Ensemble, k: usize) -> u32 {
     f
 }
 
-pub fn scene_f(e: &Ensemble) -> Vec<f64> {
+/// Per-scene parameters; `pos` (a state's positions) sets each scene's reference point to its
+/// centre of mass.
+pub fn scene_f(e: &Ensemble, pos: &[glam::DVec3]) -> Vec<f64> {
     let mut out = vec![0.0; SCENE_F_STRIDE * e.scenes.len()];
     for (k, s) in e.scenes.iter().enumerate() {
         let w = &mut out[SCENE_F_STRIDE * k..SCENE_F_STRIDE * (k + 1)];
@@ -113,6 +118,12 @@ pub fn scene_f(e: &Ensemble) -> Vec<f64> {
         w[SF_EXT_Y] = s.external_acceleration.y;
         w[SF_EXT_Z] = s.external_acceleration.z;
         w[SF_DT] = e.dt;
+        let r = e.scene_range(k);
+        let m: f64 = e.mass[r.clone()].iter().sum();
+        let com = r.map(|i| e.mass[i] * pos[i]).sum::<glam::DVec3>() / m;
+        w[SF_REF_X] = com.x;
+        w[SF_REF_Y] = com.y;
+        w[SF_REF_Z] = com.z;
     }
     out
 }
@@ -166,6 +177,9 @@ mod tests {
             ("SF_EXT_Y", SF_EXT_Y as u32),
             ("SF_EXT_Z", SF_EXT_Z as u32),
             ("SF_DT", SF_DT as u32),
+            ("SF_REF_X", SF_REF_X as u32),
+            ("SF_REF_Y", SF_REF_Y as u32),
+            ("SF_REF_Z", SF_REF_Z as u32),
             ("SCENE_U_STRIDE", SCENE_U_STRIDE as u32),
             ("SU_START", SU_START as u32),
             ("SU_END", SU_END as u32),

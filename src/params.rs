@@ -73,7 +73,7 @@ pub fn report(s: &Scene) -> String {
         let b = bulk(g, &masses, &radii, &s.particles.pos);
         let _ = writeln!(
             o,
-            "  as one body: outer radius {:.1} m (max r + s), bulk density {:.3} g/cm^3, escape speed {:.4} m/s at the outer radius; rms-equivalent radius {:.1} m (sqrt(5/3 <r^2>), escape speed {:.4} m/s there)",
+            "  as one body: outer radius {:.1} m (max r + s), bulk density {:.3} g/cm^3, escape speed {:.6} m/s at the outer radius; rms-equivalent radius {:.1} m (sqrt(5/3 <r^2>), escape speed {:.6} m/s there)",
             b.radius,
             b.density / 1000.0,
             b.escape_speed,

@@ -334,14 +334,13 @@ fn run_loop(
         let resumed_here = skip_sample_at == Some(step);
         let end = step >= total;
         if !resumed_here && (is_due(step, out.sample_every) || end) {
-            let st = eng.state()?;
-            last = crate::engine::diagnostics::compute(e, &st);
-            eng.reset_peaks()?;
+            last = eng.diagnostics()?;
+            let pos = eng.positions()?;
             for d in &last {
                 let scene = &e.scenes[d.scene];
                 let sort = baselines[d.scene]
                     .as_ref()
-                    .map(|b| sorting::sample(scene, b, &st.pos[e.scene_range(d.scene)]));
+                    .map(|b| sorting::sample(scene, b, &pos[e.scene_range(d.scene)]));
                 writeln!(
                     series,
                     "{},{}",

@@ -5,7 +5,11 @@ use rubblepile::scene;
 use std::path::Path;
 
 fn scene_files(dir: &str) -> Vec<std::path::PathBuf> {
-    let mut v: Vec<_> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().path()).filter(|p| p.extension().is_some_and(|x| x == "json")).collect();
+    let mut v: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
     v.sort();
     v
 }
@@ -13,7 +17,13 @@ fn scene_files(dir: &str) -> Vec<std::path::PathBuf> {
 #[test]
 fn every_shipped_scene_resolves() {
     let mut n = 0;
-    for dir in ["configs/perera2016", "configs/quick", "configs/validation", "configs/bench", "tests/data"] {
+    for dir in [
+        "configs/perera2016",
+        "configs/quick",
+        "configs/validation",
+        "configs/bench",
+        "tests/data",
+    ] {
         for p in scene_files(dir) {
             if p.file_name().is_some_and(|f| f == "campaign.json") {
                 continue;
@@ -35,10 +45,17 @@ fn p16_runs_use_the_ladder_of_the_formed_aggregate() {
         assert_eq!(s.particles.len(), 1000);
         let masses: Vec<f64> = (0..1000).map(|i| s.mass(i)).collect();
         let radii: Vec<f64> = (0..1000).map(|i| s.radius(i)).collect();
-        let v_esc = rubblepile::params::bulk(s.gravity.unwrap(), &masses, &radii, &s.particles.pos).escape_speed;
-        let ProtocolStep::Shake(sh) = &s.protocol[0] else { panic!("{file}: a shake protocol") };
+        let v_esc = rubblepile::params::bulk(s.gravity.unwrap(), &masses, &radii, &s.particles.pos)
+            .escape_speed;
+        let ProtocolStep::Shake(sh) = &s.protocol[0] else {
+            panic!("{file}: a shake protocol")
+        };
         assert_eq!((sh.cycles, sh.settle_steps), (516, 200_000), "{file}");
-        assert!((sh.v_max / v_esc * 100.0 - ladder[k % 6]).abs() < 1e-3, "{file}: {} of v_esc", sh.v_max / v_esc);
+        assert!(
+            (sh.v_max / v_esc * 100.0 - ladder[k % 6]).abs() < 1e-3,
+            "{file}: {} of v_esc",
+            sh.v_max / v_esc
+        );
         let friction = s.material.unwrap().mu_s > 0.0;
         assert_eq!(friction, k >= 6, "{file}: runs 7-12 have friction");
     }

@@ -260,3 +260,82 @@ fn short_trajectories_in_a_settled_aggregate() {
         assert!(d[2] <= bound, "{p:?}: {:e} m after 1000 steps", d[2]);
     }
 }
+
+/// reduce.wgsl's per-scene diagnostics agree with the host's f64 diagnostics of the same state
+/// (summation order differs, so to 1e-12 of each quantity's scale), for a frictional cloud with
+/// constant-torque rolling and a 3-scene ensemble with spring rolling.
+#[test]
+fn gpu_diagnostics_match_the_host_reduction() {
+    let e = ensemble(&common::dense_cloud(3, 0.7));
+    let mut cpu = CpuEngine::new(e.clone()).unwrap();
+    cpu.advance(1300).unwrap();
+    let start = cpu.state().unwrap();
+    let spring: Vec<_> = (0..3)
+        .map(|k| common::scene_from(&common::small_cloud(80, 800.0, 40 + k)).unwrap())
+        .collect();
+    let spring_e = Ensemble::new(spring).unwrap();
+    for p in [Precision::F64, Precision::F32] {
+        let Some(mut g) = gpu(e.clone(), p) else {
+            return;
+        };
+        g.set_state(&start).unwrap();
+        g.advance(3).unwrap();
+        let mut cases = vec![(e.clone(), g.state().unwrap(), g.diagnostics().unwrap())];
+        let mut s = gpu(spring_e.clone(), p).unwrap();
+        s.advance(800).unwrap();
+        cases.push((
+            spring_e.clone(),
+            s.state().unwrap(),
+            s.diagnostics().unwrap(),
+        ));
+        for (ens, st, got) in cases {
+            let want = rubblepile::engine::diagnostics::compute(&ens, &st);
+            for (a, b) in got.iter().zip(&want) {
+                let scale = b.gravitational.abs().max(b.kinetic()).max(1.0);
+                for (name, x, y) in [
+                    (
+                        "kinetic_translational",
+                        a.kinetic_translational,
+                        b.kinetic_translational,
+                    ),
+                    (
+                        "kinetic_rotational",
+                        a.kinetic_rotational,
+                        b.kinetic_rotational,
+                    ),
+                    ("gravitational", a.gravitational, b.gravitational),
+                    ("spring", a.spring, b.spring),
+                    ("dissipated", a.dissipated, b.dissipated),
+                ] {
+                    assert!(
+                        (x - y).abs() <= 1e-12 * scale,
+                        "{p:?} scene {}: {name} {x:e} vs {y:e}",
+                        a.scene
+                    );
+                }
+                assert!(
+                    b.contacts > 0 && b.spring > 0.0,
+                    "the scenario must have contacts"
+                );
+                assert_eq!(
+                    (a.contacts, a.slot_overflows),
+                    (b.contacts, b.slot_overflows)
+                );
+                assert!((a.max_overlap_fraction - b.max_overlap_fraction).abs() < 1e-7);
+                let p_scale = st
+                    .vel
+                    .iter()
+                    .zip(&ens.mass)
+                    .map(|(v, m)| m * v.length())
+                    .sum::<f64>()
+                    .max(1.0);
+                for c in 0..3 {
+                    assert!(
+                        (a.momentum[c] - b.momentum[c]).abs() <= 1e-12 * p_scale,
+                        "{p:?} momentum"
+                    );
+                }
+            }
+        }
+    }
+}

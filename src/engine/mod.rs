@@ -141,6 +141,11 @@ pub trait Engine {
     /// Forget peak overlaps (called after each sample so peaks are per sample interval).
     fn reset_peaks(&mut self) -> Result<(), EngineError>;
 
+    /// Positions only (what the sorting analysis needs at a sample).
+    fn positions(&mut self) -> Result<Vec<DVec3>, EngineError> {
+        Ok(self.state()?.pos)
+    }
+
     /// Per-scene diagnostics of the current state; resets the overlap peaks.
     fn diagnostics(&mut self) -> Result<Vec<Diagnostics>, EngineError> {
         let st = self.state()?;

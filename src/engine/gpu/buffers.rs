@@ -33,6 +33,8 @@ pub struct Buffers {
     pub overflow: wgpu::Buffer,
     pub status: wgpu::Buffer,
     pub clock: wgpu::Buffer,
+    /// Per-scene diagnostics written by reduce.wgsl (DIAG_STRIDE f64 per scene).
+    pub diag: wgpu::Buffer,
     /// One persistent readback buffer big enough for the whole state.
     pub staging: wgpu::Buffer,
 }
@@ -122,6 +124,11 @@ impl Buffers {
             overflow: storage(device, "overflow", n * 4),
             status: init(device, "status", &status_reset()),
             clock: storage(device, "clock", 16),
+            diag: storage(
+                device,
+                "diag",
+                (e.scenes.len() * layout::DIAG_STRIDE * 8) as u64,
+            ),
             staging: device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("staging"),
                 size: state_bytes.max((cells + 1) * 4 * 3 + n * 8).max(64),

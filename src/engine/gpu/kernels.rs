@@ -34,6 +34,8 @@ pub struct Kernels {
     pub scatter: Kernel,
     pub gravity: Kernel,
     pub contacts: Kernel,
+    /// Per-scene diagnostics; bind group `s % 2` reads the slots current after step s.
+    pub reduce: Kernel,
 }
 
 struct Module<'a> {
@@ -237,6 +239,30 @@ impl Kernels {
                 false, true,
             ],
         );
+        let red = Module::new(
+            device,
+            "reduce",
+            shaders::REDUCE,
+            p,
+            &[
+                true, true, true, true, true, true, true, true, true, true, false,
+            ],
+        );
+        let rg = |cur: usize| {
+            red.group(&[
+                &b.pos,
+                &b.vel,
+                &b.spin,
+                &b.body,
+                &b.scene_u,
+                &b.scene_f,
+                &b.slots[cur],
+                &b.dissipated,
+                &b.peak,
+                &b.overflow,
+                &b.diag,
+            ])
+        };
         // Step s+1 reads the slots of step s (slots[s % 2]) and writes slots[(s + 1) % 2].
         let cg = |from: usize| {
             cont.group(&[
@@ -291,6 +317,12 @@ impl Kernels {
                 per_particle,
             ),
             contacts: cont.kernel("main", &contact_constants, vec![cg(0), cg(1)], per_particle),
+            reduce: red.kernel(
+                "main",
+                &[("MAX_SLOTS", e.max_slots as f64)],
+                vec![rg(0), rg(1)],
+                e.scenes.len() as u32,
+            ),
         }
     }
 }

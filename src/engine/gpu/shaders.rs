@@ -8,13 +8,15 @@ pub const GRID: &str = include_str!("../../../shaders/grid.wgsl");
 pub const GRAVITY: &str = include_str!("../../../shaders/gravity.wgsl");
 pub const CONTACTS: &str = include_str!("../../../shaders/contacts.wgsl");
 pub const INTEGRATE: &str = include_str!("../../../shaders/integrate.wgsl");
+pub const REDUCE: &str = include_str!("../../../shaders/reduce.wgsl");
 
 /// Every kernel source, by name (for the naga validation test and for errors).
-pub const KERNELS: [(&str, &str); 4] = [
+pub const KERNELS: [(&str, &str); 5] = [
     ("grid", GRID),
     ("gravity", GRAVITY),
     ("contacts", CONTACTS),
     ("integrate", INTEGRATE),
+    ("reduce", REDUCE),
 ];
 
 const REAL_LINE: &str = "alias real = f32;";

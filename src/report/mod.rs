@@ -259,10 +259,11 @@ pub fn report(root: &Path) -> Result<Outcome> {
     .map(|t| Panel {
         title: format!("K-S p: {t}"),
         xlabel: "time (h)".into(),
-        ylabel: "p (moving average of 5)".into(),
+        // p spans many decades once sorting sets in; a linear axis would show it as a flat zero.
+        ylabel: "log10 p (moving average of 5)".into(),
         series: vec![],
-        y_range: Some((0.0, 1.0)),
-        hlines: vec![(0.05, "0.05".into())],
+        y_range: None,
+        hlines: vec![(0.05f64.log10(), "p = 0.05".into())],
     })
     .collect();
 
@@ -297,7 +298,11 @@ pub fn report(root: &Path) -> Result<Outcome> {
             .collect();
         for (panel, key) in ks_panels.iter_mut().zip(["ks_ls_p", "ks_l0_p", "ks_s0_p"]) {
             if let Some(p) = cols.get(key) {
-                let pts: Vec<(f64, f64)> = hours.iter().copied().zip(p.iter().copied()).collect();
+                let pts: Vec<(f64, f64)> = hours
+                    .iter()
+                    .copied()
+                    .zip(p.iter().map(|v| v.max(1e-300).log10()))
+                    .collect();
                 panel.series.push(Series {
                     label: name.clone(),
                     color: svg::color(k),

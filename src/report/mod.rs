@@ -404,6 +404,11 @@ pub fn report(root: &Path) -> Result<Outcome> {
             }
             chosen
         };
+        // Radial distances of every snapshot, computed once for all tracked particles.
+        let radial: Vec<(f64, Vec<f64>)> = all
+            .iter()
+            .map(|s| (s.step as f64 * dt / 3600.0, distances(&s.mass, &s.pos)))
+            .collect();
         let track_panel = |ids: Vec<usize>, label: &str| {
             let series = ids
                 .iter()
@@ -411,10 +416,7 @@ pub fn report(root: &Path) -> Result<Outcome> {
                 .map(|(n, &i)| Series {
                     label: String::new(),
                     color: svg::color(n),
-                    points: all
-                        .iter()
-                        .map(|s| (s.step as f64 * dt / 3600.0, distances(&s.mass, &s.pos)[i]))
-                        .collect(),
+                    points: radial.iter().map(|(t, r)| (*t, r[i])).collect(),
                 })
                 .collect();
             Panel {

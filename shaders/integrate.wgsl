@@ -21,6 +21,10 @@
 override WG: u32 = 64u;
 // kick_drift also bins the new positions (the first grid stage, fused to save a dispatch).
 override BIN: bool = true;
+// Gravity as r-RESPA impulses: acc holds the fast forces only, and gravity_impulse kicks the
+// velocities by (INTERVAL dt / 2) g at both ends of each block of INTERVAL steps.
+override IMPULSES: bool = false;
+override INTERVAL: u32 = 1u;
 
 fn dt_of(k: u32) -> f64 {
     return scene_f[SCENE_F_STRIDE * k + SF_DT];
@@ -75,7 +79,11 @@ fn accelerations(i: u32) -> bool {
     let ext = vec3<f64>(scene_f[base + SF_EXT_X], scene_f[base + SF_EXT_Y], scene_f[base + SF_EXT_Z]);
     let f = vec3<f64>(contact_out[CONTACT_VEC4 * i].xyz);
     let t = vec3<f64>(contact_out[CONTACT_VEC4 * i + 1u].xyz);
-    acc[2u * i] = vec4<f64>(f * b.y + vec3<f64>(grav[i].xyz) + ext, 0.0);
+    if (IMPULSES) {
+        acc[2u * i] = vec4<f64>(f * b.y + ext, 0.0);
+    } else {
+        acc[2u * i] = vec4<f64>(f * b.y + vec3<f64>(grav[i].xyz) + ext, 0.0);
+    }
     acc[2u * i + 1u] = vec4<f64>(t * b.z, 0.0);
     return true;
 }
@@ -87,6 +95,17 @@ fn initial_accelerations(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i < arrayLength(&body_scene)) {
         accelerations(i);
     }
+}
+
+// One gravity half-impulse (CPU twin: integrate::gravity_impulse).
+@compute @workgroup_size(WG)
+fn gravity_impulse(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= arrayLength(&body_scene) || body[i].y == 0.0) {
+        return;
+    }
+    let t = 0.5 * (f64(INTERVAL) * dt_of(body_scene[i]));
+    vel[i] = vec4<f64>(vel[i].xyz + t * vec3<f64>(grav[i].xyz), 0.0);
 }
 
 fn is_finite3(v: vec3<f64>) -> bool {

@@ -26,7 +26,7 @@ pub struct Row {
     pub particle_steps_per_second: f64,
     /// Gravity pair interactions per second (N_scene (N_scene - 1) per scene per step).
     pub pair_interactions_per_second: f64,
-    pub dispatches_per_step: Option<usize>,
+    pub dispatches_per_step: Option<f64>,
     /// Host time to encode one step's dispatches (GPU only).
     pub host_record_seconds_per_step: Option<f64>,
     /// GPU seconds per step of each kernel, from timestamp queries (each kernel in its own pass).
@@ -316,7 +316,7 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
                 r.particle_steps_per_second,
                 r.dispatches_per_step
                     .map(|d| format!(
-                        "  ({d} dispatches/step, host {:.1} us/step)",
+                        "  ({d:.2} dispatches/step, host {:.1} us/step)",
                         1e6 * r.host_record_seconds_per_step.unwrap_or(0.0)
                     ))
                     .unwrap_or_default()
@@ -416,7 +416,7 @@ pub fn markdown(r: &Report) -> String {
             x.particle_steps_per_second,
             x.pair_interactions_per_second,
             x.dispatches_per_step
-                .map(|d| d.to_string())
+                .map(|d| format!("{d:.2}"))
                 .unwrap_or("-".into()),
             x.host_record_seconds_per_step
                 .map(|h| format!("{:.1}", 1e6 * h))

@@ -49,6 +49,9 @@ pub struct GravityConfig {
     pub enabled: bool,
     #[serde(rename = "G", default = "default_g")]
     pub g: f64,
+    /// Evaluate gravity every `interval` steps and apply it as impulses (r-RESPA); 1 = every step.
+    #[serde(default = "one_step")]
+    pub interval: u64,
 }
 
 impl Default for GravityConfig {
@@ -56,12 +59,16 @@ impl Default for GravityConfig {
         Self {
             enabled: true,
             g: default_g(),
+            interval: 1,
         }
     }
 }
 
 fn yes() -> bool {
     true
+}
+fn one_step() -> u64 {
+    1
 }
 fn default_g() -> f64 {
     6.674e-11

@@ -55,6 +55,8 @@ pub struct Scene {
     pub dt: f64,
     /// Newton's G, or None when self-gravity is off.
     pub gravity: Option<f64>,
+    /// Gravity is evaluated every this many steps and applied as r-RESPA impulses (1 = every step).
+    pub gravity_interval: u64,
     pub external_acceleration: DVec3,
     /// None when contacts are off (particles pass through each other).
     pub material: Option<Material>,
@@ -189,6 +191,7 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
         name: cfg.name.clone(),
         dt: cfg.dt,
         gravity,
+        gravity_interval: cfg.gravity.interval,
         external_acceleration,
         material,
         species,
@@ -202,6 +205,7 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
     if let Some(m) = scene.material {
         check_dt(&ck, cfg, &m, &mut scene)?;
     }
+    check_gravity_interval(&ck, cfg, &scene)?;
     Ok(scene)
 }
 
@@ -315,6 +319,85 @@ fn check_protocol(ck: &Checker, protocol: &[ProtocolStep]) -> Result<(), ConfigE
     Ok(())
 }
 
+/// The shortest contact: between the two lightest bodies of the scene.
+fn shortest_contact(scene: &Scene, m: &Material) -> f64 {
+    let lightest = scene
+        .species
+        .iter()
+        .map(|s| s.mass)
+        .fold(f64::INFINITY, f64::min);
+    physics::contact_duration(m.k_n, lightest / 2.0, m.eps_n)
+}
+
+/// Gravity impulses every `interval` steps (r-RESPA) need every place where the driver stops
+/// the engine (protocol phases, samples, snapshots, checkpoints) on a multiple of the interval,
+/// where velocities are synchronous; and the impulse period well below the contact oscillation
+/// (../shared/performance.md lever 5: under a third of its period, 2 x the contact duration).
+fn check_gravity_interval(
+    ck: &Checker,
+    cfg: &SceneConfig,
+    scene: &Scene,
+) -> Result<(), ConfigError> {
+    let k = cfg.gravity.interval;
+    if k == 0 {
+        return Err(ck.err(
+            "gravity.interval",
+            "must be at least 1 (1 evaluates gravity every step)",
+        ));
+    }
+    if k == 1 {
+        return Ok(());
+    }
+    if !cfg.gravity.enabled {
+        return Err(ck.err(
+            "gravity.interval",
+            format!("is {k} but gravity is off; remove \"interval\" or enable gravity"),
+        ));
+    }
+    if let Some(m) = &scene.material {
+        let limit = 2.0 * shortest_contact(scene, m) / 3.0;
+        if k as f64 * cfg.dt > limit {
+            return Err(ck.err(
+                "gravity.interval",
+                format!(
+                    "{k} steps ({:.4} s) exceed a third of the shortest contact's oscillation period \
+                     ({limit:.4} s), where impulse stepping can resonate; use at most {}",
+                    k as f64 * cfg.dt,
+                    (limit / cfg.dt).floor() as u64
+                ),
+            ));
+        }
+    }
+    let mut cadences: Vec<(String, u64)> = vec![
+        ("output.sample_every".into(), cfg.output.sample_every),
+        ("output.snapshot_every".into(), cfg.output.snapshot_every),
+        (
+            "output.checkpoint_every".into(),
+            cfg.output.checkpoint_every,
+        ),
+    ];
+    for (i, p) in cfg.protocol.iter().enumerate() {
+        match p {
+            ProtocolStep::Settle(s) => {
+                cadences.push((format!("protocol[{i}].settle.steps"), s.steps))
+            }
+            ProtocolStep::Shake(s) => {
+                cadences.push((format!("protocol[{i}].shake.settle_steps"), s.settle_steps))
+            }
+        }
+    }
+    if let Some((path, n)) = cadences.into_iter().find(|(_, n)| n % k != 0) {
+        return Err(ck.err(
+            path,
+            format!(
+                "{n} is not a multiple of gravity.interval = {k}; the run can only stop between \
+                 gravity impulses, so make it a multiple of {k} (or set gravity.interval to 1)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// The shortest contact is between the two lightest free bodies; dt must resolve it.
 fn check_dt(
     ck: &Checker,
@@ -322,12 +405,7 @@ fn check_dt(
     m: &Material,
     scene: &mut Scene,
 ) -> Result<(), ConfigError> {
-    let lightest = scene
-        .species
-        .iter()
-        .map(|s| s.mass)
-        .fold(f64::INFINITY, f64::min);
-    let tau = physics::contact_duration(m.k_n, lightest / 2.0, m.eps_n);
+    let tau = shortest_contact(scene, m);
     let steps = tau / cfg.dt;
     if steps < MIN_STEPS_PER_CONTACT && !cfg.allow_coarse_dt {
         return Err(ck.err(

@@ -237,3 +237,28 @@ fn fixed_particles_cannot_move() {
     );
     expect_error(&v, &["particles.list[0].vel", "fixed"]);
 }
+
+#[test]
+fn gravity_interval_is_checked() {
+    let every = |k: u64| with(&["gravity"], json!({ "interval": k }));
+    common::scene_from(&every(4).to_string()).unwrap();
+    expect_error(&every(0), &["gravity.interval", "at least 1"]);
+    // P16's dt resolves the shortest contact with 11.9 steps: a third of its period is 7.9.
+    expect_error(&every(8), &["gravity.interval", "at most 7"]);
+    expect_error(
+        &with(&["gravity"], json!({ "enabled": false, "interval": 4 })),
+        &["gravity.interval", "gravity is off"],
+    );
+    let mut v = every(4);
+    v["output"] = json!({ "sample_every": 1002 });
+    expect_error(
+        &v,
+        &["output.sample_every", "multiple of gravity.interval = 4"],
+    );
+    let mut v = every(4);
+    v["protocol"] = json!([ { "settle": { "steps": 4000 } }, { "settle": { "steps": 10 } } ]);
+    expect_error(&v, &["protocol[1].settle.steps", "multiple"]);
+    let mut v = every(4);
+    v["output"] = json!({ "sample_every": 1000, "checkpoint_every": 998 });
+    expect_error(&v, &["output.checkpoint_every"]);
+}

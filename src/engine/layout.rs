@@ -21,6 +21,8 @@ pub const CELL_MARGIN: f64 = 1.01;
 #[derive(Debug, Clone)]
 pub struct Ensemble {
     pub dt: f64,
+    /// Gravity is evaluated every this many steps (r-RESPA impulses); 1 = every step.
+    pub gravity_interval: u64,
     pub scenes: Vec<Scene>,
     /// First particle id of each scene, plus the total at the end.
     pub offsets: Vec<usize>,
@@ -37,7 +39,7 @@ pub struct Ensemble {
 }
 
 impl Ensemble {
-    /// Scenes must share dt; the ensemble uses the largest slot count any scene asks for.
+    /// Scenes must share dt and gravity interval; the ensemble uses the largest slot count any scene asks for.
     pub fn new(scenes: Vec<Scene>) -> Result<Self, String> {
         let first = scenes
             .first()
@@ -49,6 +51,18 @@ impl Ensemble {
                 s.name, s.dt, first.name, dt
             ));
         }
+        // Scenes without gravity do not care; the others must agree.
+        let with_gravity = || scenes.iter().filter(|s| s.gravity.is_some());
+        let gravity_interval = with_gravity()
+            .map(|s| s.gravity_interval)
+            .max()
+            .unwrap_or(1);
+        if let Some(s) = with_gravity().find(|s| s.gravity_interval != gravity_interval) {
+            return Err(format!(
+                "scene \"{}\" has gravity.interval = {} but another scene has {gravity_interval}; an ensemble shares one interval",
+                s.name, s.gravity_interval
+            ));
+        }
         let max_slots = scenes
             .iter()
             .map(|s| s.max_slots as usize)
@@ -56,6 +70,7 @@ impl Ensemble {
             .unwrap_or(24);
         let mut e = Ensemble {
             dt,
+            gravity_interval,
             offsets: vec![0],
             max_slots,
             scene_of: vec![],
@@ -94,6 +109,19 @@ impl Ensemble {
     }
     pub fn scene_range(&self, k: usize) -> std::ops::Range<usize> {
         self.offsets[k]..self.offsets[k + 1]
+    }
+    /// Whether gravity is applied as impulses every `gravity_interval` steps (r-RESPA) rather
+    /// than inside every step's kicks.
+    pub fn gravity_impulses(&self) -> bool {
+        self.gravity_interval > 1
+    }
+    /// Whether `step` is one where gravity is evaluated and its impulses are applied.
+    pub fn is_gravity_step(&self, step: u64) -> bool {
+        step % self.gravity_interval == 0
+    }
+    /// Velocity change per unit acceleration of one impulse: half the interval's time.
+    pub fn impulse_time(&self) -> f64 {
+        0.5 * (self.gravity_interval as f64 * self.dt)
     }
     pub fn total_cells(&self) -> usize {
         self.scenes.len() * CELLS_PER_SCENE as usize

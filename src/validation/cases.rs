@@ -500,7 +500,8 @@ pub fn objectivity(choice: EngineChoice) -> Result<Vec<Check>> {
 }
 
 /// physics.md 10.6: a two-body Kepler orbit (a = 2000 m, e = 0.5) under leapfrog.
-pub fn kepler(choice: EngineChoice) -> Result<Vec<Check>> {
+/// The two-body orbit of physics.md 10.6 (a = 2 km, e = 0.5, released at apocentre) and its period.
+pub(crate) fn kepler_orbit() -> (crate::config::SceneConfig, f64) {
     let mut cfg = base_config("kepler");
     let (m, g) = (M_LARGE, cfg.gravity.g);
     let (a, e) = (2000.0, 0.5);
@@ -524,6 +525,11 @@ pub fn kepler(choice: EngineChoice) -> Result<Vec<Check>> {
         ),
     ]);
     let period = 2.0 * std::f64::consts::PI * (a.powi(3) / gm).sqrt();
+    (cfg, period)
+}
+
+pub fn kepler(choice: EngineChoice) -> Result<Vec<Check>> {
+    let (cfg, period) = kepler_orbit();
     let orbits = 20;
     let steps = (orbits as f64 * period / cfg.dt) as u64;
     let mut eng = engine_for(choice, resolve(&cfg)?)?;
@@ -531,7 +537,8 @@ pub fn kepler(choice: EngineChoice) -> Result<Vec<Check>> {
     let (e0, l0) = (d0.total_energy(), DVec3::from_array(d0.angular_momentum));
     let (mut first_orbit, mut last_orbit, mut l_err): (f64, f64, f64) = (0.0, 0.0, 0.0);
     let mut apo_times = Vec::new();
-    let mut sep = [r_apo; 3];
+    let st0 = eng.state()?;
+    let mut sep = [st0.pos[0].distance(st0.pos[1]); 3];
     for step in 1..=steps {
         eng.advance(1)?;
         let d = eng.diagnostics()?[0].clone();
@@ -624,7 +631,15 @@ pub fn cold_collapse(choice: EngineChoice) -> Result<Vec<Check>> {
 /// physics.md 10.8: kinetic + gravitational + spring + dissipated energy stays constant through
 /// a violent 1000-particle collapse with friction (G x 100 so it happens in 6000 steps).
 pub fn energy_audit(choice: EngineChoice) -> Result<Vec<Check>> {
-    let cfg = base_config("energy_audit");
+    energy_audit_of("energy_audit", base_config("energy_audit"), choice)
+}
+
+/// The energy audit of `cfg` (the energy_audit scene, maybe with a lever changed).
+pub(crate) fn energy_audit_of(
+    case: &str,
+    cfg: crate::config::SceneConfig,
+    choice: EngineChoice,
+) -> Result<Vec<Check>> {
     let steps = match cfg.protocol.first() {
         Some(ProtocolStep::Settle(s)) => s.steps,
         _ => bail!("energy_audit.json must start with a settle step"),
@@ -642,21 +657,16 @@ pub fn energy_audit(choice: EngineChoice) -> Result<Vec<Check>> {
     }
     Ok(vec![
         // The collapse must really have happened: contacts formed and energy was dissipated.
+        Check::at_least(case, "contacts at the end", last.contacts as f64, 1000.0),
         Check::at_least(
-            "energy_audit",
-            "contacts at the end",
-            last.contacts as f64,
-            1000.0,
-        ),
-        Check::at_least(
-            "energy_audit",
+            case,
             "dissipated / abs(E_grav(0))",
             last.dissipated / scale,
             0.05,
         ),
         // Leapfrog's bounded error in a stiff contact system; a bug in any term shows as O(0.1).
         Check::at_most(
-            "energy_audit",
+            case,
             "max abs(E_total - E_total(0)) / abs(E_grav(0))",
             worst,
             5e-3,

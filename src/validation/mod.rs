@@ -3,6 +3,7 @@
 //! reports checks: expected, measured, tolerance, pass.
 
 mod cases;
+mod impulses;
 
 use crate::config::{parse_scene, ListEntry, SceneConfig};
 use crate::engine::{self, Engine, EngineChoice, Ensemble};
@@ -71,6 +72,8 @@ pub fn all_cases() -> Vec<(&'static str, CaseFn)> {
         ("kepler", cases::kepler),
         ("cold_collapse", cases::cold_collapse),
         ("energy_audit", cases::energy_audit),
+        ("impulse_kepler", impulses::impulse_kepler),
+        ("impulse_energy_audit", impulses::impulse_energy_audit),
     ]
 }
 

@@ -59,6 +59,16 @@ pub fn kick(e: &Ensemble, st: &mut EngineState, p: &Predicted) {
     }
 }
 
+/// r-RESPA gravity half-impulse: v += (gravity_interval dt / 2) g, at both ends of a block.
+pub fn gravity_impulse(e: &Ensemble, st: &mut EngineState, grav: &[DVec3]) {
+    let t = e.impulse_time();
+    for i in 0..e.len() {
+        if e.inv_mass[i] != 0.0 {
+            st.vel[i] += t * grav[i];
+        }
+    }
+}
+
 /// Dissipation of this step. The force evaluated at step n+1 acts in the second half-kick of
 /// this step and the first of the next; together they change the kinetic energy by exactly
 /// F . v_{n+1} dt. So the non-conservative forces' work charged on v_{n+1}, less what the

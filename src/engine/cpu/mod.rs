@@ -74,23 +74,14 @@ impl CpuEngine {
     /// Forces at the current positions with the predicted velocities: gravity, contacts,
     /// then accelerations. Histories, dissipation and peaks are updated.
     fn evaluate(&mut self) -> Result<(), EngineError> {
-        let e = &self.e;
         let step = self.st.step;
-        grid::bin(e, &self.st.pos, &mut self.grid);
-
-        let pos = &self.st.pos;
-        self.columns.fill(e, pos);
-        let cols = &self.columns;
-        let starts = &self.blocks;
-        par_items(self.threads, &mut self.grav_blocks, 1, |b, out| {
-            out[0] = gravity::acceleration_block(e, cols, starts[b])
-        });
-        for (b, &i0) in self.blocks.iter().enumerate() {
-            let end = e.scene_range(e.scene_of[i0] as usize).end;
-            for l in 0..gravity::LANES.min(end - i0) {
-                self.grav[i0 + l] = self.grav_blocks[b][l];
-            }
+        let impulses = self.e.gravity_impulses();
+        if !impulses || self.e.is_gravity_step(step) {
+            self.compute_gravity();
         }
+        let e = &self.e;
+        grid::bin(e, &self.st.pos, &mut self.grid);
+        let pos = &self.st.pos;
 
         let inputs = ContactInputs {
             e,
@@ -122,7 +113,11 @@ impl CpuEngine {
                 Ok(c) => {
                     let free = e.inv_mass[i] > 0.0;
                     let ext = e.scenes[e.scene_of[i] as usize].external_acceleration;
-                    self.st.acc[i] = if free {
+                    // With gravity impulses, acc holds the fast forces only; gravity is kicked
+                    // separately every gravity_interval steps.
+                    self.st.acc[i] = if free && impulses {
+                        c.force * e.inv_mass[i] + ext
+                    } else if free {
                         c.force * e.inv_mass[i] + self.grav[i] + ext
                     } else {
                         DVec3::ZERO
@@ -153,6 +148,23 @@ impl CpuEngine {
         first_error.map_or(Ok(()), Err)
     }
 
+    /// Gravitational accelerations at the current positions into `grav`.
+    fn compute_gravity(&mut self) {
+        let e = &self.e;
+        self.columns.fill(e, &self.st.pos);
+        let cols = &self.columns;
+        let starts = &self.blocks;
+        par_items(self.threads, &mut self.grav_blocks, 1, |b, out| {
+            out[0] = gravity::acceleration_block(e, cols, starts[b])
+        });
+        for (b, &i0) in self.blocks.iter().enumerate() {
+            let end = e.scene_range(e.scene_of[i0] as usize).end;
+            for l in 0..gravity::LANES.min(end - i0) {
+                self.grav[i0 + l] = self.grav_blocks[b][l];
+            }
+        }
+    }
+
     fn check_finite(&self) -> Result<(), EngineError> {
         let bad = (0..self.e.len()).find(|&i| {
             !(self.st.pos[i].is_finite()
@@ -170,6 +182,18 @@ impl CpuEngine {
                 })
             }
         }
+    }
+}
+
+/// With gravity impulses a state can only be taken up between two of them.
+pub(crate) fn check_block_boundary(e: &Ensemble, step: u64) -> Result<(), EngineError> {
+    if e.is_gravity_step(step) {
+        Ok(())
+    } else {
+        Err(EngineError::StateMismatch(format!(
+            "the state is at step {step}, inside a block of gravity.interval = {} steps",
+            e.gravity_interval
+        )))
     }
 }
 
@@ -223,12 +247,21 @@ impl Engine for CpuEngine {
         self.st.step
     }
     fn advance(&mut self, steps: u64) -> Result<(), EngineError> {
+        let impulses = self.e.gravity_impulses();
         for _ in 0..steps {
+            // r-RESPA: a gravity half-impulse opens and closes each block of gravity_interval
+            // steps, so velocities are synchronous at block ends (where the driver stops).
+            if impulses && self.e.is_gravity_step(self.st.step) {
+                integrate::gravity_impulse(&self.e, &mut self.st, &self.grav);
+            }
             integrate::kick_drift(&self.e, &mut self.st, &mut self.pred);
             self.st.step += 1;
             let forces = self.evaluate();
             integrate::kick(&self.e, &mut self.st, &self.pred);
             integrate::charge_dissipation(&self.e, &mut self.st, &self.sums);
+            if impulses && self.e.is_gravity_step(self.st.step) {
+                integrate::gravity_impulse(&self.e, &mut self.st, &self.grav);
+            }
             forces?;
             self.check_finite()?;
         }
@@ -239,7 +272,12 @@ impl Engine for CpuEngine {
     }
     fn set_state(&mut self, state: &EngineState) -> Result<(), EngineError> {
         state.check_shape(&self.e)?;
-        let fresh = Self::with_state(self.e.clone(), state.clone());
+        check_block_boundary(&self.e, state.step)?;
+        let mut fresh = Self::with_state(self.e.clone(), state.clone());
+        if fresh.e.gravity_impulses() {
+            // Gravity at a block boundary is a function of the positions alone.
+            fresh.compute_gravity();
+        }
         *self = fresh;
         Ok(())
     }

@@ -29,6 +29,8 @@ pub struct Kernels {
     pub kick_drift: Kernel,
     pub initial_accelerations: Kernel,
     pub kick: Kernel,
+    /// r-RESPA gravity half-impulse (only dispatched when the ensemble uses impulses).
+    pub gravity_impulse: Kernel,
     pub cell_ids: Kernel,
     pub prefix_sum: Kernel,
     pub scatter: Kernel,
@@ -161,6 +163,12 @@ impl Kernels {
     pub fn new(device: &wgpu::Device, e: &Ensemble, b: &Buffers, p: Precision) -> Kernels {
         let per_particle = (e.len() as u32).div_ceil(WG);
         let wg = [("WG", WG as f64)];
+        let flag = |b: bool| if b { 1.0 } else { 0.0 };
+        let integ_constants = [
+            ("WG", WG as f64),
+            ("IMPULSES", flag(e.gravity_impulses())),
+            ("INTERVAL", e.gravity_interval as f64),
+        ];
 
         let integ = Module::new(
             device,
@@ -284,7 +292,6 @@ impl Kernels {
             ])
         };
         let need = ModelNeeds::of(e);
-        let flag = |b: bool| if b { 1.0 } else { 0.0 };
         let contact_constants = [
             ("WG", WG as f64),
             ("MAX_SLOTS", e.max_slots as f64),
@@ -302,11 +309,17 @@ impl Kernels {
             ),
             initial_accelerations: integ.kernel(
                 "initial_accelerations",
-                &wg,
+                &integ_constants,
                 vec![ig()],
                 per_particle,
             ),
-            kick: integ.kernel("kick", &wg, vec![ig()], per_particle),
+            kick: integ.kernel("kick", &integ_constants, vec![ig()], per_particle),
+            gravity_impulse: integ.kernel(
+                "gravity_impulse",
+                &integ_constants,
+                vec![ig()],
+                per_particle,
+            ),
             cell_ids: grid.kernel("cell_ids", &wg, vec![gg()], per_particle),
             prefix_sum: grid.kernel("prefix_sum", &wg, vec![gg()], 1),
             scatter: grid.kernel("scatter", &wg, vec![gg()], per_particle),

@@ -127,22 +127,28 @@ impl GpuEngine {
             let mut enc = self.device.create_command_encoder(&Default::default());
             {
                 let mut pass = enc.begin_compute_pass(&Default::default());
-                self.record_forces(&mut pass, false);
+                self.record_forces(&mut pass);
                 self.k.initial_accelerations.dispatch(&mut pass, 0);
             }
             self.queue.submit([enc.finish()]);
             self.check_faults()?;
+        } else if self.e.gravity_impulses() {
+            // Gravity at a block boundary is a function of the positions alone.
+            let mut enc = self.device.create_command_encoder(&Default::default());
+            {
+                let mut pass = enc.begin_compute_pass(&Default::default());
+                self.k.gravity.dispatch(&mut pass, 0);
+            }
+            self.queue.submit([enc.finish()]);
         }
         Ok(())
     }
 
-    /// Grid, gravity and contacts at the current positions and predicted velocities.
-    /// `binned`: kick_drift has already computed the cell ids and counts.
-    fn record_forces(&self, pass: &mut wgpu::ComputePass<'_>, binned: bool) {
+    /// Grid, gravity and contacts at the current positions and predicted velocities (the
+    /// initial evaluation; steps record theirs through `for_each_dispatch`).
+    fn record_forces(&self, pass: &mut wgpu::ComputePass<'_>) {
         if self.uses_contacts {
-            if !binned {
-                self.k.cell_ids.dispatch(pass, 0);
-            }
+            self.k.cell_ids.dispatch(pass, 0);
             self.k.prefix_sum.dispatch(pass, 0);
             self.k.scatter.dispatch(pass, 0);
         }
@@ -154,17 +160,46 @@ impl GpuEngine {
         }
     }
 
-    /// Host time to record one step's dispatches into a compute pass (median of `steps` steps
+    /// Call `f(name, kernel, parity)` for each dispatch that takes the state from step `s` to
+    /// `s + 1`, in order. kick_drift bins the new positions; with gravity impulses, gravity runs
+    /// only at block ends and a half-impulse opens and closes each block.
+    fn for_each_dispatch<'k>(
+        &'k self,
+        s: u64,
+        mut f: impl FnMut(&'static str, &'k kernels::Kernel, usize),
+    ) {
+        let impulses = self.e.gravity_impulses();
+        let k = &self.k;
+        if impulses && self.e.is_gravity_step(s) {
+            f("gravity_impulse", &k.gravity_impulse, 0);
+        }
+        f("kick_drift", &k.kick_drift, 0);
+        if self.uses_contacts {
+            f("prefix_sum", &k.prefix_sum, 0);
+            f("scatter", &k.scatter, 0);
+        }
+        if self.uses_gravity && (!impulses || self.e.is_gravity_step(s + 1)) {
+            f("gravity", &k.gravity, 0);
+        }
+        if self.uses_contacts {
+            // Step s + 1 reads the slots step s wrote.
+            f("contacts", &k.contacts, (s % 2) as usize);
+        }
+        f("kick", &k.kick, 0);
+        if impulses && self.e.is_gravity_step(s + 1) {
+            f("gravity_impulse", &k.gravity_impulse, 0);
+        }
+    }
+
+    /// Host time to record one step's dispatches into a compute pass (mean of `steps` steps
     /// recorded and dropped unsubmitted), for the bench.
     pub fn host_record_seconds_per_step(&self, steps: u32) -> f64 {
         let mut enc = self.device.create_command_encoder(&Default::default());
         let t0 = std::time::Instant::now();
         {
             let mut pass = enc.begin_compute_pass(&Default::default());
-            for _ in 0..steps {
-                self.k.kick_drift.dispatch(&mut pass, 0);
-                self.record_forces(&mut pass, true);
-                self.k.kick.dispatch(&mut pass, 0);
+            for s in 0..steps as u64 {
+                self.for_each_dispatch(self.step + s, |_, k, parity| k.dispatch(&mut pass, parity));
             }
         }
         let secs = t0.elapsed().as_secs_f64() / steps as f64;
@@ -186,23 +221,14 @@ impl GpuEngine {
         {
             return Ok(None);
         }
-        // kick_drift includes the binning of the new positions.
-        let mut plan: Vec<(&'static str, &kernels::Kernel)> =
-            vec![("kick_drift", &self.k.kick_drift)];
-        if self.uses_contacts {
-            plan.extend([
-                ("prefix_sum", &self.k.prefix_sum),
-                ("scatter", &self.k.scatter),
-            ]);
+        // Every dispatch of `steps` steps, each in a pass of its own.
+        let mut plan: Vec<(&'static str, &kernels::Kernel, usize)> = Vec::new();
+        for s in 0..steps as u64 {
+            self.for_each_dispatch(self.step + s, |name, k, parity| {
+                plan.push((name, k, parity))
+            });
         }
-        if self.uses_gravity {
-            plan.push(("gravity", &self.k.gravity));
-        }
-        if self.uses_contacts {
-            plan.push(("contacts", &self.k.contacts));
-        }
-        plan.push(("kick", &self.k.kick));
-        let count = 2 * plan.len() as u32 * steps;
+        let count = 2 * plan.len() as u32;
         let qs = self.device.create_query_set(&wgpu::QuerySetDescriptor {
             label: Some("kernel times"),
             ty: wgpu::QueryType::Timestamp,
@@ -215,42 +241,49 @@ impl GpuEngine {
             mapped_at_creation: false,
         });
         let mut enc = self.device.create_command_encoder(&Default::default());
-        let mut q = 0;
-        for s in 0..steps as u64 {
-            for (name, k) in &plan {
-                let writes = wgpu::ComputePassTimestampWrites {
-                    query_set: &qs,
-                    beginning_of_pass_write_index: Some(q),
-                    end_of_pass_write_index: Some(q + 1),
-                };
-                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
-                    label: Some(name),
-                    timestamp_writes: Some(writes),
-                });
-                k.dispatch(&mut pass, ((self.step + s) % 2) as usize);
-                q += 2;
-            }
+        for (q, (name, k, parity)) in plan.iter().enumerate() {
+            let writes = wgpu::ComputePassTimestampWrites {
+                query_set: &qs,
+                beginning_of_pass_write_index: Some(2 * q as u32),
+                end_of_pass_write_index: Some(2 * q as u32 + 1),
+            };
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some(name),
+                timestamp_writes: Some(writes),
+            });
+            k.dispatch(&mut pass, *parity);
         }
         enc.resolve_query_set(&qs, 0..count, &resolve, 0);
         self.queue.submit([enc.finish()]);
-        self.step += steps as u64;
         let ticks = self.read(&[(&resolve, count as u64 * 8)])?.remove(0);
         let t: Vec<u64> = ticks
             .chunks_exact(8)
             .map(|c| u64::from_le_bytes(c.try_into().expect("8 bytes")))
             .collect();
         let period = self.queue.get_timestamp_period() as f64 * 1e-9;
-        let mut out: Vec<(&'static str, f64)> = plan.iter().map(|(n, _)| (*n, 0.0)).collect();
-        for (i, pair) in t.chunks_exact(2).enumerate() {
-            out[i % plan.len()].1 += pair[1].saturating_sub(pair[0]) as f64 * period / steps as f64;
+        // Seconds per step by kernel name, in order of first appearance.
+        let mut out: Vec<(&'static str, f64)> = Vec::new();
+        for ((name, _, _), pair) in plan.iter().zip(t.chunks_exact(2)) {
+            let secs = pair[1].saturating_sub(pair[0]) as f64 * period / steps as f64;
+            match out.iter_mut().find(|(n, _)| n == name) {
+                Some(entry) => entry.1 += secs,
+                None => out.push((name, secs)),
+            }
         }
+        drop(plan);
+        self.step += steps as u64;
         self.check_faults()?;
         Ok(Some(out))
     }
 
-    /// Dispatches per step, for the bench.
-    pub fn dispatches_per_step(&self) -> usize {
-        2 + if self.uses_contacts { 3 } else { 0 } + usize::from(self.uses_gravity)
+    /// Dispatches per step (averaged over one gravity interval), for the bench.
+    pub fn dispatches_per_step(&self) -> f64 {
+        let k = self.e.gravity_interval;
+        let mut n = 0;
+        for s in 0..k {
+            self.for_each_dispatch(s, |_, _, _| n += 1);
+        }
+        n as f64 / k as f64
     }
 
     /// Copy buffers into the staging buffer and read them back.
@@ -422,12 +455,10 @@ impl Engine for GpuEngine {
             let mut enc = self.device.create_command_encoder(&Default::default());
             {
                 let mut pass = enc.begin_compute_pass(&Default::default());
-                for _ in 0..chunk {
-                    self.k.kick_drift.dispatch(&mut pass, 0);
-                    self.record_forces(&mut pass, true);
-                    self.k.kick.dispatch(&mut pass, 0);
-                    self.step += 1;
+                for s in self.step..self.step + chunk {
+                    self.for_each_dispatch(s, |_, k, parity| k.dispatch(&mut pass, parity));
                 }
+                self.step += chunk;
             }
             self.queue.submit([enc.finish()]);
             done += chunk;
@@ -477,6 +508,7 @@ impl Engine for GpuEngine {
 
     fn set_state(&mut self, state: &EngineState) -> Result<(), EngineError> {
         state.check_shape(&self.e)?;
+        crate::engine::cpu::check_block_boundary(&self.e, state.step)?;
         self.start_from(state, false)
     }
 

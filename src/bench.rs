@@ -93,6 +93,17 @@ pub fn p16_pile(mu_s: f64, mu_r: f64) -> Result<Scene> {
     Ok(s)
 }
 
+/// The gravity interval the bench measures as a lever (the largest P16's dt allows is 7).
+const IMPULSE_INTERVAL: u64 = 4;
+
+fn pile_case(copies: usize, interval: u64) -> String {
+    if interval == 1 {
+        format!("P16 pile x {copies}")
+    } else {
+        format!("P16 pile x {copies}, gravity every {interval} steps")
+    }
+}
+
 /// Which engines to measure: the CPU reference, and the GPU in both precisions if an adapter exists.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Which {
@@ -140,11 +151,13 @@ fn row(
 ) -> Result<Row> {
     let e = eng.ensemble();
     let n = e.len();
+    // Pairs actually evaluated: gravity every gravity_interval steps evaluates 1/interval of them.
     let pairs: f64 = (0..e.scenes.len())
         .filter(|&k| e.scenes[k].gravity.is_some())
         .map(|k| e.scene_range(k).len() as f64)
         .map(|m| m * (m - 1.0))
-        .sum();
+        .sum::<f64>()
+        / e.gravity_interval as f64;
     let s = time_steps(eng, steps, repeats)?;
     Ok(Row {
         engine: name(w).into(),
@@ -217,10 +230,12 @@ pub fn small_per_shell(scene: &Scene, pos: &[glam::DVec3]) -> Vec<u64> {
 fn lever_scenario(
     w: Which,
     dt_fraction: f64,
+    gravity_interval: u64,
     settle: u64,
 ) -> Result<(f64, EngineState, f64, Scene)> {
     let mut s = p16_pile(0.0, 0.0)?;
     s.dt *= dt_fraction;
+    s.gravity_interval = gravity_interval;
     let e = Ensemble::new(vec![s.clone()]).map_err(|m| anyhow!(m))?;
     let mut eng = build(w, e)?;
     // A shake at a quarter of the pile's escape speed, drawn like a protocol's shake.
@@ -291,23 +306,22 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
         }
     }
 
-    let pile = p16_pile(0.0, 0.0)?;
     let ensembles: &[usize] = if quick { &[1, 12] } else { &[1, 12, 96] };
-    for &copies in ensembles {
-        let e = Ensemble::new(vec![pile.clone(); copies]).map_err(|m| anyhow!(m))?;
+    let cases = ensembles
+        .iter()
+        .flat_map(|&c| [(c, 1), (c, IMPULSE_INTERVAL)]);
+    for (copies, interval) in cases {
+        let mut pile = p16_pile(0.0, 0.0)?;
+        pile.gravity_interval = interval;
+        let e = Ensemble::new(vec![pile; copies]).map_err(|m| anyhow!(m))?;
         for &w in &engines {
             let steps = if w == Which::Cpu {
                 (200 / copies as u64).max(4)
             } else {
                 (400 / copies as u64).max(8)
-            };
-            let r = measure(
-                w,
-                e.clone(),
-                &format!("P16 pile x {copies}"),
-                steps,
-                repeats,
-            )?;
+            }
+            .next_multiple_of(IMPULSE_INTERVAL);
+            let r = measure(w, e.clone(), &pile_case(copies, interval), steps, repeats)?;
             log(&format!(
                 "{:<8} {:<28} {:>10.3} ms/step  {:>9.3e} particle-steps/s{}",
                 r.engine,
@@ -327,13 +341,19 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
 
     let p16_projection_hours: Vec<(String, f64)> = rows
         .iter()
-        .filter(|r| r.case == "P16 pile x 12")
-        .map(|r| (r.engine.clone(), r.seconds_per_step * P16_STEPS / 3600.0))
+        .filter(|r| r.case.starts_with("P16 pile x 12"))
+        .map(|r| {
+            let lever = r.case.trim_start_matches("P16 pile x 12");
+            (
+                format!("{}{lever}", r.engine),
+                r.seconds_per_step * P16_STEPS / 3600.0,
+            )
+        })
         .collect();
 
     // Speed against error: every lever on the same shake-and-settle scenario.
     let settle = if quick { 300 } else { 2000 };
-    let (ref_rate, ref_end, ref_audit, ref_scene) = lever_scenario(Which::Cpu, 1.0, settle)?;
+    let (ref_rate, ref_end, ref_audit, ref_scene) = lever_scenario(Which::Cpu, 1.0, 1, settle)?;
     let ref_shells = small_per_shell(&ref_scene, &ref_end.pos);
     let mut levers = vec![LeverRow {
         lever: "reference: f64 CPU, P16 dt".into(),
@@ -343,12 +363,28 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
         energy_audit_error: ref_audit,
         shell_count_change: 0,
     }];
-    let mut candidates: Vec<(String, Which, f64)> = vec![("CPU, dt / 2".into(), Which::Cpu, 0.5)];
+    // (lever, engine, dt fraction, gravity interval)
+    let mut candidates: Vec<(String, Which, f64, u64)> = vec![
+        ("CPU, dt / 2".into(), Which::Cpu, 0.5, 1),
+        ("CPU, gravity every 2 steps".into(), Which::Cpu, 1.0, 2),
+        (
+            format!("CPU, gravity every {IMPULSE_INTERVAL} steps"),
+            Which::Cpu,
+            1.0,
+            IMPULSE_INTERVAL,
+        ),
+    ];
     for &w in &engines[1..] {
-        candidates.push((format!("{}, P16 dt", name(w)), w, 1.0));
+        candidates.push((format!("{}, P16 dt", name(w)), w, 1.0, 1));
+        candidates.push((
+            format!("{}, gravity every {IMPULSE_INTERVAL} steps", name(w)),
+            w,
+            1.0,
+            IMPULSE_INTERVAL,
+        ));
     }
-    for (lever, w, frac) in candidates {
-        let (rate, end, audit, scene) = lever_scenario(w, frac, settle)?;
+    for (lever, w, frac, interval) in candidates {
+        let (rate, end, audit, scene) = lever_scenario(w, frac, interval, settle)?;
         let err = (0..end.pos.len())
             .map(|i| end.pos[i].distance(ref_end.pos[i]))
             .fold(0.0, f64::max);

@@ -18,7 +18,12 @@
 @group(0) @binding(11) var<storage, read_write> peak: array<f32>;
 @group(0) @binding(12) var<storage, read_write> overflow: array<u32>;
 @group(0) @binding(13) var<storage, read_write> status: array<atomic<u32>>;
-@group(0) @binding(14) var<storage, read> clock: array<u32>;
+
+// The step this dispatch completes (an immediate set by the host; see integrate.wgsl).
+struct Now {
+    step: u32,
+}
+var<immediate> now: Now;
 
 override WG: u32 = 64u;
 override MAX_SLOTS: u32 = 24u;
@@ -257,7 +262,7 @@ fn fault(code: u32, i: u32, j: u32) {
     let s = 4u * code;
     atomicAdd(&status[s], 1u);
     atomicMin(&status[s + 1u], i);
-    atomicMin(&status[s + 2u], clock[0]);
+    atomicMin(&status[s + 2u], now.step);
     atomicStore(&status[s + 3u], j);
 }
 

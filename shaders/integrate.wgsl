@@ -14,9 +14,15 @@
 @group(0) @binding(10) var<storage, read> contact_out: array<vec4<real>>;
 @group(0) @binding(11) var<storage, read_write> dissipated: array<f64>;
 @group(0) @binding(12) var<storage, read_write> status: array<atomic<u32>>;
-@group(0) @binding(13) var<storage, read_write> clock: array<u32>;
-@group(0) @binding(14) var<storage, read_write> cell_of: array<u32>;
-@group(0) @binding(15) var<storage, read_write> counts: array<atomic<u32>>;
+@group(0) @binding(13) var<storage, read_write> cell_of: array<u32>;
+@group(0) @binding(14) var<storage, read_write> counts: array<atomic<u32>>;
+
+// The step this dispatch completes, set by the host per dispatch as an immediate: no kernel
+// writes it, so no kernel can race another over it (fault reports carry it).
+struct Now {
+    step: u32,
+}
+var<immediate> now: Now;
 
 override WG: u32 = 64u;
 // kick_drift also bins the new positions (the first grid stage, fused to save a dispatch).
@@ -25,21 +31,15 @@ override BIN: bool = true;
 // velocities by (INTERVAL dt / 2) g at both ends of each block of INTERVAL steps.
 override IMPULSES: bool = false;
 override INTERVAL: u32 = 1u;
+// kick_kick_drift at the end of a gravity block: the closing and opening half-impulses sit
+// between the kick and the next kick-drift.
+override IMPULSE_BETWEEN: bool = false;
 
 fn dt_of(k: u32) -> f64 {
     return scene_f[SCENE_F_STRIDE * k + SF_DT];
 }
 
-@compute @workgroup_size(WG)
-fn kick_drift(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
-    if (i == 0u) {
-        // The step being computed; the later kernels of this step read it for fault reports.
-        clock[0] = clock[0] + 1u;
-    }
-    if (i >= arrayLength(&body_scene)) {
-        return;
-    }
+fn kick_drift_one(i: u32) {
     let k = body_scene[i];
     var x = pos[i].xyz;
     if (body[i].y != 0.0) {
@@ -63,6 +63,13 @@ fn kick_drift(@builtin(global_invocation_id) gid: vec3<u32>) {
         let c = cell_id(k, vec3<u32>(cell_coord(x.x, inv), cell_coord(x.y, inv), cell_coord(x.z, inv)));
         cell_of[i] = c;
         atomicAdd(&counts[c], 1u);
+    }
+}
+
+@compute @workgroup_size(WG)
+fn kick_drift(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (gid.x < arrayLength(&body_scene)) {
+        kick_drift_one(gid.x);
     }
 }
 
@@ -98,14 +105,18 @@ fn initial_accelerations(@builtin(global_invocation_id) gid: vec3<u32>) {
 }
 
 // One gravity half-impulse (CPU twin: integrate::gravity_impulse).
+fn impulse_one(i: u32) {
+    if (body[i].y != 0.0) {
+        let t = 0.5 * (f64(INTERVAL) * dt_of(body_scene[i]));
+        vel[i] = vec4<f64>(vel[i].xyz + t * vec3<f64>(grav[i].xyz), 0.0);
+    }
+}
+
 @compute @workgroup_size(WG)
 fn gravity_impulse(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
-    if (i >= arrayLength(&body_scene) || body[i].y == 0.0) {
-        return;
+    if (gid.x < arrayLength(&body_scene)) {
+        impulse_one(gid.x);
     }
-    let t = 0.5 * (f64(INTERVAL) * dt_of(body_scene[i]));
-    vel[i] = vec4<f64>(vel[i].xyz + t * vec3<f64>(grav[i].xyz), 0.0);
 }
 
 fn is_finite3(v: vec3<f64>) -> bool {
@@ -114,13 +125,7 @@ fn is_finite3(v: vec3<f64>) -> bool {
     return all(abs(v) < vec3<f64>(m));
 }
 
-@compute @workgroup_size(WG)
-fn kick(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
-    let n = arrayLength(&body_scene);
-    if (i >= n) {
-        return;
-    }
+fn kick_one(i: u32) {
     if (accelerations(i)) {
         let dt = dt_of(body_scene[i]);
         let h = 0.5 * dt;
@@ -137,7 +142,29 @@ fn kick(@builtin(global_invocation_id) gid: vec3<u32>) {
             let s = 4u * FAULT_NON_FINITE;
             atomicAdd(&status[s], 1u);
             atomicMin(&status[s + 1u], i);
-            atomicMin(&status[s + 2u], clock[0]);
+            atomicMin(&status[s + 2u], now.step);
         }
+    }
+}
+
+@compute @workgroup_size(WG)
+fn kick(@builtin(global_invocation_id) gid: vec3<u32>) {
+    if (gid.x < arrayLength(&body_scene)) {
+        kick_one(gid.x);
+    }
+}
+
+// The kick that completes one step and the kick-drift that opens the next, in one dispatch: the
+// same operations per particle in the same order as the two kernels, one dispatch fewer a step.
+@compute @workgroup_size(WG)
+fn kick_kick_drift(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i < arrayLength(&body_scene)) {
+        kick_one(i);
+        if (IMPULSE_BETWEEN) {
+            impulse_one(i);
+            impulse_one(i);
+        }
+        kick_drift_one(i);
     }
 }

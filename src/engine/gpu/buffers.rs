@@ -32,7 +32,6 @@ pub struct Buffers {
     pub peak: wgpu::Buffer,
     pub overflow: wgpu::Buffer,
     pub status: wgpu::Buffer,
-    pub clock: wgpu::Buffer,
     /// Per-scene diagnostics written by reduce.wgsl (DIAG_STRIDE f64 per scene).
     pub diag: wgpu::Buffer,
     /// One persistent readback buffer big enough for the whole state.
@@ -123,7 +122,6 @@ impl Buffers {
             peak: storage(device, "peak", n * 4),
             overflow: storage(device, "overflow", n * 4),
             status: init(device, "status", &status_reset()),
-            clock: storage(device, "clock", 16),
             diag: storage(
                 device,
                 "diag",
@@ -169,7 +167,6 @@ impl Buffers {
                 .collect::<Vec<u8>>(),
         );
         queue.write_buffer(&self.overflow, 0, &u32_bytes(st.overflow.iter().copied()));
-        queue.write_buffer(&self.clock, 0, &u32_bytes([st.step as u32, 0, 0, 0]));
         queue.write_buffer(&self.status, 0, &status_reset());
         queue.write_buffer(&self.scene_f, 0, &f64_bytes(layout::scene_f(e, &st.pos)));
     }

@@ -10,8 +10,12 @@ pub enum AdapterPolicy {
     HardwareOnly,
 }
 
-/// Storage buffers the widest kernel binds (contacts.wgsl binds 15).
+/// Storage buffers the widest kernel binds (integrate.wgsl binds 15).
 pub const REQUIRED_STORAGE_BUFFERS: u32 = 16;
+
+/// What the engine cannot run without: f64 for positions, immediates for the step number.
+pub const REQUIRED_FEATURES: wgpu::Features =
+    wgpu::Features::SHADER_F64.union(wgpu::Features::IMMEDIATES);
 
 pub fn instance() -> wgpu::Instance {
     wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
@@ -40,7 +44,7 @@ pub fn choose_adapter(policy: AdapterPolicy) -> Result<wgpu::Adapter, String> {
     if all.is_empty() {
         return Err("no GPU adapter found (on Debian, `apt-get install mesa-vulkan-drivers libvulkan1` gives a software one)".into());
     }
-    let f64_ok = |a: &wgpu::Adapter| a.features().contains(wgpu::Features::SHADER_F64);
+    let f64_ok = |a: &wgpu::Adapter| a.features().contains(REQUIRED_FEATURES);
     let pick = all
         .iter()
         .filter(|a| f64_ok(a))
@@ -55,9 +59,9 @@ pub fn choose_adapter(policy: AdapterPolicy) -> Result<wgpu::Adapter, String> {
     match pick {
         Some(a) => Ok(a.clone()),
         None if policy == AdapterPolicy::HardwareOnly => {
-            Err("no hardware GPU adapter with SHADER_F64 found".into())
+            Err("no hardware GPU adapter with SHADER_F64 and IMMEDIATES found".into())
         }
-        None => Err("no adapter has SHADER_F64, which the engine needs for positions".into()),
+        None => Err("no adapter has both SHADER_F64 (the engine keeps positions in f64) and IMMEDIATES (each dispatch gets its step number as an immediate)".into()),
     }
 }
 
@@ -72,9 +76,10 @@ pub fn info_report() -> String {
         let l = a.limits();
         let _ = writeln!(
             o,
-            "  {}\n    SHADER_F64 {}, TIMESTAMP_QUERY {}, max storage buffers per stage {}, max workgroup invocations {}",
+            "  {}\n    SHADER_F64 {}, IMMEDIATES {}, TIMESTAMP_QUERY {}, max storage buffers per stage {}, max workgroup invocations {}",
             describe(&a.get_info()),
             f.contains(wgpu::Features::SHADER_F64),
+            f.contains(wgpu::Features::IMMEDIATES),
             f.contains(wgpu::Features::TIMESTAMP_QUERY),
             l.max_storage_buffers_per_shader_stage,
             l.max_compute_invocations_per_workgroup
@@ -82,9 +87,10 @@ pub fn info_report() -> String {
     }
     let _ = writeln!(
         o,
-        "the GPU engine requests: feature SHADER_F64; max_storage_buffers_per_shader_stage = {REQUIRED_STORAGE_BUFFERS}, the adapter's max_storage_buffer_binding_size and max_buffer_size; wgpu defaults otherwise"
+        "the GPU engine requests: features SHADER_F64 and IMMEDIATES ({} bytes); max_storage_buffers_per_shader_stage = {REQUIRED_STORAGE_BUFFERS}, the adapter's max_storage_buffer_binding_size and max_buffer_size; wgpu defaults otherwise",
+        super::kernels::IMMEDIATE_BYTES
     );
-    let _ = writeln!(o, "choice order: discrete, integrated, virtual, other, software (CPU) adapters; only those with SHADER_F64");
+    let _ = writeln!(o, "choice order: discrete, integrated, virtual, other, software (CPU) adapters; only those with SHADER_F64 and IMMEDIATES");
     for (label, policy) in [
         ("--engine gpu", AdapterPolicy::Any),
         ("--engine auto", AdapterPolicy::HardwareOnly),

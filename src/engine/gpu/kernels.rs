@@ -14,13 +14,22 @@ pub struct Kernel {
     pub groups: Vec<wgpu::BindGroup>,
     /// Workgroups per dispatch.
     pub workgroups: u32,
+    /// Whether the kernel's module reads the step it completes as an immediate.
+    pub takes_step: bool,
 }
 
+/// Bytes of immediate data the step-reading modules declare (`var<immediate> now: Now`).
+pub const IMMEDIATE_BYTES: u32 = 4;
+
 impl Kernel {
-    /// Record one dispatch; `parity` picks the bind group for ping-pong kernels.
-    pub fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, parity: usize) {
+    /// Record one dispatch; `parity` picks the bind group for ping-pong kernels and `step` is the
+    /// step the dispatch completes (for fault reports).
+    pub fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, parity: usize, step: u64) {
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, &self.groups[parity % self.groups.len()], &[]);
+        if self.takes_step {
+            pass.set_immediates(0, &(step as u32).to_le_bytes());
+        }
         pass.dispatch_workgroups(self.workgroups, 1, 1);
     }
 }
@@ -29,6 +38,10 @@ pub struct Kernels {
     pub kick_drift: Kernel,
     pub initial_accelerations: Kernel,
     pub kick: Kernel,
+    /// kick of one step fused with the kick-drift of the next; `_impulses`: with the closing and
+    /// opening gravity half-impulses between them (at the end of a gravity block).
+    pub kick_kick_drift: Kernel,
+    pub kick_kick_drift_impulses: Kernel,
     /// r-RESPA gravity half-impulse (only dispatched when the ensemble uses impulses).
     pub gravity_impulse: Kernel,
     pub cell_ids: Kernel,
@@ -46,16 +59,19 @@ struct Module<'a> {
     layout: wgpu::BindGroupLayout,
     pipeline_layout: wgpu::PipelineLayout,
     name: &'static str,
+    takes_step: bool,
 }
 
 impl<'a> Module<'a> {
-    /// `read_only[b]` says whether binding b is read-only storage.
+    /// `read_only[b]` says whether binding b is read-only storage; `takes_step`: the module
+    /// declares the step immediate.
     fn new(
         device: &'a wgpu::Device,
         name: &'static str,
         src: &str,
         p: Precision,
         read_only: &[bool],
+        takes_step: bool,
     ) -> Module<'a> {
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
             label: Some(name),
@@ -82,7 +98,7 @@ impl<'a> Module<'a> {
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
             label: Some(name),
             bind_group_layouts: &[Some(&layout)],
-            immediate_size: 0,
+            immediate_size: if takes_step { IMMEDIATE_BYTES } else { 0 },
         });
         Module {
             device,
@@ -90,6 +106,7 @@ impl<'a> Module<'a> {
             layout,
             pipeline_layout,
             name,
+            takes_step,
         }
     }
 
@@ -133,6 +150,7 @@ impl<'a> Module<'a> {
             pipeline,
             groups,
             workgroups,
+            takes_step: self.takes_step,
         }
     }
 }
@@ -177,8 +195,9 @@ impl Kernels {
             p,
             &[
                 false, false, false, false, false, false, true, true, true, true, true, false,
-                false, false, false, false,
+                false, false, false,
             ],
+            true,
         );
         let ig = || {
             integ.group(&[
@@ -195,7 +214,6 @@ impl Kernels {
                 &b.contact_out,
                 &b.dissipated,
                 &b.status,
-                &b.clock,
                 &b.cell_of,
                 &b.counts,
             ])
@@ -207,6 +225,7 @@ impl Kernels {
             shaders::GRID,
             p,
             &[true, true, true, false, false, false, false, false],
+            false,
         );
         let gg = || {
             grid.group(&[
@@ -227,6 +246,7 @@ impl Kernels {
             shaders::GRAVITY,
             p,
             &[true, true, true, true, true, false],
+            false,
         );
         let gravity_group = grav.group(&[
             &b.pos,
@@ -244,8 +264,9 @@ impl Kernels {
             p,
             &[
                 true, true, true, true, true, true, true, true, true, false, false, false, false,
-                false, true,
+                false,
             ],
+            true,
         );
         let red = Module::new(
             device,
@@ -255,6 +276,7 @@ impl Kernels {
             &[
                 true, true, true, true, true, true, true, true, true, true, false,
             ],
+            false,
         );
         let rg = |cur: usize| {
             red.group(&[
@@ -288,7 +310,6 @@ impl Kernels {
                 &b.peak,
                 &b.overflow,
                 &b.status,
-                &b.clock,
             ])
         };
         let need = ModelNeeds::of(e);
@@ -300,10 +321,12 @@ impl Kernels {
             ("HAS_SPRING_ROLLING", flag(need.spring_rolling)),
         ];
 
+        let bin = ("BIN", flag(need.contacts));
+        let fused_constants = [integ_constants.as_slice(), &[bin]].concat();
         Kernels {
             kick_drift: integ.kernel(
                 "kick_drift",
-                &[("WG", WG as f64), ("BIN", flag(ModelNeeds::of(e).contacts))],
+                &[("WG", WG as f64), bin],
                 vec![ig()],
                 per_particle,
             ),
@@ -314,6 +337,18 @@ impl Kernels {
                 per_particle,
             ),
             kick: integ.kernel("kick", &integ_constants, vec![ig()], per_particle),
+            kick_kick_drift: integ.kernel(
+                "kick_kick_drift",
+                &[fused_constants.as_slice(), &[("IMPULSE_BETWEEN", 0.0)]].concat(),
+                vec![ig()],
+                per_particle,
+            ),
+            kick_kick_drift_impulses: integ.kernel(
+                "kick_kick_drift",
+                &[fused_constants.as_slice(), &[("IMPULSE_BETWEEN", 1.0)]].concat(),
+                vec![ig()],
+                per_particle,
+            ),
             gravity_impulse: integ.kernel(
                 "gravity_impulse",
                 &integ_constants,

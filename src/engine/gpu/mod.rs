@@ -77,13 +77,14 @@ impl GpuEngine {
         let adapter = context::choose_adapter(policy).map_err(EngineError::Gpu)?;
         let info = adapter.get_info();
         let mut limits = wgpu::Limits::default();
+        limits.max_immediate_size = kernels::IMMEDIATE_BYTES;
         limits.max_storage_buffers_per_shader_stage = context::REQUIRED_STORAGE_BUFFERS;
         limits.max_storage_buffer_binding_size = adapter.limits().max_storage_buffer_binding_size;
         limits.max_buffer_size = adapter.limits().max_buffer_size;
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("rubblepile"),
             // Timestamps only feed the bench's per-kernel times; take them where offered.
-            required_features: wgpu::Features::SHADER_F64
+            required_features: context::REQUIRED_FEATURES
                 | (adapter.features() & wgpu::Features::TIMESTAMP_QUERY),
             required_limits: limits,
             experimental_features: wgpu::ExperimentalFeatures::disabled(),
@@ -128,7 +129,7 @@ impl GpuEngine {
             {
                 let mut pass = enc.begin_compute_pass(&Default::default());
                 self.record_forces(&mut pass);
-                self.k.initial_accelerations.dispatch(&mut pass, 0);
+                self.k.initial_accelerations.dispatch(&mut pass, 0, self.step);
             }
             self.queue.submit([enc.finish()]);
             self.check_faults()?;
@@ -137,7 +138,7 @@ impl GpuEngine {
             let mut enc = self.device.create_command_encoder(&Default::default());
             {
                 let mut pass = enc.begin_compute_pass(&Default::default());
-                self.k.gravity.dispatch(&mut pass, 0);
+                self.k.gravity.dispatch(&mut pass, 0, self.step);
             }
             self.queue.submit([enc.finish()]);
         }
@@ -148,46 +149,62 @@ impl GpuEngine {
     /// initial evaluation; steps record theirs through `for_each_dispatch`).
     fn record_forces(&self, pass: &mut wgpu::ComputePass<'_>) {
         if self.uses_contacts {
-            self.k.cell_ids.dispatch(pass, 0);
-            self.k.prefix_sum.dispatch(pass, 0);
-            self.k.scatter.dispatch(pass, 0);
+            self.k.cell_ids.dispatch(pass, 0, self.step);
+            self.k.prefix_sum.dispatch(pass, 0, self.step);
+            self.k.scatter.dispatch(pass, 0, self.step);
         }
         if self.uses_gravity {
-            self.k.gravity.dispatch(pass, 0);
+            self.k.gravity.dispatch(pass, 0, self.step);
         }
         if self.uses_contacts {
-            self.k.contacts.dispatch(pass, (self.step % 2) as usize);
+            self.k.contacts.dispatch(pass, (self.step % 2) as usize, self.step);
         }
     }
 
-    /// Call `f(name, kernel, parity)` for each dispatch that takes the state from step `s` to
-    /// `s + 1`, in order. kick_drift bins the new positions; with gravity impulses, gravity runs
-    /// only at block ends and a half-impulse opens and closes each block.
+    /// Call `f(name, kernel, parity, step)` for each dispatch that takes the state from step `s0`
+    /// to `s1`, in order; `step` is the step the dispatch completes. The kick of one step and the
+    /// kick-drift of the next run as one kernel; only the first kick-drift and the last kick stand
+    /// alone. kick_drift bins the new positions. With gravity impulses, gravity runs only at
+    /// block ends and half-impulses close and open each block.
     fn for_each_dispatch<'k>(
         &'k self,
-        s: u64,
-        mut f: impl FnMut(&'static str, &'k kernels::Kernel, usize),
+        s0: u64,
+        s1: u64,
+        mut f: impl FnMut(&'static str, &'k kernels::Kernel, usize, u64),
     ) {
         let impulses = self.e.gravity_impulses();
         let k = &self.k;
-        if impulses && self.e.is_gravity_step(s) {
-            f("gravity_impulse", &k.gravity_impulse, 0);
+        if impulses && self.e.is_gravity_step(s0) {
+            f("gravity_impulse", &k.gravity_impulse, 0, s0);
         }
-        f("kick_drift", &k.kick_drift, 0);
-        if self.uses_contacts {
-            f("prefix_sum", &k.prefix_sum, 0);
-            f("scatter", &k.scatter, 0);
-        }
-        if self.uses_gravity && (!impulses || self.e.is_gravity_step(s + 1)) {
-            f("gravity", &k.gravity, 0);
-        }
-        if self.uses_contacts {
-            // Step s + 1 reads the slots step s wrote.
-            f("contacts", &k.contacts, (s % 2) as usize);
-        }
-        f("kick", &k.kick, 0);
-        if impulses && self.e.is_gravity_step(s + 1) {
-            f("gravity_impulse", &k.gravity_impulse, 0);
+        f("kick_drift", &k.kick_drift, 0, s0 + 1);
+        for s in s0..s1 {
+            let done = s + 1;
+            if self.uses_contacts {
+                f("prefix_sum", &k.prefix_sum, 0, done);
+                f("scatter", &k.scatter, 0, done);
+            }
+            let block_end = impulses && self.e.is_gravity_step(done);
+            if self.uses_gravity && (!impulses || block_end) {
+                f("gravity", &k.gravity, 0, done);
+            }
+            if self.uses_contacts {
+                // Step s + 1 reads the slots step s wrote.
+                f("contacts", &k.contacts, (s % 2) as usize, done);
+            }
+            if done < s1 {
+                let fused = if block_end {
+                    &k.kick_kick_drift_impulses
+                } else {
+                    &k.kick_kick_drift
+                };
+                f("kick_kick_drift", fused, 0, done);
+            } else {
+                f("kick", &k.kick, 0, done);
+                if block_end {
+                    f("gravity_impulse", &k.gravity_impulse, 0, done);
+                }
+            }
         }
     }
 
@@ -198,9 +215,10 @@ impl GpuEngine {
         let t0 = std::time::Instant::now();
         {
             let mut pass = enc.begin_compute_pass(&Default::default());
-            for s in 0..steps as u64 {
-                self.for_each_dispatch(self.step + s, |_, k, parity| k.dispatch(&mut pass, parity));
-            }
+            let s0 = self.step;
+            self.for_each_dispatch(s0, s0 + steps as u64, |_, k, parity, at| {
+                k.dispatch(&mut pass, parity, at)
+            });
         }
         let secs = t0.elapsed().as_secs_f64() / steps as f64;
         drop(enc);
@@ -222,12 +240,10 @@ impl GpuEngine {
             return Ok(None);
         }
         // Every dispatch of `steps` steps, each in a pass of its own.
-        let mut plan: Vec<(&'static str, &kernels::Kernel, usize)> = Vec::new();
-        for s in 0..steps as u64 {
-            self.for_each_dispatch(self.step + s, |name, k, parity| {
-                plan.push((name, k, parity))
-            });
-        }
+        let mut plan: Vec<(&'static str, &kernels::Kernel, usize, u64)> = Vec::new();
+        self.for_each_dispatch(self.step, self.step + steps as u64, |name, k, parity, at| {
+            plan.push((name, k, parity, at))
+        });
         let count = 2 * plan.len() as u32;
         let qs = self.device.create_query_set(&wgpu::QuerySetDescriptor {
             label: Some("kernel times"),
@@ -241,7 +257,7 @@ impl GpuEngine {
             mapped_at_creation: false,
         });
         let mut enc = self.device.create_command_encoder(&Default::default());
-        for (q, (name, k, parity)) in plan.iter().enumerate() {
+        for (q, (name, k, parity, at)) in plan.iter().enumerate() {
             let writes = wgpu::ComputePassTimestampWrites {
                 query_set: &qs,
                 beginning_of_pass_write_index: Some(2 * q as u32),
@@ -251,7 +267,7 @@ impl GpuEngine {
                 label: Some(name),
                 timestamp_writes: Some(writes),
             });
-            k.dispatch(&mut pass, *parity);
+            k.dispatch(&mut pass, *parity, *at);
         }
         enc.resolve_query_set(&qs, 0..count, &resolve, 0);
         self.queue.submit([enc.finish()]);
@@ -263,7 +279,7 @@ impl GpuEngine {
         let period = self.queue.get_timestamp_period() as f64 * 1e-9;
         // Seconds per step by kernel name, in order of first appearance.
         let mut out: Vec<(&'static str, f64)> = Vec::new();
-        for ((name, _, _), pair) in plan.iter().zip(t.chunks_exact(2)) {
+        for ((name, _, _, _), pair) in plan.iter().zip(t.chunks_exact(2)) {
             let secs = pair[1].saturating_sub(pair[0]) as f64 * period / steps as f64;
             match out.iter_mut().find(|(n, _)| n == name) {
                 Some(entry) => entry.1 += secs,
@@ -276,14 +292,12 @@ impl GpuEngine {
         Ok(Some(out))
     }
 
-    /// Dispatches per step (averaged over one gravity interval), for the bench.
+    /// Dispatches per step in `advance` (averaged over one submit of STEPS_PER_SUBMIT steps),
+    /// for the bench.
     pub fn dispatches_per_step(&self) -> f64 {
-        let k = self.e.gravity_interval;
         let mut n = 0;
-        for s in 0..k {
-            self.for_each_dispatch(s, |_, _, _| n += 1);
-        }
-        n as f64 / k as f64
+        self.for_each_dispatch(0, STEPS_PER_SUBMIT, |_, _, _, _| n += 1);
+        n as f64 / STEPS_PER_SUBMIT as f64
     }
 
     /// Copy buffers into the staging buffer and read them back.
@@ -407,15 +421,15 @@ impl GpuEngine {
         let mut enc = self.device.create_command_encoder(&Default::default());
         {
             let mut pass = enc.begin_compute_pass(&Default::default());
-            self.k.cell_ids.dispatch(&mut pass, 0);
+            self.k.cell_ids.dispatch(&mut pass, 0, self.step);
         }
         self.queue.submit([enc.finish()]);
         let counts = self.read(&[(&self.b.counts, cells * 4)])?.remove(0);
         let mut enc = self.device.create_command_encoder(&Default::default());
         {
             let mut pass = enc.begin_compute_pass(&Default::default());
-            self.k.prefix_sum.dispatch(&mut pass, 0);
-            self.k.scatter.dispatch(&mut pass, 0);
+            self.k.prefix_sum.dispatch(&mut pass, 0, self.step);
+            self.k.scatter.dispatch(&mut pass, 0, self.step);
         }
         self.queue.submit([enc.finish()]);
         let r = self.read(&[
@@ -455,9 +469,10 @@ impl Engine for GpuEngine {
             let mut enc = self.device.create_command_encoder(&Default::default());
             {
                 let mut pass = enc.begin_compute_pass(&Default::default());
-                for s in self.step..self.step + chunk {
-                    self.for_each_dispatch(s, |_, k, parity| k.dispatch(&mut pass, parity));
-                }
+                let s0 = self.step;
+                self.for_each_dispatch(s0, s0 + chunk, |_, k, parity, at| {
+                    k.dispatch(&mut pass, parity, at)
+                });
                 self.step += chunk;
             }
             self.queue.submit([enc.finish()]);

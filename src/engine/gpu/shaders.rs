@@ -46,7 +46,7 @@ mod tests {
                 let module = naga::front::wgsl::parse_str(&text).unwrap_or_else(|e| {
                     panic!("{name} ({precision:?}): {}", e.emit_to_string(&text))
                 });
-                let caps = naga::valid::Capabilities::FLOAT64;
+                let caps = naga::valid::Capabilities::FLOAT64 | naga::valid::Capabilities::IMMEDIATES;
                 naga::valid::Validator::new(naga::valid::ValidationFlags::all(), caps)
                     .validate(&module)
                     .unwrap_or_else(|e| {

@@ -3,7 +3,7 @@
 
 use crate::config::parse_scene;
 use crate::engine::cpu::CpuEngine;
-use crate::engine::gpu::{AdapterPolicy, GpuEngine, Precision};
+use crate::engine::gpu::{AdapterPolicy, Design, GpuEngine, Precision};
 use crate::engine::{Engine, EngineState, Ensemble};
 
 use crate::scene::{self, Scene};
@@ -104,25 +104,32 @@ fn pile_case(copies: usize, interval: u64) -> String {
     }
 }
 
-/// Which engines to measure: the CPU reference, and the GPU in both precisions if an adapter exists.
+/// Which engines to measure: the CPU reference, and the GPU in both precisions (and designs)
+/// if an adapter exists.
 #[derive(Clone, Copy, Debug, PartialEq)]
 enum Which {
     Cpu,
-    Gpu(Precision),
+    Gpu(Precision, Design),
 }
+
+const GPU: Which = Which::Gpu(Precision::F64, Design::Dispatches);
+const GPU_F32: Which = Which::Gpu(Precision::F32, Design::Dispatches);
+const GPU_SCENE_LOOP: Which = Which::Gpu(Precision::F64, Design::SceneLoop);
 
 fn build(w: Which, e: Ensemble) -> Result<Box<dyn Engine>> {
     Ok(match w {
         Which::Cpu => Box::new(CpuEngine::new(e)?),
-        Which::Gpu(p) => Box::new(GpuEngine::with_precision(e, AdapterPolicy::Any, p)?),
+        Which::Gpu(p, d) => Box::new(GpuEngine::with_design(e, AdapterPolicy::Any, p, d)?),
     })
 }
 
 fn name(w: Which) -> &'static str {
     match w {
         Which::Cpu => "cpu",
-        Which::Gpu(Precision::F64) => "gpu",
-        Which::Gpu(Precision::F32) => "gpu-f32",
+        Which::Gpu(Precision::F64, Design::Dispatches) => "gpu",
+        Which::Gpu(Precision::F32, Design::Dispatches) => "gpu-f32",
+        Which::Gpu(Precision::F64, Design::SceneLoop) => "gpu scene-loop",
+        Which::Gpu(Precision::F32, Design::SceneLoop) => "gpu-f32 scene-loop",
     }
 }
 
@@ -140,6 +147,7 @@ fn time_steps(eng: &mut dyn Engine, steps: u64, repeats: usize) -> Result<f64> {
     Ok(median(t))
 }
 
+/// The timed part of a row; `measure` adds the GPU's dispatch counts and kernel times.
 fn row(
     w: Which,
     eng: &mut dyn Engine,
@@ -147,7 +155,6 @@ fn row(
     scenes: usize,
     steps: u64,
     repeats: usize,
-    gpu: Option<&mut GpuEngine>,
 ) -> Result<Row> {
     let e = eng.ensemble();
     let n = e.len();
@@ -168,25 +175,28 @@ fn row(
         steps_per_second: 1.0 / s,
         particle_steps_per_second: n as f64 / s,
         pair_interactions_per_second: pairs / s,
-        dispatches_per_step: gpu.as_ref().map(|g| g.dispatches_per_step()),
-        host_record_seconds_per_step: gpu.as_ref().map(|g| g.host_record_seconds_per_step(200)),
-        kernel_seconds_per_step: match gpu {
-            Some(g) => g
-                .profile_kernels(steps.min(20) as u32)?
-                .map(|v| v.into_iter().map(|(n, t)| (n.to_string(), t)).collect()),
-            None => None,
-        },
+        dispatches_per_step: None,
+        host_record_seconds_per_step: None,
+        kernel_seconds_per_step: None,
     })
 }
 
 fn measure(w: Which, e: Ensemble, case: &str, steps: u64, repeats: usize) -> Result<Row> {
     let scenes = e.scenes.len();
-    let mut eng = build(w, e.clone())?;
-    let mut probe = match w {
-        Which::Gpu(p) => Some(GpuEngine::with_precision(e, AdapterPolicy::Any, p)?),
-        Which::Cpu => None,
-    };
-    row(w, &mut *eng, case, scenes, steps, repeats, probe.as_mut())
+    match w {
+        Which::Cpu => row(w, &mut CpuEngine::new(e)?, case, scenes, steps, repeats),
+        Which::Gpu(p, d) => {
+            // Timed first; profiling then advances the same engine further.
+            let mut g = GpuEngine::with_design(e, AdapterPolicy::Any, p, d)?;
+            let mut r = row(w, &mut g, case, scenes, steps, repeats)?;
+            r.dispatches_per_step = Some(g.dispatches_per_step());
+            r.host_record_seconds_per_step = Some(g.host_record_seconds_per_step(200));
+            r.kernel_seconds_per_step = g
+                .profile_kernels(steps.min(32) as u32)?
+                .map(|v| v.into_iter().map(|(n, t)| (n.to_string(), t)).collect());
+            Ok(r)
+        }
+    }
 }
 
 /// Radial shell counts of small particles: 10 shells of equal particle number by rank of distance
@@ -273,8 +283,8 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
         .collect();
     let mut engines = vec![Which::Cpu];
     if crate::engine::gpu::context::choose_adapter(AdapterPolicy::Any).is_ok() {
-        engines.push(Which::Gpu(Precision::F32));
-        engines.push(Which::Gpu(Precision::F64));
+        engines.push(GPU_F32);
+        engines.push(GPU);
     }
     let repeats = if quick { 3 } else { 5 };
     let mut rows = Vec::new();
@@ -297,6 +307,29 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
             )?;
             log(&format!(
                 "{:<8} {:<28} {:>10.3} ms/step  {:>9.3e} pairs/s",
+                r.engine,
+                r.case,
+                1e3 * r.seconds_per_step,
+                r.pair_interactions_per_second
+            ));
+            rows.push(r);
+        }
+    }
+
+    // The two GPU designs on gravity-only ensembles of P16-sized scenes (the scene-loop design
+    // has no contacts yet).
+    for copies in [1usize, 12] {
+        let e = Ensemble::new(vec![gravity_cloud(1000)?; copies]).map_err(|m| anyhow!(m))?;
+        let mut which = vec![Which::Cpu];
+        if engines.len() > 1 {
+            which.extend([GPU, GPU_SCENE_LOOP]);
+        }
+        for w in which {
+            let steps = if w == Which::Cpu { 48 / copies as u64 } else { 32 }.max(16);
+            let case = format!("gravity only, N = 1000 x {copies}");
+            let r = measure(w, e.clone(), &case, steps, repeats)?;
+            log(&format!(
+                "{:<14} {:<28} {:>10.3} ms/step  {:>9.3e} pairs/s",
                 r.engine,
                 r.case,
                 1e3 * r.seconds_per_step,

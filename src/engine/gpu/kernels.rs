@@ -18,8 +18,12 @@ pub struct Kernel {
     pub takes_step: bool,
 }
 
-/// Bytes of immediate data the step-reading modules declare (`var<immediate> now: Now`).
-pub const IMMEDIATE_BYTES: u32 = 4;
+/// Bytes of immediate data the step-reading modules declare (`var<immediate> now: Now`, 4
+/// bytes; scene_loop.wgsl's `chunk: Chunk`, 8).
+pub const IMMEDIATE_BYTES: u32 = 8;
+
+/// Threads per workgroup of the scene-loop design, and so the most particles a scene may have.
+pub const SCENE_LOOP_WG: u32 = 1024;
 
 impl Kernel {
     /// Record one dispatch; `parity` picks the bind group for ping-pong kernels and `step` is the
@@ -30,6 +34,16 @@ impl Kernel {
         if self.takes_step {
             pass.set_immediates(0, &(step as u32).to_le_bytes());
         }
+        pass.dispatch_workgroups(self.workgroups, 1, 1);
+    }
+
+    /// Record the scene-loop kernel's one dispatch for steps `first .. first + steps` (1-based:
+    /// `first` is the first step it completes).
+    pub fn dispatch_chunk(&self, pass: &mut wgpu::ComputePass<'_>, first: u64, steps: u64) {
+        pass.set_pipeline(&self.pipeline);
+        pass.set_bind_group(0, &self.groups[0], &[]);
+        let words = [first as u32, steps as u32];
+        pass.set_immediates(0, bytemuck::cast_slice(&words));
         pass.dispatch_workgroups(self.workgroups, 1, 1);
     }
 }
@@ -51,6 +65,8 @@ pub struct Kernels {
     pub contacts: Kernel,
     /// Per-scene diagnostics; bind group `s % 2` reads the slots current after step s.
     pub reduce: Kernel,
+    /// One workgroup per scene looping whole steps (the scene-loop design), where built.
+    pub scene_loop: Option<Kernel>,
 }
 
 struct Module<'a> {
@@ -178,7 +194,13 @@ impl ModelNeeds {
 }
 
 impl Kernels {
-    pub fn new(device: &wgpu::Device, e: &Ensemble, b: &Buffers, p: Precision) -> Kernels {
+    pub fn new(
+        device: &wgpu::Device,
+        e: &Ensemble,
+        b: &Buffers,
+        p: Precision,
+        scene_loop: bool,
+    ) -> Kernels {
         let per_particle = (e.len() as u32).div_ceil(WG);
         let wg = [("WG", WG as f64)];
         let flag = |b: bool| if b { 1.0 } else { 0.0 };
@@ -323,7 +345,27 @@ impl Kernels {
 
         let bin = ("BIN", flag(need.contacts));
         let fused_constants = [integ_constants.as_slice(), &[bin]].concat();
+        let scene_loop = scene_loop.then(|| {
+            let m = Module::new(
+                device,
+                "scene_loop",
+                shaders::SCENE_LOOP,
+                p,
+                &[false, false, false, true, true, true, false, false],
+                true,
+            );
+            let group = m.group(&[
+                &b.pos, &b.vel, &b.acc, &b.body, &b.scene_u, &b.scene_f, &b.grav, &b.status,
+            ]);
+            m.kernel(
+                "main",
+                &[("WG", SCENE_LOOP_WG as f64)],
+                vec![group],
+                e.scenes.len() as u32,
+            )
+        });
         Kernels {
+            scene_loop,
             kick_drift: integ.kernel(
                 "kick_drift",
                 &[("WG", WG as f64), bin],

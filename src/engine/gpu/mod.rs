@@ -27,6 +27,24 @@ pub enum Precision {
     F64,
 }
 
+/// How the GPU engine turns steps into work.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Design {
+    /// Every phase of every step is a dispatch over all particles of the ensemble (5 a step
+    /// with contacts and gravity); works for any ensemble.
+    Dispatches,
+    /// One workgroup per scene loops a whole chunk of steps inside one dispatch, with barriers
+    /// between phases (shaders/scene_loop.wgsl): no per-step dispatch. Gravity-only ensembles
+    /// (no contacts, gravity every step) whose scenes have at most 1024 particles.
+    SceneLoop,
+}
+
+/// Steps one scene-loop dispatch runs. On lavapipe (Mesa 22.3.6) a dispatch looping more than
+/// about 64 steps of a 1000-particle scene (some 650 workgroup barriers) silently lost whole
+/// steps in scenes that filled the workgroup (tests/gpu_scene_loop.rs found it; whether llvmpipe
+/// or this shader is at fault is not known); at 16 the runs equal the CPU bit for bit.
+const SCENE_LOOP_STEPS_PER_DISPATCH: u64 = 16;
+
 /// Steps recorded into one command buffer; bounds its size, not the work per submit.
 const STEPS_PER_SUBMIT: u64 = 256;
 
@@ -37,6 +55,7 @@ pub struct GpuEngine {
     b: Buffers,
     k: Kernels,
     precision: Precision,
+    design: Design,
     step: u64,
     label: String,
     uses_gravity: bool,
@@ -68,6 +87,43 @@ impl GpuEngine {
         policy: AdapterPolicy,
         precision: Precision,
     ) -> Result<Self, EngineError> {
+        Self::with_design(e, policy, precision, Design::Dispatches)
+    }
+
+    /// Why the scene-loop design cannot run this ensemble, if it cannot.
+    pub fn scene_loop_refusal(e: &Ensemble) -> Option<String> {
+        let largest = (0..e.scenes.len())
+            .map(|k| e.scene_range(k).len())
+            .max()
+            .unwrap_or(0);
+        if e.scenes.iter().any(|s| s.material.is_some()) {
+            Some("the scene-loop GPU design has no contacts yet; use the dispatch design".into())
+        } else if e.gravity_impulses() {
+            Some(
+                "the scene-loop GPU design evaluates gravity every step; set gravity.interval to 1"
+                    .into(),
+            )
+        } else if largest > kernels::SCENE_LOOP_WG as usize {
+            Some(format!(
+                "the scene-loop GPU design holds a scene in one workgroup of {} threads; a scene has {largest} particles",
+                kernels::SCENE_LOOP_WG
+            ))
+        } else {
+            None
+        }
+    }
+
+    pub fn with_design(
+        e: Ensemble,
+        policy: AdapterPolicy,
+        precision: Precision,
+        design: Design,
+    ) -> Result<Self, EngineError> {
+        if design == Design::SceneLoop {
+            if let Some(why) = Self::scene_loop_refusal(&e) {
+                return Err(EngineError::Gpu(why));
+            }
+        }
         if e.len() >= 1 << 24 {
             return Err(EngineError::Gpu(
                 "more than 16.7 million particles: slot partner ids would not be exact in f32"
@@ -81,6 +137,18 @@ impl GpuEngine {
         limits.max_storage_buffers_per_shader_stage = context::REQUIRED_STORAGE_BUFFERS;
         limits.max_storage_buffer_binding_size = adapter.limits().max_storage_buffer_binding_size;
         limits.max_buffer_size = adapter.limits().max_buffer_size;
+        if design == Design::SceneLoop {
+            let wg = kernels::SCENE_LOOP_WG;
+            let a = adapter.limits();
+            if a.max_compute_invocations_per_workgroup < wg || a.max_compute_workgroup_size_x < wg {
+                return Err(EngineError::Gpu(format!(
+                    "{} allows {} invocations per workgroup; the scene-loop design needs {wg}",
+                    info.name, a.max_compute_invocations_per_workgroup
+                )));
+            }
+            limits.max_compute_invocations_per_workgroup = wg;
+            limits.max_compute_workgroup_size_x = wg;
+        }
         let (device, queue) = pollster::block_on(adapter.request_device(&wgpu::DeviceDescriptor {
             label: Some("rubblepile"),
             // Timestamps only feed the bench's per-kernel times; take them where offered.
@@ -93,10 +161,18 @@ impl GpuEngine {
         }))
         .map_err(|err| EngineError::Gpu(format!("cannot open {} ({err})", info.name)))?;
         let b = Buffers::new(&device, &e, precision);
-        let k = Kernels::new(&device, &e, &b, precision);
+        let k = Kernels::new(&device, &e, &b, precision, design == Design::SceneLoop);
         let uses_gravity = e.scenes.iter().any(|s| s.gravity.is_some());
         let uses_contacts = e.scenes.iter().any(|s| s.material.is_some());
-        let label = format!("gpu ({precision:?} forces) on {}", context::describe(&info));
+        let label = format!(
+            "gpu ({precision:?} forces{}) on {}",
+            if design == Design::SceneLoop {
+                ", one workgroup per scene"
+            } else {
+                ""
+            },
+            context::describe(&info)
+        );
         let mut eng = GpuEngine {
             e,
             device,
@@ -104,6 +180,7 @@ impl GpuEngine {
             b,
             k,
             precision,
+            design,
             step: 0,
             label,
             uses_gravity,
@@ -129,7 +206,9 @@ impl GpuEngine {
             {
                 let mut pass = enc.begin_compute_pass(&Default::default());
                 self.record_forces(&mut pass);
-                self.k.initial_accelerations.dispatch(&mut pass, 0, self.step);
+                self.k
+                    .initial_accelerations
+                    .dispatch(&mut pass, 0, self.step);
             }
             self.queue.submit([enc.finish()]);
             self.check_faults()?;
@@ -157,7 +236,9 @@ impl GpuEngine {
             self.k.gravity.dispatch(pass, 0, self.step);
         }
         if self.uses_contacts {
-            self.k.contacts.dispatch(pass, (self.step % 2) as usize, self.step);
+            self.k
+                .contacts
+                .dispatch(pass, (self.step % 2) as usize, self.step);
         }
     }
 
@@ -208,6 +289,23 @@ impl GpuEngine {
         }
     }
 
+    /// Record the steps from `s0` to `s0 + steps` in this engine's design.
+    fn record(&self, pass: &mut wgpu::ComputePass<'_>, s0: u64, steps: u64) {
+        match &self.k.scene_loop {
+            Some(k) if self.design == Design::SceneLoop => {
+                let mut s = s0;
+                while s < s0 + steps {
+                    let n = (s0 + steps - s).min(SCENE_LOOP_STEPS_PER_DISPATCH);
+                    k.dispatch_chunk(pass, s + 1, n);
+                    s += n;
+                }
+            }
+            _ => self.for_each_dispatch(s0, s0 + steps, |_, k, parity, at| {
+                k.dispatch(pass, parity, at)
+            }),
+        }
+    }
+
     /// Host time to record one step's dispatches into a compute pass (mean of `steps` steps
     /// recorded and dropped unsubmitted), for the bench.
     pub fn host_record_seconds_per_step(&self, steps: u32) -> f64 {
@@ -215,10 +313,7 @@ impl GpuEngine {
         let t0 = std::time::Instant::now();
         {
             let mut pass = enc.begin_compute_pass(&Default::default());
-            let s0 = self.step;
-            self.for_each_dispatch(s0, s0 + steps as u64, |_, k, parity, at| {
-                k.dispatch(&mut pass, parity, at)
-            });
+            self.record(&mut pass, self.step, steps as u64);
         }
         let secs = t0.elapsed().as_secs_f64() / steps as f64;
         drop(enc);
@@ -239,11 +334,16 @@ impl GpuEngine {
         {
             return Ok(None);
         }
+        if self.design == Design::SceneLoop {
+            return self.profile_scene_loop(steps).map(Some);
+        }
         // Every dispatch of `steps` steps, each in a pass of its own.
         let mut plan: Vec<(&'static str, &kernels::Kernel, usize, u64)> = Vec::new();
-        self.for_each_dispatch(self.step, self.step + steps as u64, |name, k, parity, at| {
-            plan.push((name, k, parity, at))
-        });
+        self.for_each_dispatch(
+            self.step,
+            self.step + steps as u64,
+            |name, k, parity, at| plan.push((name, k, parity, at)),
+        );
         let count = 2 * plan.len() as u32;
         let qs = self.device.create_query_set(&wgpu::QuerySetDescriptor {
             label: Some("kernel times"),
@@ -292,9 +392,50 @@ impl GpuEngine {
         Ok(Some(out))
     }
 
+    /// The scene-loop design's one kernel, timed over one dispatch of `steps` steps.
+    fn profile_scene_loop(&mut self, steps: u32) -> Result<Vec<(&'static str, f64)>, EngineError> {
+        let qs = self.device.create_query_set(&wgpu::QuerySetDescriptor {
+            label: Some("scene loop time"),
+            ty: wgpu::QueryType::Timestamp,
+            count: 2,
+        });
+        let resolve = self.device.create_buffer(&wgpu::BufferDescriptor {
+            label: Some("timestamps"),
+            size: 16,
+            usage: wgpu::BufferUsages::QUERY_RESOLVE | wgpu::BufferUsages::COPY_SRC,
+            mapped_at_creation: false,
+        });
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                label: Some("scene_loop"),
+                timestamp_writes: Some(wgpu::ComputePassTimestampWrites {
+                    query_set: &qs,
+                    beginning_of_pass_write_index: Some(0),
+                    end_of_pass_write_index: Some(1),
+                }),
+            });
+            self.record(&mut pass, self.step, steps as u64);
+        }
+        enc.resolve_query_set(&qs, 0..2, &resolve, 0);
+        self.queue.submit([enc.finish()]);
+        self.step += steps as u64;
+        let t = self.read(&[(&resolve, 16)])?.remove(0);
+        let tick = |o: usize| u64::from_le_bytes(t[o..o + 8].try_into().expect("8 bytes"));
+        let period = self.queue.get_timestamp_period() as f64 * 1e-9;
+        self.check_faults()?;
+        Ok(vec![(
+            "scene_loop",
+            tick(8).saturating_sub(tick(0)) as f64 * period / steps as f64,
+        )])
+    }
+
     /// Dispatches per step in `advance` (averaged over one submit of STEPS_PER_SUBMIT steps),
     /// for the bench.
     pub fn dispatches_per_step(&self) -> f64 {
+        if self.design == Design::SceneLoop {
+            return 1.0 / SCENE_LOOP_STEPS_PER_DISPATCH as f64;
+        }
         let mut n = 0;
         self.for_each_dispatch(0, STEPS_PER_SUBMIT, |_, _, _, _| n += 1);
         n as f64 / STEPS_PER_SUBMIT as f64
@@ -469,10 +610,7 @@ impl Engine for GpuEngine {
             let mut enc = self.device.create_command_encoder(&Default::default());
             {
                 let mut pass = enc.begin_compute_pass(&Default::default());
-                let s0 = self.step;
-                self.for_each_dispatch(s0, s0 + chunk, |_, k, parity, at| {
-                    k.dispatch(&mut pass, parity, at)
-                });
+                self.record(&mut pass, self.step, chunk);
                 self.step += chunk;
             }
             self.queue.submit([enc.finish()]);

@@ -9,14 +9,16 @@ pub const GRAVITY: &str = include_str!("../../../shaders/gravity.wgsl");
 pub const CONTACTS: &str = include_str!("../../../shaders/contacts.wgsl");
 pub const INTEGRATE: &str = include_str!("../../../shaders/integrate.wgsl");
 pub const REDUCE: &str = include_str!("../../../shaders/reduce.wgsl");
+pub const SCENE_LOOP: &str = include_str!("../../../shaders/scene_loop.wgsl");
 
 /// Every kernel source, by name (for the naga validation test and for errors).
-pub const KERNELS: [(&str, &str); 5] = [
+pub const KERNELS: [(&str, &str); 6] = [
     ("grid", GRID),
     ("gravity", GRAVITY),
     ("contacts", CONTACTS),
     ("integrate", INTEGRATE),
     ("reduce", REDUCE),
+    ("scene_loop", SCENE_LOOP),
 ];
 
 const REAL_LINE: &str = "alias real = f32;";
@@ -46,7 +48,8 @@ mod tests {
                 let module = naga::front::wgsl::parse_str(&text).unwrap_or_else(|e| {
                     panic!("{name} ({precision:?}): {}", e.emit_to_string(&text))
                 });
-                let caps = naga::valid::Capabilities::FLOAT64 | naga::valid::Capabilities::IMMEDIATES;
+                let caps =
+                    naga::valid::Capabilities::FLOAT64 | naga::valid::Capabilities::IMMEDIATES;
                 naga::valid::Validator::new(naga::valid::ValidationFlags::all(), caps)
                     .validate(&module)
                     .unwrap_or_else(|e| {

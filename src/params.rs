@@ -111,6 +111,13 @@ pub fn report(s: &Scene) -> String {
                 }
             }
             let _ = writeln!(o, "  (steps = damped contact duration / dt; undamped = pi sqrt(mu/k_n) / dt; S12 advises >= 12, ideally ~50)");
+            if let (Some(_), Some(most)) = (s.gravity, crate::scene::max_gravity_interval(s)) {
+                let _ = writeln!(
+                    o,
+                    "  gravity every {} step(s) (gravity.interval); these contacts allow at most {most}",
+                    s.gravity_interval
+                );
+            }
         }
     }
     for w in &s.warnings {

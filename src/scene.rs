@@ -329,6 +329,20 @@ fn shortest_contact(scene: &Scene, m: &Material) -> f64 {
     physics::contact_duration(m.k_n, lightest / 2.0, m.eps_n)
 }
 
+/// The longest time between gravity impulses a scene allows: a third of its shortest contact's
+/// oscillation period (twice the contact duration); None without contacts.
+fn impulse_time_limit(scene: &Scene) -> Option<f64> {
+    scene
+        .material
+        .as_ref()
+        .map(|m| 2.0 * shortest_contact(scene, m) / 3.0)
+}
+
+/// The largest `gravity.interval` the scene's contacts allow (None: no contacts, no limit).
+pub fn max_gravity_interval(scene: &Scene) -> Option<u64> {
+    impulse_time_limit(scene).map(|t| ((t / scene.dt).floor() as u64).max(1))
+}
+
 /// Gravity impulses every `interval` steps (r-RESPA) need every place where the driver stops
 /// the engine (protocol phases, samples, snapshots, checkpoints) on a multiple of the interval,
 /// where velocities are synchronous; and the impulse period well below the contact oscillation
@@ -354,16 +368,15 @@ fn check_gravity_interval(
             format!("is {k} but gravity is off; remove \"interval\" or enable gravity"),
         ));
     }
-    if let Some(m) = &scene.material {
-        let limit = 2.0 * shortest_contact(scene, m) / 3.0;
-        if k as f64 * cfg.dt > limit {
+    if let Some(most) = max_gravity_interval(scene) {
+        if k > most {
             return Err(ck.err(
                 "gravity.interval",
                 format!(
                     "{k} steps ({:.4} s) exceed a third of the shortest contact's oscillation period \
-                     ({limit:.4} s), where impulse stepping can resonate; use at most {}",
+                     ({:.4} s), where impulse stepping can resonate; use at most {most}",
                     k as f64 * cfg.dt,
-                    (limit / cfg.dt).floor() as u64
+                    impulse_time_limit(scene).unwrap_or(0.0),
                 ),
             ));
         }

@@ -1,17 +1,26 @@
-// scene_loop.wgsl: the other GPU design, one workgroup per scene looping many whole steps inside
-// one dispatch (kick-drift, gravity, kick, with barriers between the phases), for gravity-only
-// ensembles whose scenes fit one workgroup. No per-step dispatch at all: a chunk of steps costs
-// one. Same operations in the same order as integrate.wgsl + gravity.wgsl (absolute mode), so
-// the bits equal the dispatch design's and the CPU's.
+// scene_loop.wgsl: the other GPU design, one workgroup per scene looping whole steps inside one
+// dispatch, with barriers between the phases: kick-drift, gravity and contact search in one
+// pass over the scene (the j-loop visits every pair anyway, so no grid), contact_sum.wgsl, kick.
+// No per-step dispatch at all. The same operations in the same order as integrate.wgsl,
+// gravity.wgsl (absolute mode) and contacts.wgsl, so the bits equal the dispatch design's and the
+// CPU's. Composed after contact_law.wgsl and contact_sum.wgsl. Scenes of at most WG particles.
 
 @group(0) @binding(0) var<storage, read_write> pos: array<vec4<f64>>;
 @group(0) @binding(1) var<storage, read_write> vel: array<vec4<f64>>;
-@group(0) @binding(2) var<storage, read_write> acc: array<vec4<f64>>;      // (acc, spin_acc) per particle
-@group(0) @binding(3) var<storage, read> body: array<vec4<f64>>;          // (radius, inv_mass, inv_inertia, mass)
-@group(0) @binding(4) var<storage, read> scene_u: array<u32>;
-@group(0) @binding(5) var<storage, read> scene_f: array<f64>;
-@group(0) @binding(6) var<storage, read_write> grav: array<vec4<real>>;
-@group(0) @binding(7) var<storage, read_write> status: array<atomic<u32>>;
+@group(0) @binding(2) var<storage, read_write> spin: array<vec4<f64>>;
+@group(0) @binding(3) var<storage, read_write> acc: array<vec4<f64>>;      // (acc, spin_acc) per particle
+@group(0) @binding(4) var<storage, read_write> pred: array<vec4<real>>;    // (vel_pred, spin_pred, spin_half)
+@group(0) @binding(5) var<storage, read> body: array<vec4<f64>>;          // (radius, inv_mass, inv_inertia, mass)
+@group(0) @binding(6) var<storage, read> scene_u: array<u32>;
+@group(0) @binding(7) var<storage, read> scene_f: array<f64>;
+@group(0) @binding(8) var<storage, read_write> grav: array<vec4<real>>;
+@group(0) @binding(9) var<storage, read_write> slots_a: array<vec4<real>>;
+@group(0) @binding(10) var<storage, read_write> slots_b: array<vec4<real>>;
+@group(0) @binding(11) var<storage, read_write> contact_out: array<vec4<real>>;
+@group(0) @binding(12) var<storage, read_write> dissipated: array<f64>;
+@group(0) @binding(13) var<storage, read_write> peak: array<f32>;
+@group(0) @binding(14) var<storage, read_write> overflow: array<u32>;
+@group(0) @binding(15) var<storage, read_write> status: array<atomic<u32>>;
 
 // The first step this dispatch completes and how many it runs.
 struct Chunk {
@@ -22,41 +31,99 @@ var<immediate> chunk: Chunk;
 
 // Threads per workgroup: the most particles a scene may have in this design.
 override WG: u32 = 1024u;
-// Positions are read in tiles of this many from storage into workgroup memory.
+// Positions are read in tiles of this many from storage into workgroup memory (16 KiB).
 const TILE: u32 = 256u;
 
 var<workgroup> tile_pos: array<vec4<f64>, TILE>;
-var<workgroup> tile_body: array<vec2<real>, TILE>;
+var<workgroup> tile_body: array<vec4<f64>, TILE>;
+
+// Step s + 1 reads the slots of step s (slots_a when s is even) and writes the other buffer, as
+// the dispatch design's two bind groups do; `step_now` is the step being completed.
+var<private> even: bool;
+var<private> step_now: u32;
+
+fn old_slot(b: u32) -> vec4<real> {
+    if (even) {
+        return slots_a[b];
+    }
+    return slots_b[b];
+}
+
+fn set_new_slot(b: u32, v: vec4<real>) {
+    if (even) {
+        slots_b[b] = v;
+    } else {
+        slots_a[b] = v;
+    }
+}
+
+fn fault(code: u32, i: u32, j: u32) {
+    let s = 4u * code;
+    atomicAdd(&status[s], 1u);
+    atomicMin(&status[s + 1u], i);
+    atomicMin(&status[s + 2u], step_now);
+    atomicStore(&status[s + 3u], j);
+}
 
 fn is_finite3(v: vec3<f64>) -> bool {
     let m: f64 = 1.0e300;
     return all(abs(v) < vec3<f64>(m));
 }
 
-// Gravitational acceleration of particle i (if live) from its scene [lo, hi): j in increasing
-// order, exactly gravity.wgsl's absolute-mode sum. Every thread of the workgroup must call it.
-fn gravity_of(i: u32, live: bool, lo: u32, hi: u32, lid: u32, ri: vec3<f64>, si: real) -> vr {
-    var a = vr(0.0);
+struct Sweep {
+    gravity: vr,
+    kept: u32,
+}
+
+// One pass over the scene [lo, hi) in tiles: particle i's gravity (j in increasing order, as
+// gravity.wgsl sums it) and its contact partners (as contacts.wgsl's grid search finds them:
+// every j with d < s_i + s_j, not both fixed, in increasing order, at most MAX_SLOTS kept).
+// Every thread of the workgroup must call it.
+fn sweep(i: u32, live: bool, lo: u32, hi: u32, lid: u32, xi: vec3<f64>, bi: vec4<f64>, search: bool) -> Sweep {
+    var out = Sweep(vr(0.0), 0u);
+    var total = 0u;
+    let si = real(bi.x);
     for (var base = lo; base < hi; base += TILE) {
         let j = base + lid;
         if (lid < TILE && j < hi) {
             tile_pos[lid] = pos[j];
-            tile_body[lid] = vec2<real>(real(body[j].x), real(body[j].w));
+            tile_body[lid] = body[j];
         }
         workgroupBarrier();
         let m = min(TILE, hi - base);
         if (live) {
             for (var t = 0u; t < m; t++) {
-                if (base + t != i) {
-                    let rho = vr(tile_pos[t].xyz - ri);
-                    let d = max(length(rho), si + tile_body[t].x);
-                    a += rho * (tile_body[t].y / (d * d * d));
+                let jj = base + t;
+                if (jj == i) {
+                    continue;
+                }
+                let bj = tile_body[t];
+                let rho64 = tile_pos[t].xyz - xi;
+                let rho = vr(rho64);
+                let d = max(length(rho), si + real(bj.x));
+                out.gravity += rho * (real(bj.w) / (d * d * d));
+                if (search && bi.y + bj.y != 0.0) {
+                    let d2 = dot(rho64, rho64);
+                    let s = bi.x + bj.x;
+                    if (d2 == 0.0) {
+                        fault(FAULT_COINCIDENT, min(i, jj), max(i, jj));
+                    } else if (d2 < s * s) {
+                        total += 1u;
+                        if (out.kept < MAX_SLOTS) {
+                            found[out.kept] = jj;
+                            out.kept += 1u;
+                        }
+                    }
                 }
             }
         }
         workgroupBarrier();
     }
-    return a;
+    if (live && total > out.kept) {
+        overflow[i] += 1u;
+        fault(FAULT_OVERFLOW, i, total);
+    }
+    return out;
 }
 
 @compute @workgroup_size(WG)
@@ -64,6 +131,8 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
     let k = wid.x;
     let lo = scene_u[SCENE_U_STRIDE * k + SU_START];
     let hi = scene_u[SCENE_U_STRIDE * k + SU_END];
+    let m = load_material(k);
+    let search = (m.flags & FLAG_CONTACTS) != 0u;
     let i = lo + lid;
     let live = i < hi;
     let base = SCENE_F_STRIDE * k;
@@ -73,56 +142,85 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
     let ext = vec3<f64>(scene_f[base + SF_EXT_X], scene_f[base + SF_EXT_Y], scene_f[base + SF_EXT_Z]);
 
     // Each thread keeps its particle's state in registers between steps.
+    var bi = vec4<f64>(0.0);
     var x = vec3<f64>(0.0);
     var v = vec3<f64>(0.0);
+    var w = vec3<f64>(0.0);
     var a = vec3<f64>(0.0);
-    var free = false;
-    var si = real(0.0);
+    var wdot = vec3<f64>(0.0);
     if (live) {
+        bi = body[i];
         x = pos[i].xyz;
         v = vel[i].xyz;
+        w = spin[i].xyz;
         a = acc[2u * i].xyz;
-        free = body[i].y != 0.0;
-        si = real(body[i].x);
+        wdot = acc[2u * i + 1u].xyz;
     }
+    let free = live && bi.y != 0.0;
     var bad = false;
+    var gr_last = vr(0.0);
     let steps = chunk.steps;
     for (var s = 0u; s < steps; s++) {
+        step_now = chunk.first + s;
+        // Step s + 1 of the run reads the slots written by step s: slots_a when s is even.
+        even = (step_now - 1u) % 2u == 0u;
+
+        // Kick-drift (integrate.wgsl's kick_drift).
         var vh = v;
-        if (live && free) {
+        var wh = w;
+        if (free) {
             vh = v + h * a;
+            wh = w + h * wdot;
             x = x + dt * vh;
             pos[i] = vec4<f64>(x, 0.0);
+            pred[3u * i] = vec4<real>(vr(vh + h * a), 0.0);
+            pred[3u * i + 1u] = vec4<real>(vr(wh + h * wdot), 0.0);
+            pred[3u * i + 2u] = vec4<real>(vr(wh), 0.0);
         }
-        // Every new position is in storage before any thread reads a tile.
+        // Every new position and prediction is in storage before any thread reads them.
         storageBarrier();
         workgroupBarrier();
-        let ga = gravity_of(i, live, lo, hi, lid, x, si);
+
+        let sw = sweep(i, live, lo, hi, lid, x, bi, search);
+        let gr = sw.gravity * g;
         if (live) {
-            if (free) {
-                // integrate.wgsl's accelerations with zero contact force: (0 + g) + ext.
-                let gr = ga * g;
-                a = vec3<f64>(0.0) + vec3<f64>(gr) + ext;
-                v = vh + h * a;
-                if (!bad && !(is_finite3(x) && is_finite3(v))) {
-                    bad = true;
-                    let f = 4u * FAULT_NON_FINITE;
-                    atomicAdd(&status[f], 1u);
-                    atomicMin(&status[f + 1u], i);
-                    atomicMin(&status[f + 2u], chunk.first + s);
-                }
-                if (s + 1u == steps) {
-                    grav[i] = vec4<real>(gr, 0.0);
-                }
-            } else {
-                a = vec3<f64>(0.0);
-            }
+            contact_sum(i, m, sw.kept);
         }
-        // Tiles of this step are read before the next step's positions are written.
+        // Partners have read this step's positions before the next step moves them.
+        storageBarrier();
         workgroupBarrier();
+
+        // Accelerations and kick (integrate.wgsl's accelerations and kick_one).
+        if (free) {
+            let o = CONTACT_VEC4 * i;
+            let f = vec3<f64>(contact_out[o].xyz);
+            let t = vec3<f64>(contact_out[o + 1u].xyz);
+            a = f * bi.y + vec3<f64>(gr) + ext;
+            wdot = t * bi.z;
+            v = vh + h * a;
+            w = wh + h * wdot;
+            let f_nc = f - vec3<f64>(contact_out[o + 2u].xyz);
+            dissipated[i] += f64(contact_out[o].w) - dt * (dot(f_nc, v) + dot(t, w));
+            if (!bad && !(is_finite3(x) && is_finite3(v) && is_finite3(w))) {
+                bad = true;
+                let c = 4u * FAULT_NON_FINITE;
+                atomicAdd(&status[c], 1u);
+                atomicMin(&status[c + 1u], i);
+                atomicMin(&status[c + 2u], step_now);
+            }
+        } else if (live) {
+            a = vec3<f64>(0.0);
+            wdot = vec3<f64>(0.0);
+        }
+        gr_last = gr;
     }
     if (live) {
+        // After the loop, not in its last iteration: a branch on the last iteration let the
+        // compiler peel it and contract that iteration's kick into an FMA (one ulp off the CPU).
+        grav[i] = vec4<real>(gr_last, 0.0);
         vel[i] = vec4<f64>(v, 0.0);
+        spin[i] = vec4<f64>(w, 0.0);
         acc[2u * i] = vec4<f64>(a, 0.0);
+        acc[2u * i + 1u] = vec4<f64>(wdot, 0.0);
     }
 }

@@ -325,7 +325,12 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
             which.extend([GPU, GPU_SCENE_LOOP]);
         }
         for w in which {
-            let steps = if w == Which::Cpu { 48 / copies as u64 } else { 32 }.max(16);
+            let steps = if w == Which::Cpu {
+                48 / copies as u64
+            } else {
+                32
+            }
+            .max(16);
             let case = format!("gravity only, N = 1000 x {copies}");
             let r = measure(w, e.clone(), &case, steps, repeats)?;
             log(&format!(

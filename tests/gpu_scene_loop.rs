@@ -1,5 +1,6 @@
 //! The scene-loop GPU design (one workgroup per scene looping whole steps in one dispatch) held
-//! to the CPU reference bit for bit, and refused with a reason where it cannot run.
+//! to the CPU reference bit for bit, gravity alone and with contacts, and refused with a reason
+//! where it cannot run.
 mod common;
 
 use common::{gpu_available, scene_from};
@@ -63,11 +64,80 @@ fn scene_loop_equals_the_cpu_bit_for_bit() {
     );
 }
 
+/// The scene-loop design with contacts equals the dispatch design bit for bit, and the CPU
+/// wherever the dispatch design does: a frictional collapse with constant-torque rolling (the
+/// first scene). With spring rolling (the second scene) both GPU designs differ from the CPU by
+/// one ulp in a torque after 168 steps (found here; the pair tests bound it at 1e-10), so that
+/// scene is held to the dispatch design only.
+#[test]
+fn scene_loop_with_contacts_equals_the_dispatch_design_bit_for_bit() {
+    if !gpu_available() {
+        return;
+    }
+    let friction = scene_from(&common::dense_cloud(11, 0.7)).unwrap();
+    let spring = scene_from(&common::small_cloud(400, 1600.0, 3)).unwrap();
+    let e = Ensemble::new(vec![friction, spring]).unwrap();
+    let design = |d| GpuEngine::with_design(e.clone(), AdapterPolicy::Any, Precision::F64, d);
+    let mut looped = design(Design::SceneLoop).unwrap();
+    let mut dispatched = design(Design::Dispatches).unwrap();
+    let mut c = CpuEngine::new(e.clone()).unwrap();
+    let first = e.scene_range(0);
+    for _ in 0..2 {
+        looped.advance(300).unwrap();
+        dispatched.advance(300).unwrap();
+        c.advance(300).unwrap();
+        let (sl, sd, sc) = (
+            looped.state().unwrap(),
+            dispatched.state().unwrap(),
+            c.state().unwrap(),
+        );
+        let step = sc.step;
+        same(&sl.pos, &sd.pos, "positions (designs)", step);
+        same(&sl.vel, &sd.vel, "velocities (designs)", step);
+        same(&sl.spin, &sd.spin, "spins (designs)", step);
+        assert!(
+            sl.slots == sd.slots,
+            "contact histories (designs) after step {step}"
+        );
+        assert!(
+            sl.dissipated == sd.dissipated,
+            "dissipation (designs) after step {step}"
+        );
+        same(
+            &sl.pos[first.clone()],
+            &sc.pos[first.clone()],
+            "positions (CPU)",
+            step,
+        );
+        same(
+            &sl.vel[first.clone()],
+            &sc.vel[first.clone()],
+            "velocities (CPU)",
+            step,
+        );
+        same(
+            &sl.spin[first.clone()],
+            &sc.spin[first.clone()],
+            "spins (CPU)",
+            step,
+        );
+    }
+    // 59 and 14 contacts at the end here: both scenes exercise the contact code and histories.
+    let d = c.diagnostics().unwrap();
+    assert!(
+        d.iter().all(|x| x.contacts >= 10),
+        "too few contacts to test contacts: {:?}",
+        d.iter().map(|x| x.contacts).collect::<Vec<_>>()
+    );
+}
+
 #[test]
 fn scene_loop_refuses_what_it_cannot_run() {
-    let contacts = scene_from(&common::dense_cloud(1, 0.0)).unwrap();
-    let why = GpuEngine::scene_loop_refusal(&Ensemble::new(vec![contacts]).unwrap());
-    assert!(why.is_some_and(|w| w.contains("contacts")));
+    let impulses = common::dense_cloud(1, 0.0)
+        .replace(r#""G": 6.674e-9 }"#, r#""G": 6.674e-9, "interval": 2 }"#);
+    let impulses = Ensemble::new(vec![scene_from(&impulses).unwrap()]).unwrap();
+    let why = GpuEngine::scene_loop_refusal(&impulses);
+    assert!(why.is_some_and(|w| w.contains("gravity.interval")));
     let big = Ensemble::new(vec![cloud(1026, 4)]).unwrap();
     let why = GpuEngine::scene_loop_refusal(&big).expect("1026 particles do not fit");
     assert!(why.contains("1026"), "{why}");

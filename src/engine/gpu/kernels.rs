@@ -84,7 +84,7 @@ impl<'a> Module<'a> {
     fn new(
         device: &'a wgpu::Device,
         name: &'static str,
-        src: &str,
+        src: &[&str],
         p: Precision,
         read_only: &[bool],
         takes_step: bool,
@@ -213,7 +213,7 @@ impl Kernels {
         let integ = Module::new(
             device,
             "integrate",
-            shaders::INTEGRATE,
+            &[shaders::INTEGRATE],
             p,
             &[
                 false, false, false, false, false, false, true, true, true, true, true, false,
@@ -244,7 +244,7 @@ impl Kernels {
         let grid = Module::new(
             device,
             "grid",
-            shaders::GRID,
+            &[shaders::GRID],
             p,
             &[true, true, true, false, false, false, false, false],
             false,
@@ -265,7 +265,7 @@ impl Kernels {
         let grav = Module::new(
             device,
             "gravity",
-            shaders::GRAVITY,
+            &[shaders::GRAVITY],
             p,
             &[true, true, true, true, true, false],
             false,
@@ -293,7 +293,7 @@ impl Kernels {
         let red = Module::new(
             device,
             "reduce",
-            shaders::REDUCE,
+            &[shaders::REDUCE],
             p,
             &[
                 true, true, true, true, true, true, true, true, true, true, false,
@@ -351,18 +351,33 @@ impl Kernels {
                 "scene_loop",
                 shaders::SCENE_LOOP,
                 p,
-                &[false, false, false, true, true, true, false, false],
+                &[
+                    false, false, false, false, false, true, true, true, false, false, false,
+                    false, false, false, false, false,
+                ],
                 true,
             );
             let group = m.group(&[
-                &b.pos, &b.vel, &b.acc, &b.body, &b.scene_u, &b.scene_f, &b.grav, &b.status,
+                &b.pos,
+                &b.vel,
+                &b.spin,
+                &b.acc,
+                &b.pred,
+                &b.body,
+                &b.scene_u,
+                &b.scene_f,
+                &b.grav,
+                &b.slots[0],
+                &b.slots[1],
+                &b.contact_out,
+                &b.dissipated,
+                &b.peak,
+                &b.overflow,
+                &b.status,
             ]);
-            m.kernel(
-                "main",
-                &[("WG", SCENE_LOOP_WG as f64)],
-                vec![group],
-                e.scenes.len() as u32,
-            )
+            let mut constants = contact_constants.to_vec();
+            constants[0] = ("WG", SCENE_LOOP_WG as f64);
+            m.kernel("main", &constants, vec![group], e.scenes.len() as u32)
         });
         Kernels {
             scene_loop,

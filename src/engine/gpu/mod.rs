@@ -34,8 +34,8 @@ pub enum Design {
     /// with contacts and gravity); works for any ensemble.
     Dispatches,
     /// One workgroup per scene loops a whole chunk of steps inside one dispatch, with barriers
-    /// between phases (shaders/scene_loop.wgsl): no per-step dispatch. Gravity-only ensembles
-    /// (no contacts, gravity every step) whose scenes have at most 1024 particles.
+    /// between phases (shaders/scene_loop.wgsl): no per-step dispatch. Ensembles with gravity
+    /// every step whose scenes have at most 1024 particles.
     SceneLoop,
 }
 
@@ -96,9 +96,7 @@ impl GpuEngine {
             .map(|k| e.scene_range(k).len())
             .max()
             .unwrap_or(0);
-        if e.scenes.iter().any(|s| s.material.is_some()) {
-            Some("the scene-loop GPU design has no contacts yet; use the dispatch design".into())
-        } else if e.gravity_impulses() {
+        if e.gravity_impulses() {
             Some(
                 "the scene-loop GPU design evaluates gravity every step; set gravity.interval to 1"
                     .into(),

@@ -6,24 +6,31 @@ use super::Precision;
 pub const COMMON: &str = include_str!("../../../shaders/common.wgsl");
 pub const GRID: &str = include_str!("../../../shaders/grid.wgsl");
 pub const GRAVITY: &str = include_str!("../../../shaders/gravity.wgsl");
-pub const CONTACTS: &str = include_str!("../../../shaders/contacts.wgsl");
+pub const CONTACT_LAW: &str = include_str!("../../../shaders/contact_law.wgsl");
+pub const CONTACT_SUM: &str = include_str!("../../../shaders/contact_sum.wgsl");
+pub const CONTACTS_SEARCH: &str = include_str!("../../../shaders/contacts.wgsl");
+/// The contacts kernel: the pair law, the per-particle sum, then the grid search and entry point.
+pub const CONTACTS: &[&str] = &[CONTACT_LAW, CONTACT_SUM, CONTACTS_SEARCH];
 pub const INTEGRATE: &str = include_str!("../../../shaders/integrate.wgsl");
 pub const REDUCE: &str = include_str!("../../../shaders/reduce.wgsl");
-pub const SCENE_LOOP: &str = include_str!("../../../shaders/scene_loop.wgsl");
+pub const SCENE_LOOP_MAIN: &str = include_str!("../../../shaders/scene_loop.wgsl");
+/// The scene-loop kernel: the pair law, the per-particle sum, then the loop over steps.
+pub const SCENE_LOOP: &[&str] = &[CONTACT_LAW, CONTACT_SUM, SCENE_LOOP_MAIN];
 
 /// Every kernel source, by name (for the naga validation test and for errors).
-pub const KERNELS: [(&str, &str); 6] = [
-    ("grid", GRID),
-    ("gravity", GRAVITY),
+pub const KERNELS: [(&str, &[&str]); 6] = [
+    ("grid", &[GRID]),
+    ("gravity", &[GRAVITY]),
     ("contacts", CONTACTS),
-    ("integrate", INTEGRATE),
-    ("reduce", REDUCE),
+    ("integrate", &[INTEGRATE]),
+    ("reduce", &[REDUCE]),
     ("scene_loop", SCENE_LOOP),
 ];
 
 const REAL_LINE: &str = "alias real = f32;";
 
-pub fn compose(kernel: &str, precision: Precision) -> String {
+/// The prelude with the chosen precision, then the kernel's parts in order.
+pub fn compose(parts: &[&str], precision: Precision) -> String {
     assert!(
         COMMON.contains(REAL_LINE),
         "common.wgsl must declare `{REAL_LINE}`"
@@ -32,7 +39,12 @@ pub fn compose(kernel: &str, precision: Precision) -> String {
         Precision::F32 => COMMON.to_string(),
         Precision::F64 => COMMON.replace(REAL_LINE, "alias real = f64;"),
     };
-    format!("{prelude}\n{kernel}")
+    let mut out = prelude;
+    for part in parts {
+        out.push('\n');
+        out.push_str(part);
+    }
+    out
 }
 
 #[cfg(test)]

@@ -183,7 +183,9 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
 
         let sw = sweep(i, live, lo, hi, lid, x, bi, search);
         let gr = sw.gravity * g;
-        if (live) {
+        // A scene without contacts keeps zero contact forces and empty slots, as the dispatch
+        // design's contacts kernel would leave them.
+        if (live && search) {
             contact_sum(i, m, sw.kept);
         }
         // Partners have read this step's positions before the next step moves them.

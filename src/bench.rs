@@ -352,13 +352,17 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
         let mut pile = p16_pile(0.0, 0.0)?;
         pile.gravity_interval = interval;
         let e = Ensemble::new(vec![pile; copies]).map_err(|m| anyhow!(m))?;
-        for &w in &engines {
+        let mut which = engines.clone();
+        if engines.len() > 1 && interval == 1 {
+            which.push(GPU_SCENE_LOOP);
+        }
+        for w in which {
             let steps = if w == Which::Cpu {
                 (200 / copies as u64).max(4)
             } else {
-                (400 / copies as u64).max(8)
+                (192 / copies as u64).max(16)
             }
-            .next_multiple_of(IMPULSE_INTERVAL);
+            .next_multiple_of(16);
             let r = measure(w, e.clone(), &pile_case(copies, interval), steps, repeats)?;
             log(&format!(
                 "{:<8} {:<28} {:>10.3} ms/step  {:>9.3e} particle-steps/s{}",
@@ -414,6 +418,9 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
     ];
     for &w in &engines[1..] {
         candidates.push((format!("{}, P16 dt", name(w)), w, 1.0, 1));
+        if w == GPU {
+            candidates.push(("gpu scene-loop, P16 dt".into(), GPU_SCENE_LOOP, 1.0, 1));
+        }
         candidates.push((
             format!("{}, gravity every {IMPULSE_INTERVAL} steps", name(w)),
             w,

@@ -3,7 +3,8 @@
 // pass over the scene (the j-loop visits every pair anyway, so no grid), contact_sum.wgsl, kick.
 // No per-step dispatch at all. The same operations in the same order as integrate.wgsl,
 // gravity.wgsl (absolute mode) and contacts.wgsl, so the bits equal the dispatch design's and the
-// CPU's. Composed after contact_law.wgsl and contact_sum.wgsl. Scenes of at most WG particles.
+// CPU's. Composed after contact_law.wgsl and contact_sum.wgsl. Scenes of at most WG particles;
+// gravity every step or as impulses every INTERVAL steps.
 
 @group(0) @binding(0) var<storage, read_write> pos: array<vec4<f64>>;
 @group(0) @binding(1) var<storage, read_write> vel: array<vec4<f64>>;
@@ -31,6 +32,9 @@ var<immediate> chunk: Chunk;
 
 // Threads per workgroup: the most particles a scene may have in this design.
 override WG: u32 = 1024u;
+// Gravity as r-RESPA impulses every INTERVAL steps (integrate.wgsl has the same switches).
+override IMPULSES: bool = false;
+override INTERVAL: u32 = 1u;
 // Positions are read in tiles of this many from storage into workgroup memory (16 KiB).
 const TILE: u32 = 256u;
 
@@ -79,7 +83,8 @@ struct Sweep {
 // gravity.wgsl sums it) and its contact partners (as contacts.wgsl's grid search finds them:
 // every j with d < s_i + s_j, not both fixed, in increasing order, at most MAX_SLOTS kept).
 // Every thread of the workgroup must call it.
-fn sweep(i: u32, live: bool, lo: u32, hi: u32, lid: u32, xi: vec3<f64>, bi: vec4<f64>, search: bool) -> Sweep {
+fn sweep(i: u32, live: bool, lo: u32, hi: u32, lid: u32, xi: vec3<f64>, bi: vec4<f64>, gravity: bool,
+         search: bool) -> Sweep {
     var out = Sweep(vr(0.0), 0u);
     var total = 0u;
     let si = real(bi.x);
@@ -99,9 +104,11 @@ fn sweep(i: u32, live: bool, lo: u32, hi: u32, lid: u32, xi: vec3<f64>, bi: vec4
                 }
                 let bj = tile_body[t];
                 let rho64 = tile_pos[t].xyz - xi;
-                let rho = vr(rho64);
-                let d = max(length(rho), si + real(bj.x));
-                out.gravity += rho * (real(bj.w) / (d * d * d));
+                if (gravity) {
+                    let rho = vr(rho64);
+                    let d = max(length(rho), si + real(bj.x));
+                    out.gravity += rho * (real(bj.w) / (d * d * d));
+                }
                 if (search && bi.y + bj.y != 0.0) {
                     let d2 = dot(rho64, rho64);
                     let s = bi.x + bj.x;
@@ -158,13 +165,22 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
     }
     let free = live && bi.y != 0.0;
     var bad = false;
-    var gr_last = vr(0.0);
+    // Gravity (times G) as last evaluated: every step, or at the last block end with impulses.
+    var gr = vr(0.0);
+    if (live) {
+        gr = grav[i].xyz;
+    }
+    let impulse = 0.5 * (f64(INTERVAL) * dt);
     let steps = chunk.steps;
     for (var s = 0u; s < steps; s++) {
         step_now = chunk.first + s;
         // Step s + 1 of the run reads the slots written by step s: slots_a when s is even.
         even = (step_now - 1u) % 2u == 0u;
 
+        // A gravity block opens with a half-impulse (integrate.wgsl's impulse_one).
+        if (IMPULSES && free && (step_now - 1u) % INTERVAL == 0u) {
+            v = v + impulse * vec3<f64>(gr);
+        }
         // Kick-drift (integrate.wgsl's kick_drift).
         var vh = v;
         var wh = w;
@@ -181,8 +197,11 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
         storageBarrier();
         workgroupBarrier();
 
-        let sw = sweep(i, live, lo, hi, lid, x, bi, search);
-        let gr = sw.gravity * g;
+        let block_end = step_now % INTERVAL == 0u;
+        let sw = sweep(i, live, lo, hi, lid, x, bi, !IMPULSES || block_end, search);
+        if (!IMPULSES || block_end) {
+            gr = sw.gravity * g;
+        }
         // A scene without contacts keeps zero contact forces and empty slots, as the dispatch
         // design's contacts kernel would leave them.
         if (live && search) {
@@ -197,7 +216,11 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
             let o = CONTACT_VEC4 * i;
             let f = vec3<f64>(contact_out[o].xyz);
             let t = vec3<f64>(contact_out[o + 1u].xyz);
-            a = f * bi.y + vec3<f64>(gr) + ext;
+            if (IMPULSES) {
+                a = f * bi.y + ext;
+            } else {
+                a = f * bi.y + vec3<f64>(gr) + ext;
+            }
             wdot = t * bi.z;
             v = vh + h * a;
             w = wh + h * wdot;
@@ -210,16 +233,17 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
                 atomicMin(&status[c + 1u], i);
                 atomicMin(&status[c + 2u], step_now);
             }
+            // ... and closes with one.
+            if (IMPULSES && block_end) {
+                v = v + impulse * vec3<f64>(gr);
+            }
         } else if (live) {
             a = vec3<f64>(0.0);
             wdot = vec3<f64>(0.0);
         }
-        gr_last = gr;
     }
     if (live) {
-        // After the loop, not in its last iteration: a branch on the last iteration let the
-        // compiler peel it and contract that iteration's kick into an FMA (one ulp off the CPU).
-        grav[i] = vec4<real>(gr_last, 0.0);
+        grav[i] = vec4<real>(gr, 0.0);
         vel[i] = vec4<f64>(v, 0.0);
         spin[i] = vec4<f64>(w, 0.0);
         acc[2u * i] = vec4<f64>(a, 0.0);

@@ -132,12 +132,36 @@ fn scene_loop_with_contacts_equals_the_dispatch_design_bit_for_bit() {
 }
 
 #[test]
+fn scene_loop_with_gravity_impulses_equals_the_cpu_bit_for_bit() {
+    if !gpu_available() {
+        return;
+    }
+    let json = common::dense_cloud(11, 0.7)
+        .replace(r#""G": 6.674e-9 }"#, r#""G": 6.674e-9, "interval": 4 }"#);
+    assert!(
+        json.contains("interval"),
+        "the helper's gravity block changed"
+    );
+    let e = Ensemble::new(vec![scene_from(&json).unwrap()]).unwrap();
+    let mut g = GpuEngine::with_design(
+        e.clone(),
+        AdapterPolicy::Any,
+        Precision::F64,
+        Design::SceneLoop,
+    )
+    .unwrap();
+    let mut c = CpuEngine::new(e).unwrap();
+    g.advance(600).unwrap();
+    c.advance(600).unwrap();
+    let (sg, sc) = (g.state().unwrap(), c.state().unwrap());
+    same(&sg.pos, &sc.pos, "positions", 600);
+    same(&sg.vel, &sc.vel, "velocities", 600);
+    same(&sg.spin, &sc.spin, "spins", 600);
+    assert!(sg.slots == sc.slots, "contact histories");
+}
+
+#[test]
 fn scene_loop_refuses_what_it_cannot_run() {
-    let impulses = common::dense_cloud(1, 0.0)
-        .replace(r#""G": 6.674e-9 }"#, r#""G": 6.674e-9, "interval": 2 }"#);
-    let impulses = Ensemble::new(vec![scene_from(&impulses).unwrap()]).unwrap();
-    let why = GpuEngine::scene_loop_refusal(&impulses);
-    assert!(why.is_some_and(|w| w.contains("gravity.interval")));
     let big = Ensemble::new(vec![cloud(1026, 4)]).unwrap();
     let why = GpuEngine::scene_loop_refusal(&big).expect("1026 particles do not fit");
     assert!(why.contains("1026"), "{why}");

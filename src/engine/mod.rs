@@ -167,6 +167,11 @@ pub enum EngineChoice {
     #[value(name = "gpu-f32")]
     #[serde(rename = "gpu-f32")]
     GpuF32,
+    /// GPU engine in the scene-loop design (one workgroup per scene, many steps per dispatch;
+    /// scenes of at most 1024 particles), f64 forces.
+    #[value(name = "gpu-scene-loop")]
+    #[serde(rename = "gpu-scene-loop")]
+    GpuSceneLoop,
     /// The f64 CPU reference engine.
     Cpu,
 }
@@ -199,6 +204,12 @@ fn build(
             ensemble,
             gpu::AdapterPolicy::Any,
             gpu::Precision::F32,
+        )?)),
+        EngineChoice::GpuSceneLoop => Ok(Box::new(gpu::GpuEngine::with_design(
+            ensemble,
+            gpu::AdapterPolicy::Any,
+            gpu::Precision::F64,
+            gpu::Design::SceneLoop,
         )?)),
         EngineChoice::Auto => {
             match gpu::GpuEngine::new(ensemble.clone(), gpu::AdapterPolicy::HardwareOnly) {

@@ -377,6 +377,7 @@ impl Kernels {
             ]);
             let mut constants = contact_constants.to_vec();
             constants[0] = ("WG", SCENE_LOOP_WG as f64);
+            constants.extend_from_slice(&integ_constants[1..]);
             m.kernel("main", &constants, vec![group], e.scenes.len() as u32)
         });
         Kernels {

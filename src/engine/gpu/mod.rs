@@ -34,8 +34,8 @@ pub enum Design {
     /// with contacts and gravity); works for any ensemble.
     Dispatches,
     /// One workgroup per scene loops a whole chunk of steps inside one dispatch, with barriers
-    /// between phases (shaders/scene_loop.wgsl): no per-step dispatch. Ensembles with gravity
-    /// every step whose scenes have at most 1024 particles.
+    /// between phases (shaders/scene_loop.wgsl): no per-step dispatch. Scenes of at most 1024
+    /// particles.
     SceneLoop,
 }
 
@@ -96,12 +96,7 @@ impl GpuEngine {
             .map(|k| e.scene_range(k).len())
             .max()
             .unwrap_or(0);
-        if e.gravity_impulses() {
-            Some(
-                "the scene-loop GPU design evaluates gravity every step; set gravity.interval to 1"
-                    .into(),
-            )
-        } else if largest > kernels::SCENE_LOOP_WG as usize {
+        if largest > kernels::SCENE_LOOP_WG as usize {
             Some(format!(
                 "the scene-loop GPU design holds a scene in one workgroup of {} threads; a scene has {largest} particles",
                 kernels::SCENE_LOOP_WG

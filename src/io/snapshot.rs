@@ -25,8 +25,22 @@ pub fn to_csv(scene: &Scene, p: &Particles) -> String {
     out
 }
 
-/// Parse snapshot CSV against the scene's species; radii must agree with the species table.
-pub fn parse_particles(text: &str, scene: &Scene) -> Result<Particles, String> {
+/// One snapshot row, read without a scene (what the report needs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// Line number in the file (1-based), for error messages.
+    pub line: usize,
+    pub species: String,
+    pub radius: f64,
+    pub mass: f64,
+    pub pos: DVec3,
+    pub vel: DVec3,
+    pub spin: DVec3,
+}
+
+/// Parse snapshot CSV into rows: the header must match and every number be finite. Errors name
+/// the line (and column) so the caller can prefix the file.
+pub fn parse_rows(text: &str) -> Result<Vec<Row>, String> {
     let mut lines = text
         .lines()
         .enumerate()
@@ -35,7 +49,7 @@ pub fn parse_particles(text: &str, scene: &Scene) -> Result<Particles, String> {
         Some((_, h)) if h.trim() == HEADER => {}
         _ => return Err(format!("the first line must be the header `{HEADER}`")),
     }
-    let mut out = Particles::default();
+    let mut out = Vec::new();
     for (ln, line) in lines {
         let row = ln + 1;
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
@@ -54,24 +68,41 @@ pub fn parse_particles(text: &str, scene: &Scene) -> Result<Particles, String> {
                     )
                 })
         };
-        let sp = scene.species_index(f[1]).ok_or_else(|| {
-            format!(
-                "line {row}: no species named \"{}\" in the scene's species list",
-                f[1]
-            )
-        })?;
-        let r = num(2)?;
-        let want = scene.species[sp as usize].radius;
-        if (r - want).abs() > 1e-9 * want {
-            return Err(format!(
-                "line {row}: radius {r} does not match species \"{}\" (radius {want})",
-                f[1]
-            ));
-        }
         let v3 = |a: usize| -> Result<DVec3, String> {
             Ok(DVec3::new(num(a)?, num(a + 1)?, num(a + 2)?))
         };
-        out.push(sp, v3(4)?, v3(7)?, v3(10)?, false);
+        out.push(Row {
+            line: row,
+            species: f[1].to_string(),
+            radius: num(2)?,
+            mass: num(3)?,
+            pos: v3(4)?,
+            vel: v3(7)?,
+            spin: v3(10)?,
+        });
+    }
+    Ok(out)
+}
+
+/// Parse snapshot CSV against the scene's species; radii must agree with the species table.
+pub fn parse_particles(text: &str, scene: &Scene) -> Result<Particles, String> {
+    let mut out = Particles::default();
+    for r in parse_rows(text)? {
+        let line = r.line;
+        let sp = scene.species_index(&r.species).ok_or_else(|| {
+            format!(
+                "line {line}: no species named \"{}\" in the scene's species list",
+                r.species
+            )
+        })?;
+        let want = scene.species[sp as usize].radius;
+        if (r.radius - want).abs() > 1e-9 * want {
+            return Err(format!(
+                "line {line}: radius {} does not match species \"{}\" (radius {want})",
+                r.radius, r.species
+            ));
+        }
+        out.push(sp, r.pos, r.vel, r.spin, false);
     }
     Ok(out)
 }

@@ -42,36 +42,16 @@ impl Snap {
 pub fn read_snapshot(path: &Path, step: u64) -> Result<Snap> {
     let text =
         std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut s = Snap {
+    let rows =
+        crate::io::snapshot::parse_rows(&text).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+    Ok(Snap {
         step,
-        species: vec![],
-        radius: vec![],
-        mass: vec![],
-        pos: vec![],
-        vel: vec![],
-    };
-    for (ln, line) in text.lines().enumerate().skip(1) {
-        let f: Vec<&str> = line.split(',').collect();
-        if f.len() != 13 {
-            bail!("{} line {}: expected 13 columns", path.display(), ln + 1);
-        }
-        let n = |k: usize| {
-            f[k].parse::<f64>().map_err(|_| {
-                anyhow!(
-                    "{} line {}: `{}` is not a number",
-                    path.display(),
-                    ln + 1,
-                    f[k]
-                )
-            })
-        };
-        s.species.push(f[1].to_string());
-        s.radius.push(n(2)?);
-        s.mass.push(n(3)?);
-        s.pos.push(DVec3::new(n(4)?, n(5)?, n(6)?));
-        s.vel.push(DVec3::new(n(7)?, n(8)?, n(9)?));
-    }
-    Ok(s)
+        species: rows.iter().map(|r| r.species.clone()).collect(),
+        radius: rows.iter().map(|r| r.radius).collect(),
+        mass: rows.iter().map(|r| r.mass).collect(),
+        pos: rows.iter().map(|r| r.pos).collect(),
+        vel: rows.iter().map(|r| r.vel).collect(),
+    })
 }
 
 /// Snapshot files of one scene, by step.

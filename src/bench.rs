@@ -325,10 +325,11 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
             which.extend([GPU, GPU_SCENE_LOOP]);
         }
         for w in which {
+            // 16 steps: one scene-loop dispatch; enough for the medians on lavapipe.
             let steps = if w == Which::Cpu {
                 48 / copies as u64
             } else {
-                32
+                16
             }
             .max(16);
             let case = format!("gravity only, N = 1000 x {copies}");

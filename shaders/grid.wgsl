@@ -10,6 +10,7 @@
 @group(0) @binding(5) var<storage, read_write> starts: array<u32>;
 @group(0) @binding(6) var<storage, read_write> cursor: array<atomic<u32>>;
 @group(0) @binding(7) var<storage, read_write> sorted: array<u32>;
+@group(0) @binding(8) var<storage, read> scene_u: array<u32>;
 
 override WG: u32 = 64u;
 const SCAN_WG: u32 = 256u;
@@ -30,14 +31,18 @@ fn cell_ids(@builtin(global_invocation_id) gid: vec3<u32>) {
 
 var<workgroup> partial: array<u32, SCAN_WG>;
 
-// One workgroup: each thread scans a contiguous chunk of cells. Also zeroes the counts for the
-// next step (so no clear is needed between steps inside one compute pass) and seeds the cursors.
+// One workgroup per scene: a scene's particles all bin into its own CELLS_PER_SCENE cells, so its
+// cells start at its first particle id and the scenes scan independently (the same starts as one
+// scan over the whole grid). Each thread scans a contiguous chunk of the scene's cells. Also
+// zeroes the counts for the next step (so no clear is needed between steps inside one compute
+// pass) and seeds the cursors.
 @compute @workgroup_size(SCAN_WG)
-fn prefix_sum(@builtin(local_invocation_index) t: u32) {
-    let cells = arrayLength(&starts) - 1u;
-    let chunk = (cells + SCAN_WG - 1u) / SCAN_WG;
-    let lo = min(t * chunk, cells);
-    let hi = min(lo + chunk, cells);
+fn prefix_sum(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wid: vec3<u32>) {
+    let k = wid.x;
+    let first = k * CELLS_PER_SCENE;
+    let chunk = CELLS_PER_SCENE / SCAN_WG;
+    let lo = first + t * chunk;
+    let hi = lo + chunk;
     var sum = 0u;
     for (var c = lo; c < hi; c++) {
         sum += atomicLoad(&counts[c]);
@@ -45,13 +50,15 @@ fn prefix_sum(@builtin(local_invocation_index) t: u32) {
     partial[t] = sum;
     workgroupBarrier();
     if (t == 0u) {
-        var acc = 0u;
-        for (var k = 0u; k < SCAN_WG; k++) {
-            let v = partial[k];
-            partial[k] = acc;
+        var acc = scene_u[SCENE_U_STRIDE * k + SU_START];
+        for (var q = 0u; q < SCAN_WG; q++) {
+            let v = partial[q];
+            partial[q] = acc;
             acc += v;
         }
-        starts[cells] = acc;
+        if (first + CELLS_PER_SCENE == arrayLength(&starts) - 1u) {
+            starts[first + CELLS_PER_SCENE] = acc;
+        }
     }
     workgroupBarrier();
     var run = partial[t];

@@ -12,7 +12,11 @@ use common::ensemble;
 
 #[test]
 fn grid_stages_equal_the_cpu_exactly() {
-    let e = ensemble(&common::dense_cloud(11, 0.0));
+    // Three scenes: the prefix sum runs one workgroup per scene, offset by the scene's first id.
+    let scenes = [11, 12, 13]
+        .map(|seed| common::scene_from(&common::dense_cloud(seed, 0.0)).unwrap())
+        .to_vec();
+    let e = Ensemble::new(scenes).unwrap();
     let Some(mut g) = gpu(e.clone(), Precision::F64) else {
         return;
     };

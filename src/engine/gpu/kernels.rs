@@ -246,7 +246,7 @@ impl Kernels {
             "grid",
             &[shaders::GRID],
             p,
-            &[true, true, true, false, false, false, false, false],
+            &[true, true, true, false, false, false, false, false, true],
             false,
         );
         let gg = || {
@@ -259,6 +259,7 @@ impl Kernels {
                 &b.starts,
                 &b.cursor,
                 &b.sorted,
+                &b.scene_u,
             ])
         };
 
@@ -414,7 +415,7 @@ impl Kernels {
                 per_particle,
             ),
             cell_ids: grid.kernel("cell_ids", &wg, vec![gg()], per_particle),
-            prefix_sum: grid.kernel("prefix_sum", &wg, vec![gg()], 1),
+            prefix_sum: grid.kernel("prefix_sum", &wg, vec![gg()], e.scenes.len() as u32),
             scatter: grid.kernel("scatter", &wg, vec![gg()], per_particle),
             gravity: grav.kernel(
                 "main",

@@ -80,6 +80,11 @@ fn params_reproduce_the_p16_numbers() {
         .unwrap();
     assert_eq!(ss.split_whitespace().nth(5), Some("11.9"));
     assert!(out.contains("3.6191e12 kg"), "total mass: {out}");
+    // A third of the small-small oscillation period (2 x 11.9 steps) is 7.9 steps.
+    assert!(
+        out.contains("these contacts allow at most 7"),
+        "largest gravity interval: {out}"
+    );
 }
 
 #[test]

@@ -25,6 +25,10 @@ const SF_DT: u32 = 13u;
 const SF_REF_X: u32 = 14u;
 const SF_REF_Y: u32 = 15u;
 const SF_REF_Z: u32 = 16u;
+// Verlet lists: the skin (m), and how far a particle may move before its scene's lists are
+// rebuilt (< 0: every step, a scene without skin; 1e300: never, a scene without contacts).
+const SF_SKIN: u32 = 17u;
+const SF_REBUILD_DIST: u32 = 18u;
 
 // Per-scene u32 parameters: scene_u[SCENE_U_STRIDE * k + index].
 const SCENE_U_STRIDE: u32 = 4u;
@@ -49,6 +53,8 @@ const SLOT_VEC4: u32 = 3u;
 const NO_PARTNER: u32 = 0xffffffffu;
 // Candidates a particle can hold while searching; slots per particle are at most this.
 const MAX_CANDIDATES: u32 = 64u;
+// Verlet-list entries per particle (candidates within contact distance + skin).
+const MAX_LISTED: u32 = 64u;
 
 // Per-particle contact output: CONTACT_VEC4 vec4<real> per particle.
 //   [0] = (force.xyz, released energy)  [1] = (torque.xyz, 0)  [2] = (spring force.xyz, 0)
@@ -60,7 +66,8 @@ const FAULT_COINCIDENT: u32 = 0u;
 const FAULT_OVERFLOW: u32 = 1u;
 const FAULT_DEEP_OVERLAP: u32 = 2u;
 const FAULT_NON_FINITE: u32 = 3u;
-const STATUS_WORDS: u32 = 16u;
+const FAULT_LIST_OVERFLOW: u32 = 4u;
+const STATUS_WORDS: u32 = 20u;
 
 const DEEP_OVERLAP: f64 = 0.5;
 

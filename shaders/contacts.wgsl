@@ -18,6 +18,11 @@
 @group(0) @binding(11) var<storage, read_write> peak: array<f32>;
 @group(0) @binding(12) var<storage, read_write> overflow: array<u32>;
 @group(0) @binding(13) var<storage, read_write> status: array<atomic<u32>>;
+// Verlet lists (CPU twin: src/engine/cpu/neighbours.rs): MAX_LISTED candidates per particle.
+@group(0) @binding(14) var<storage, read> rebuild_at: array<u32>;
+@group(0) @binding(15) var<storage, read_write> listed: array<u32>;
+@group(0) @binding(16) var<storage, read_write> listed_len: array<u32>;
+@group(0) @binding(17) var<storage, read_write> built_at: array<vec4<f64>>;
 
 // The step this dispatch completes (an immediate set by the host; see integrate.wgsl).
 struct Now {
@@ -26,6 +31,9 @@ struct Now {
 var<immediate> now: Now;
 
 override WG: u32 = 64u;
+// Search each particle's Verlet list (rebuilt from the grid when its scene asks) instead of the
+// 27 grid cells.
+override LISTS: bool = false;
 
 // Old slots are those of the previous step, new ones go to the other buffer (ping-pong).
 fn old_slot(b: u32) -> vec4<real> {
@@ -44,6 +52,70 @@ fn fault(code: u32, i: u32, j: u32) {
     atomicStore(&status[s + 3u], j);
 }
 
+// Whether j overlaps i; overlapping partners are kept sorted by id, up to MAX_SLOTS of them.
+fn consider(i: u32, j: u32, xi: vec3<f64>, bi: vec4<f64>, kept: ptr<function, u32>, total: ptr<function, u32>) {
+    let bj = body[j];
+    if (j == i || bi.y + bj.y == 0.0) {
+        return;
+    }
+    let rho = pos[j].xyz - xi;
+    let d2 = dot(rho, rho);
+    let s = bi.x + bj.x;
+    if (d2 == 0.0) {
+        fault(FAULT_COINCIDENT, min(i, j), max(i, j));
+        return;
+    }
+    if (d2 < s * s) {
+        *total += 1u;
+        if (*kept < MAX_SLOTS) {
+            var at = *kept;
+            while (at > 0u && found[at - 1u] > j) {
+                found[at] = found[at - 1u];
+                at -= 1u;
+            }
+            found[at] = j;
+            *kept += 1u;
+        }
+    }
+}
+
+// The grid cell of particle i's neighbourhood number q (0..27), in a fixed order.
+fn neighbour_cell(k: u32, c: vec3<u32>, q: u32) -> u32 {
+    let d = vec3<u32>(q / 9u, (q / 3u) % 3u, q % 3u);
+    return cell_id(k, (c + d + vec3<u32>(GRID_DIM - 1u)) % GRID_DIM);
+}
+
+// Rebuild particle i's Verlet list from the grid: partners within contact distance + skin.
+fn build_list(i: u32, k: u32, xi: vec3<f64>, bi: vec4<f64>) {
+    let inv = scene_f[SCENE_F_STRIDE * k + SF_INV_CELL];
+    let skin = scene_f[SCENE_F_STRIDE * k + SF_SKIN];
+    let c = vec3<u32>(cell_coord(xi.x, inv), cell_coord(xi.y, inv), cell_coord(xi.z, inv));
+    var n = 0u;
+    for (var q = 0u; q < 27u; q++) {
+        let cell = neighbour_cell(k, c, q);
+        for (var e = starts[cell]; e < starts[cell + 1u]; e++) {
+            let j = sorted[e];
+            let bj = body[j];
+            if (j == i || bi.y + bj.y == 0.0) {
+                continue;
+            }
+            let rho = pos[j].xyz - xi;
+            let reach = bi.x + bj.x + skin;
+            if (dot(rho, rho) < reach * reach) {
+                if (n < MAX_LISTED) {
+                    listed[MAX_LISTED * i + n] = j;
+                }
+                n += 1u;
+            }
+        }
+    }
+    if (n > MAX_LISTED) {
+        fault(FAULT_LIST_OVERFLOW, i, n);
+    }
+    listed_len[i] = min(n, MAX_LISTED);
+    built_at[i] = vec4<f64>(xi, 0.0);
+}
+
 @compute @workgroup_size(WG)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
@@ -57,39 +129,22 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     if ((m.flags & FLAG_CONTACTS) != 0u) {
         let xi = pos[i].xyz;
         let bi = body[i];
-        let inv = scene_f[SCENE_F_STRIDE * k + SF_INV_CELL];
-        let c = vec3<u32>(cell_coord(xi.x, inv), cell_coord(xi.y, inv), cell_coord(xi.z, inv));
         var total = 0u;
-        for (var dx = 0u; dx < 3u; dx++) {
-            for (var dy = 0u; dy < 3u; dy++) {
-                for (var dz = 0u; dz < 3u; dz++) {
-                    let cell = cell_id(k, (c + vec3<u32>(dx, dy, dz) + vec3<u32>(GRID_DIM - 1u)) % GRID_DIM);
-                    for (var q = starts[cell]; q < starts[cell + 1u]; q++) {
-                        let j = sorted[q];
-                        let bj = body[j];
-                        if (j == i || bi.y + bj.y == 0.0) {
-                            continue;
-                        }
-                        let rho = pos[j].xyz - xi;
-                        let d2 = dot(rho, rho);
-                        let s = bi.x + bj.x;
-                        if (d2 == 0.0) {
-                            fault(FAULT_COINCIDENT, min(i, j), max(i, j));
-                            continue;
-                        }
-                        if (d2 < s * s) {
-                            total += 1u;
-                            if (kept < MAX_SLOTS) {
-                                var at = kept;
-                                while (at > 0u && found[at - 1u] > j) {
-                                    found[at] = found[at - 1u];
-                                    at -= 1u;
-                                }
-                                found[at] = j;
-                                kept += 1u;
-                            }
-                        }
-                    }
+        if (LISTS) {
+            if (rebuild_at[k] == now.step) {
+                build_list(i, k, xi, bi);
+            }
+            let n = listed_len[i];
+            for (var q = 0u; q < n; q++) {
+                consider(i, listed[MAX_LISTED * i + q], xi, bi, &kept, &total);
+            }
+        } else {
+            let inv = scene_f[SCENE_F_STRIDE * k + SF_INV_CELL];
+            let c = vec3<u32>(cell_coord(xi.x, inv), cell_coord(xi.y, inv), cell_coord(xi.z, inv));
+            for (var q = 0u; q < 27u; q++) {
+                let cell = neighbour_cell(k, c, q);
+                for (var e = starts[cell]; e < starts[cell + 1u]; e++) {
+                    consider(i, sorted[e], xi, bi, &kept, &total);
                 }
             }
         }

@@ -11,6 +11,16 @@
 @group(0) @binding(6) var<storage, read_write> cursor: array<atomic<u32>>;
 @group(0) @binding(7) var<storage, read_write> sorted: array<u32>;
 @group(0) @binding(8) var<storage, read> scene_u: array<u32>;
+// Per scene: the step whose contacts need the scene's Verlet lists rebuilt (integrate.wgsl).
+@group(0) @binding(9) var<storage, read> rebuild_at: array<u32>;
+// Scene-list rebuilds so far (the bench reports how often lists are rebuilt).
+@group(0) @binding(10) var<storage, read_write> rebuilds: array<atomic<u32>>;
+
+// The step this dispatch completes (an immediate set by the host; see integrate.wgsl).
+struct Now {
+    step: u32,
+}
+var<immediate> now: Now;
 
 override WG: u32 = 64u;
 const SCAN_WG: u32 = 256u;
@@ -31,14 +41,12 @@ fn cell_ids(@builtin(global_invocation_id) gid: vec3<u32>) {
 
 var<workgroup> partial: array<u32, SCAN_WG>;
 
-// One workgroup per scene: a scene's particles all bin into its own CELLS_PER_SCENE cells, so its
-// cells start at its first particle id and the scenes scan independently (the same starts as one
-// scan over the whole grid). Each thread scans a contiguous chunk of the scene's cells. Also
-// zeroes the counts for the next step (so no clear is needed between steps inside one compute
-// pass) and seeds the cursors.
-@compute @workgroup_size(SCAN_WG)
-fn prefix_sum(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wid: vec3<u32>) {
-    let k = wid.x;
+// Scan scene k's cell counts into starts (one workgroup, thread t). A scene's particles all bin
+// into its own CELLS_PER_SCENE cells, so its cells start at its first particle id and the scenes
+// scan independently (the same starts as one scan over the whole grid). Each thread scans a
+// contiguous chunk of the scene's cells. Also zeroes the counts for the next binning (so no
+// clear is needed between steps inside one compute pass) and seeds the cursors.
+fn scan_scene(t: u32, k: u32) {
     let first = k * CELLS_PER_SCENE;
     let chunk = CELLS_PER_SCENE / SCAN_WG;
     let lo = first + t * chunk;
@@ -68,6 +76,47 @@ fn prefix_sum(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wi
         atomicStore(&cursor[c], run);
         atomicStore(&counts[c], 0u);
         run += n;
+    }
+}
+
+// One workgroup per scene.
+@compute @workgroup_size(SCAN_WG)
+fn prefix_sum(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wid: vec3<u32>) {
+    scan_scene(t, wid.x);
+}
+
+var<workgroup> rebuild: u32;
+
+// With Verlet lists: the whole binning of one scene (cell ids, counts, scan, scatter) in one
+// workgroup, and only at the steps whose lists are rebuilt, so most steps cost one empty dispatch
+// instead of three grid stages. Storage barriers order the stages inside the workgroup.
+@compute @workgroup_size(SCAN_WG)
+fn build_grid(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wid: vec3<u32>) {
+    let k = wid.x;
+    if (t == 0u) {
+        rebuild = select(0u, 1u, rebuild_at[k] == now.step);
+    }
+    if (workgroupUniformLoad(&rebuild) == 0u) {
+        return;
+    }
+    if (t == 0u) {
+        atomicAdd(&rebuilds[0], 1u);
+    }
+    let start = scene_u[SCENE_U_STRIDE * k + SU_START];
+    let end = scene_u[SCENE_U_STRIDE * k + SU_END];
+    let inv = scene_f[SCENE_F_STRIDE * k + SF_INV_CELL];
+    for (var i = start + t; i < end; i += SCAN_WG) {
+        let x = pos[i];
+        let c = cell_id(k, vec3<u32>(cell_coord(x.x, inv), cell_coord(x.y, inv), cell_coord(x.z, inv)));
+        cell_of[i] = c;
+        atomicAdd(&counts[c], 1u);
+    }
+    storageBarrier();
+    scan_scene(t, k);
+    storageBarrier();
+    for (var i = start + t; i < end; i += SCAN_WG) {
+        let at = atomicAdd(&cursor[cell_of[i]], 1u);
+        sorted[at] = i;
     }
 }
 

@@ -16,6 +16,8 @@
 @group(0) @binding(12) var<storage, read_write> status: array<atomic<u32>>;
 @group(0) @binding(13) var<storage, read_write> cell_of: array<u32>;
 @group(0) @binding(14) var<storage, read_write> counts: array<atomic<u32>>;
+@group(0) @binding(15) var<storage, read> built_at: array<vec4<f64>>;
+@group(0) @binding(16) var<storage, read_write> rebuild_at: array<atomic<u32>>;
 
 // The step this dispatch completes, set by the host per dispatch as an immediate: no kernel
 // writes it, so no kernel can race another over it (fault reports carry it).
@@ -27,6 +29,9 @@ var<immediate> now: Now;
 override WG: u32 = 64u;
 // kick_drift also bins the new positions (the first grid stage, fused to save a dispatch).
 override BIN: bool = true;
+// With Verlet lists kick_drift instead asks for a rebuild of the scene's lists when the particle
+// has moved further than SF_REBUILD_DIST since they were built (CPU twin: neighbours::stale).
+override LISTS: bool = false;
 // Gravity as r-RESPA impulses: acc holds the fast forces only, and gravity_impulse kicks the
 // velocities by (INTERVAL dt / 2) g at both ends of each block of INTERVAL steps.
 override IMPULSES: bool = false;
@@ -39,7 +44,8 @@ fn dt_of(k: u32) -> f64 {
     return scene_f[SCENE_F_STRIDE * k + SF_DT];
 }
 
-fn kick_drift_one(i: u32) {
+// `step`: the step this drift opens (the one whose forces come next).
+fn kick_drift_one(i: u32, step: u32) {
     let k = body_scene[i];
     var x = pos[i].xyz;
     if (body[i].y != 0.0) {
@@ -64,12 +70,19 @@ fn kick_drift_one(i: u32) {
         cell_of[i] = c;
         atomicAdd(&counts[c], 1u);
     }
+    if (LISTS) {
+        let limit = scene_f[SCENE_F_STRIDE * k + SF_REBUILD_DIST];
+        let d = x - built_at[i].xyz;
+        if (limit < 0.0 || dot(d, d) > limit * limit) {
+            atomicMax(&rebuild_at[k], step);
+        }
+    }
 }
 
 @compute @workgroup_size(WG)
 fn kick_drift(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (gid.x < arrayLength(&body_scene)) {
-        kick_drift_one(gid.x);
+        kick_drift_one(gid.x, now.step);
     }
 }
 
@@ -165,6 +178,6 @@ fn kick_kick_drift(@builtin(global_invocation_id) gid: vec3<u32>) {
             impulse_one(i);
             impulse_one(i);
         }
-        kick_drift_one(i);
+        kick_drift_one(i, now.step + 1u);
     }
 }

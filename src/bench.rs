@@ -27,6 +27,8 @@ pub struct Row {
     /// Gravity pair interactions per second (N_scene (N_scene - 1) per scene per step).
     pub pair_interactions_per_second: f64,
     pub dispatches_per_step: Option<f64>,
+    /// Verlet-list rebuilds per scene-step while timed (None: the engine does not count them).
+    pub list_rebuilds_per_scene_step: Option<f64>,
     /// Host time to encode one step's dispatches (GPU only).
     pub host_record_seconds_per_step: Option<f64>,
     /// GPU seconds per step of each kernel, from timestamp queries (each kernel in its own pass).
@@ -44,6 +46,8 @@ pub struct LeverRow {
     pub energy_audit_error: f64,
     /// Sum over the 10 radial shells of |small count - reference small count|.
     pub shell_count_change: u64,
+    /// Steps per Verlet-list rebuild during the scenario (None: no lists, or not counted).
+    pub steps_per_list_rebuild: Option<f64>,
 }
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -96,12 +100,16 @@ pub fn p16_pile(mu_s: f64, mu_r: f64) -> Result<Scene> {
 /// The gravity interval the bench measures as a lever (the largest P16's dt allows is 7).
 const IMPULSE_INTERVAL: u64 = 4;
 
-fn pile_case(copies: usize, interval: u64) -> String {
-    if interval == 1 {
-        format!("P16 pile x {copies}")
-    } else {
-        format!("P16 pile x {copies}, gravity every {interval} steps")
+/// The pile throughput cases: copies, gravity interval, and whether Verlet lists are kept.
+fn pile_case(copies: usize, interval: u64, lists: bool) -> String {
+    let mut case = format!("P16 pile x {copies}");
+    if interval > 1 {
+        case += &format!(", gravity every {interval} steps");
     }
+    if !lists {
+        case += ", grid every step";
+    }
+    case
 }
 
 /// Which engines to measure: the CPU reference, and the GPU in both precisions (and designs)
@@ -165,7 +173,13 @@ fn row(
         .map(|m| m * (m - 1.0))
         .sum::<f64>()
         / e.gravity_interval as f64;
+    let rebuilds0 = eng.list_rebuilds();
     let s = time_steps(eng, steps, repeats)?;
+    let timed_steps = (steps.min(4) + steps * repeats as u64) as f64;
+    let list_rebuilds_per_scene_step = eng
+        .list_rebuilds()
+        .zip(rebuilds0)
+        .map(|(b, a)| (b - a) as f64 / (timed_steps * scenes as f64));
     Ok(Row {
         engine: name(w).into(),
         case: case.into(),
@@ -176,6 +190,7 @@ fn row(
         particle_steps_per_second: n as f64 / s,
         pair_interactions_per_second: pairs / s,
         dispatches_per_step: None,
+        list_rebuilds_per_scene_step,
         host_record_seconds_per_step: None,
         kernel_seconds_per_step: None,
     })
@@ -235,19 +250,47 @@ pub fn small_per_shell(scene: &Scene, pos: &[glam::DVec3]) -> Vec<u64> {
     out
 }
 
-/// One shake (v_max = 0.25 of the pile's escape speed) and `settle` steps, on a lever's engine and
-/// dt; errors against the f64 CPU engine at P16's dt on the same scenario.
-fn lever_scenario(
+/// One accuracy lever: which engine, dt as a fraction of P16's, gravity interval, Verlet lists.
+struct Lever {
+    name: String,
     w: Which,
     dt_fraction: f64,
     gravity_interval: u64,
-    settle: u64,
-) -> Result<(f64, EngineState, f64, Scene)> {
+    lists: bool,
+}
+
+impl Lever {
+    fn new(name: impl Into<String>, w: Which) -> Self {
+        Lever {
+            name: name.into(),
+            w,
+            dt_fraction: 1.0,
+            gravity_interval: 1,
+            lists: true,
+        }
+    }
+}
+
+/// What one lever's scenario gave.
+struct LeverRun {
+    steps_per_second: f64,
+    end: EngineState,
+    audit: f64,
+    scene: Scene,
+    steps_per_list_rebuild: Option<f64>,
+}
+
+/// One shake (v_max = 0.25 of the pile's escape speed) and `settle` steps, on a lever's engine and
+/// dt; errors against the f64 CPU engine at P16's dt on the same scenario.
+fn lever_scenario(l: &Lever, settle: u64) -> Result<LeverRun> {
     let mut s = p16_pile(0.0, 0.0)?;
-    s.dt *= dt_fraction;
-    s.gravity_interval = gravity_interval;
+    s.dt *= l.dt_fraction;
+    s.gravity_interval = l.gravity_interval;
+    if !l.lists {
+        s.skin = 0.0;
+    }
     let e = Ensemble::new(vec![s.clone()]).map_err(|m| anyhow!(m))?;
-    let mut eng = build(w, e)?;
+    let mut eng = build(l.w, e)?;
     // A shake at a quarter of the pile's escape speed, drawn like a protocol's shake.
     let b = crate::params::bulk(
         s.gravity.unwrap_or(0.0),
@@ -266,14 +309,25 @@ fn lever_scenario(
     };
     eng.set_velocities(&crate::driver::shake_velocities(&s.particles, &shake))?;
     let d0 = eng.diagnostics()?[0].clone();
-    let steps = (settle as f64 / dt_fraction).round() as u64;
+    let steps = (settle as f64 / l.dt_fraction).round() as u64;
+    let rebuilds0 = eng.list_rebuilds();
     let t0 = Instant::now();
     eng.advance(steps)?;
     let end = eng.state()?;
     let secs = t0.elapsed().as_secs_f64();
     let d1 = crate::engine::diagnostics::compute(eng.ensemble(), &end)[0].clone();
     let audit = (d1.total_energy() - d0.total_energy()).abs() / d0.gravitational.abs();
-    Ok((steps as f64 / secs, end, audit, s))
+    let steps_per_list_rebuild = match (eng.list_rebuilds(), rebuilds0) {
+        (Some(b), Some(a)) if l.lists => Some(steps as f64 / (b - a).max(1) as f64),
+        _ => None,
+    };
+    Ok(LeverRun {
+        steps_per_second: steps as f64 / secs,
+        end,
+        audit,
+        scene: s,
+        steps_per_list_rebuild,
+    })
 }
 
 pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
@@ -348,13 +402,16 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
     let ensembles: &[usize] = if quick { &[1, 12] } else { &[1, 12, 96] };
     let cases = ensembles
         .iter()
-        .flat_map(|&c| [(c, 1), (c, IMPULSE_INTERVAL)]);
-    for (copies, interval) in cases {
+        .flat_map(|&c| [(c, 1, true), (c, IMPULSE_INTERVAL, true), (c, 1, false)]);
+    for (copies, interval, lists) in cases {
         let mut pile = p16_pile(0.0, 0.0)?;
         pile.gravity_interval = interval;
+        if !lists {
+            pile.skin = 0.0;
+        }
         let e = Ensemble::new(vec![pile; copies]).map_err(|m| anyhow!(m))?;
         let mut which = engines.clone();
-        if engines.len() > 1 && interval == 1 {
+        if engines.len() > 1 && interval == 1 && lists {
             which.push(GPU_SCENE_LOOP);
         }
         for w in which {
@@ -364,7 +421,13 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
                 (192 / copies as u64).max(16)
             }
             .next_multiple_of(16);
-            let r = measure(w, e.clone(), &pile_case(copies, interval), steps, repeats)?;
+            let r = measure(
+                w,
+                e.clone(),
+                &pile_case(copies, interval, lists),
+                steps,
+                repeats,
+            )?;
             log(&format!(
                 "{:<8} {:<28} {:>10.3} ms/step  {:>9.3e} particle-steps/s{}",
                 r.engine,
@@ -396,58 +459,75 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
 
     // Speed against error: every lever on the same shake-and-settle scenario.
     let settle = if quick { 300 } else { 2000 };
-    let (ref_rate, ref_end, ref_audit, ref_scene) = lever_scenario(Which::Cpu, 1.0, 1, settle)?;
-    let ref_shells = small_per_shell(&ref_scene, &ref_end.pos);
+    let reference = lever_scenario(&Lever::new("reference", Which::Cpu), settle)?;
+    let ref_shells = small_per_shell(&reference.scene, &reference.end.pos);
     let mut levers = vec![LeverRow {
         lever: "reference: f64 CPU, P16 dt".into(),
         engine: "cpu".into(),
-        steps_per_second: ref_rate,
+        steps_per_second: reference.steps_per_second,
         max_position_error: 0.0,
-        energy_audit_error: ref_audit,
+        energy_audit_error: reference.audit,
         shell_count_change: 0,
+        steps_per_list_rebuild: reference.steps_per_list_rebuild,
     }];
-    // (lever, engine, dt fraction, gravity interval)
-    let mut candidates: Vec<(String, Which, f64, u64)> = vec![
-        ("CPU, dt / 2".into(), Which::Cpu, 0.5, 1),
-        ("CPU, gravity every 2 steps".into(), Which::Cpu, 1.0, 2),
-        (
-            format!("CPU, gravity every {IMPULSE_INTERVAL} steps"),
-            Which::Cpu,
-            1.0,
-            IMPULSE_INTERVAL,
-        ),
+    let mut candidates = vec![
+        Lever {
+            dt_fraction: 0.5,
+            ..Lever::new("CPU, dt / 2", Which::Cpu)
+        },
+        Lever {
+            gravity_interval: 2,
+            ..Lever::new("CPU, gravity every 2 steps", Which::Cpu)
+        },
+        Lever {
+            gravity_interval: IMPULSE_INTERVAL,
+            ..Lever::new(
+                format!("CPU, gravity every {IMPULSE_INTERVAL} steps"),
+                Which::Cpu,
+            )
+        },
+        Lever {
+            lists: false,
+            ..Lever::new("CPU, no Verlet lists (grid every step)", Which::Cpu)
+        },
     ];
     for &w in &engines[1..] {
-        candidates.push((format!("{}, P16 dt", name(w)), w, 1.0, 1));
+        candidates.push(Lever::new(format!("{}, P16 dt", name(w)), w));
         if w == GPU {
-            candidates.push(("gpu scene-loop, P16 dt".into(), GPU_SCENE_LOOP, 1.0, 1));
+            candidates.push(Lever::new("gpu scene-loop, P16 dt", GPU_SCENE_LOOP));
         }
-        candidates.push((
-            format!("{}, gravity every {IMPULSE_INTERVAL} steps", name(w)),
-            w,
-            1.0,
-            IMPULSE_INTERVAL,
-        ));
+        candidates.push(Lever {
+            gravity_interval: IMPULSE_INTERVAL,
+            ..Lever::new(
+                format!("{}, gravity every {IMPULSE_INTERVAL} steps", name(w)),
+                w,
+            )
+        });
     }
-    for (lever, w, frac, interval) in candidates {
-        let (rate, end, audit, scene) = lever_scenario(w, frac, interval, settle)?;
-        let err = (0..end.pos.len())
-            .map(|i| end.pos[i].distance(ref_end.pos[i]))
+    for l in candidates {
+        let run = lever_scenario(&l, settle)?;
+        let err = (0..run.end.pos.len())
+            .map(|i| run.end.pos[i].distance(reference.end.pos[i]))
             .fold(0.0, f64::max);
-        let shells = small_per_shell(&scene, &end.pos);
+        let shells = small_per_shell(&run.scene, &run.end.pos);
         let change = shells
             .iter()
             .zip(&ref_shells)
             .map(|(a, b)| a.abs_diff(*b))
             .sum();
-        log(&format!("lever {lever:<24} {rate:>10.1} steps/s  max |dx| {err:.3e} m  audit {audit:.2e}  shell change {change}"));
+        let rate = run.steps_per_second;
+        log(&format!(
+            "lever {:<24} {rate:>10.1} steps/s  max |dx| {err:.3e} m  audit {:.2e}  shell change {change}",
+            l.name, run.audit
+        ));
         levers.push(LeverRow {
-            lever,
-            engine: name(w).into(),
+            lever: l.name,
+            engine: name(l.w).into(),
             steps_per_second: rate,
             max_position_error: err,
-            energy_audit_error: audit,
+            energy_audit_error: run.audit,
             shell_count_change: change,
+            steps_per_list_rebuild: run.steps_per_list_rebuild,
         });
     }
 
@@ -486,10 +566,10 @@ pub fn markdown(r: &Report) -> String {
             r.adapters.join("; ")
         }
     );
-    s += "| engine | case | particles | ms/step (median) | steps/s | particle-steps/s | pair interactions/s | dispatches/step | host us/step |\n|---|---|---|---|---|---|---|---|---|\n";
+    s += "| engine | case | particles | ms/step (median) | steps/s | particle-steps/s | pair interactions/s | dispatches/step | host us/step | list rebuilds per scene-step |\n|---|---|---|---|---|---|---|---|---|---|\n";
     for x in &r.throughput {
         s += &format!(
-            "| {} | {} | {} | {:.3} | {:.1} | {:.3e} | {:.3e} | {} | {} |\n",
+            "| {} | {} | {} | {:.3} | {:.1} | {:.3e} | {:.3e} | {} | {} | {} |\n",
             x.engine,
             x.case,
             x.particles,
@@ -502,6 +582,9 @@ pub fn markdown(r: &Report) -> String {
                 .unwrap_or("-".into()),
             x.host_record_seconds_per_step
                 .map(|h| format!("{:.1}", 1e6 * h))
+                .unwrap_or("-".into()),
+            x.list_rebuilds_per_scene_step
+                .map(|r| format!("{r:.3}"))
                 .unwrap_or("-".into())
         );
     }
@@ -522,16 +605,19 @@ pub fn markdown(r: &Report) -> String {
     for (e, h) in &r.p16_projection_hours {
         s += &format!("- {e}: {h:.1} h\n");
     }
-    s += "\n| lever | engine | steps/s | max position error (m) | energy audit error | shell count change |\n|---|---|---|---|---|---|\n";
+    s += "\n| lever | engine | steps/s | max position error (m) | energy audit error | shell count change | steps per list rebuild |\n|---|---|---|---|---|---|---|\n";
     for l in &r.speed_vs_error {
         s += &format!(
-            "| {} | {} | {:.1} | {:.3e} | {:.2e} | {} |\n",
+            "| {} | {} | {:.1} | {:.3e} | {:.2e} | {} | {} |\n",
             l.lever,
             l.engine,
             l.steps_per_second,
             l.max_position_error,
             l.energy_audit_error,
-            l.shell_count_change
+            l.shell_count_change,
+            l.steps_per_list_rebuild
+                .map(|n| format!("{n:.0}"))
+                .unwrap_or("-".into())
         );
     }
     s

@@ -65,6 +65,8 @@ pub struct Scene {
     pub protocol: Vec<ProtocolStep>,
     pub output: OutputConfig,
     pub max_slots: u32,
+    /// Verlet skin of the contact candidate lists (m); 0 = grid search every step.
+    pub skin: f64,
     /// Things worth telling the user that do not stop the run.
     pub warnings: Vec<String>,
 }
@@ -199,8 +201,10 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
         protocol: cfg.protocol.clone(),
         output: cfg.output.clone(),
         max_slots: cfg.max_contacts_per_particle,
+        skin: 0.0,
         warnings: Vec::new(),
     };
+    scene.skin = resolve_skin(&ck, cfg, &scene)?;
     scene.particles = build_particles(&ck, cfg, &scene, dir)?;
     if let Some(m) = scene.material {
         check_dt(&ck, cfg, &m, &mut scene)?;
@@ -253,6 +257,30 @@ fn resolve_material(ck: &Checker, cfg: &SceneConfig) -> Result<Option<Material>,
         rolling,
         beta: c.beta,
     }))
+}
+
+/// Fraction of the smallest radius used as the skin when the config gives none.
+pub const DEFAULT_SKIN_FRACTION: f64 = 0.1;
+
+fn resolve_skin(ck: &Checker, cfg: &SceneConfig, scene: &Scene) -> Result<f64, ConfigError> {
+    let smallest = scene
+        .species
+        .iter()
+        .map(|s| s.radius)
+        .fold(f64::INFINITY, f64::min);
+    let Some(skin) = cfg.contact.skin else {
+        return Ok(DEFAULT_SKIN_FRACTION * smallest);
+    };
+    if !(skin.is_finite() && (0.0..=smallest).contains(&skin)) {
+        return Err(ck.err(
+            "contact.skin",
+            format!(
+                "must be between 0 and the smallest radius ({smallest} m), got {skin}; \
+                 a tenth of the smallest radius is the default, 0 searches the grid every step"
+            ),
+        ));
+    }
+    Ok(skin)
 }
 
 fn resolve_species(ck: &Checker, cfg: &SceneConfig) -> Result<Vec<Species>, ConfigError> {

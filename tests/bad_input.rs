@@ -262,3 +262,27 @@ fn gravity_interval_is_checked() {
     v["output"] = json!({ "sample_every": 1000, "checkpoint_every": 998 });
     expect_error(&v, &["output.checkpoint_every"]);
 }
+
+#[test]
+fn contact_skin_is_checked() {
+    let skin = |s: f64| with(&["contact", "skin"], json!(s));
+    let smallest = common::scene_from(&base().to_string())
+        .unwrap()
+        .species
+        .iter()
+        .map(|s| s.radius)
+        .fold(f64::INFINITY, f64::min);
+    // Default: a tenth of the smallest radius; 0 and the smallest radius itself are allowed.
+    let default = common::scene_from(&base().to_string()).unwrap();
+    assert_eq!(default.skin, 0.1 * smallest);
+    assert_eq!(
+        common::scene_from(&skin(0.0).to_string()).unwrap().skin,
+        0.0
+    );
+    common::scene_from(&skin(smallest).to_string()).unwrap();
+    expect_error(
+        &skin(-1.0),
+        &["contact.skin", "between 0 and the smallest radius"],
+    );
+    expect_error(&skin(1.5 * smallest), &["contact.skin", "between 0"]);
+}

@@ -35,6 +35,8 @@ pub struct Ensemble {
     pub inv_inertia: Vec<f64>,
     /// Per-scene 1 / cell size.
     pub inv_cell: Vec<f64>,
+    /// Per-scene Verlet skin (m); 0 = the grid is searched every step.
+    pub skin: Vec<f64>,
     pub pair: Vec<Option<PairConstants>>,
 }
 
@@ -79,6 +81,7 @@ impl Ensemble {
             inv_mass: vec![],
             inv_inertia: vec![],
             inv_cell: vec![],
+            skin: vec![],
             pair: vec![],
             scenes: vec![],
         };
@@ -94,7 +97,11 @@ impl Ensemble {
                     .push(if fixed { 0.0 } else { 1.0 / sp.inertia });
             }
             e.offsets.push(e.scene_of.len());
-            e.inv_cell.push(1.0 / (2.0 * s.max_radius() * CELL_MARGIN));
+            // A cell spans the largest candidate distance, so the 27 cells around a particle
+            // hold every partner within contact distance + skin.
+            e.inv_cell
+                .push(1.0 / ((2.0 * s.max_radius() + s.skin) * CELL_MARGIN));
+            e.skin.push(s.skin);
             e.pair.push(s.material.map(|m| PairConstants::new(m, dt)));
         }
         e.scenes = scenes;
@@ -122,6 +129,10 @@ impl Ensemble {
     /// Velocity change per unit acceleration of one impulse: half the interval's time.
     pub fn impulse_time(&self) -> f64 {
         0.5 * (self.gravity_interval as f64 * self.dt)
+    }
+    /// Whether any scene with contacts keeps Verlet lists.
+    pub fn uses_skin(&self) -> bool {
+        (0..self.scenes.len()).any(|k| self.pair[k].is_some() && self.skin[k] > 0.0)
     }
     pub fn total_cells(&self) -> usize {
         self.scenes.len() * CELLS_PER_SCENE as usize

@@ -102,6 +102,15 @@ pub enum EngineError {
         contacts: usize,
         slots: usize,
     },
+    #[error("scene \"{scene}\", step {step}: particle {particle} has {candidates} contact candidates within contact distance + skin ({skin} m) but lists hold {listed}; lower \"contact.skin\"")]
+    ListOverflow {
+        scene: String,
+        step: u64,
+        particle: usize,
+        candidates: usize,
+        listed: usize,
+        skin: f64,
+    },
     #[error("scene \"{scene}\", step {step}: particles {i} and {j} overlap by {:.0}% of the smaller radius (limit 50%); lower dt or the impact speed, or raise k_n", fraction * 100.0)]
     DeepOverlap {
         scene: String,
@@ -140,6 +149,11 @@ pub trait Engine {
     fn set_velocities(&mut self, vel: &[DVec3]) -> Result<(), EngineError>;
     /// Forget peak overlaps (called after each sample so peaks are per sample interval).
     fn reset_peaks(&mut self) -> Result<(), EngineError>;
+
+    /// Verlet-list rebuilds so far, summed over scenes, where the engine counts them (the bench).
+    fn list_rebuilds(&self) -> Option<u64> {
+        None
+    }
 
     /// Positions only (what the sorting analysis needs at a sample).
     fn positions(&mut self) -> Result<Vec<DVec3>, EngineError> {

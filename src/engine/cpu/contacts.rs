@@ -4,6 +4,7 @@
 //! (p = lower id) and the higher id negates, so Newton's third law holds bit for bit.
 
 use super::grid::{neighbour_cells, Grid};
+use super::neighbours::NeighbourLists;
 use crate::engine::{EngineError, Ensemble, Slot, NO_PARTNER};
 use crate::physics::pair::{contact_pair, history_energy, PairBody};
 use glam::DVec3;
@@ -22,6 +23,8 @@ pub struct ContactInputs<'a> {
     pub spin_pred: &'a [DVec3],
     pub spin_half: &'a [DVec3],
     pub grid: &'a Grid,
+    /// Verlet lists, valid at `pos`, for the scenes that keep them.
+    pub lists: &'a NeighbourLists,
     pub old_slots: &'a [Slot],
 }
 
@@ -52,6 +55,7 @@ fn body(c: &ContactInputs, i: usize) -> PairBody {
 }
 
 /// Partners of i that overlap it, sorted by id, kept up to the slot count; and how many there were.
+/// Candidates come from i's Verlet list where its scene keeps one, else from the 27 grid cells.
 fn find_partners(
     c: &ContactInputs,
     i: usize,
@@ -61,31 +65,40 @@ fn find_partners(
     let k = e.scene_of[i] as usize;
     let mut kept = 0;
     let mut total = 0;
-    for cell in neighbour_cells(e, k, c.pos[i]) {
-        for &j in c.grid.cell(cell) {
-            let j = j as usize;
-            if j == i || e.inv_mass[i] + e.inv_mass[j] == 0.0 {
-                continue;
+    let mut consider = |j: usize| -> Result<(), EngineError> {
+        if j == i || e.inv_mass[i] + e.inv_mass[j] == 0.0 {
+            return Ok(());
+        }
+        let rho = c.pos[j] - c.pos[i];
+        let d2 = rho.length_squared();
+        let s = e.radius[i] + e.radius[j];
+        if d2 == 0.0 {
+            let (a, b) = (i.min(j), i.max(j));
+            let (_, la) = e.locate(a);
+            return Err(EngineError::Coincident {
+                scene: e.scenes[k].name.clone(),
+                step: c.step,
+                i: la,
+                j: la + b - a,
+            });
+        }
+        if d2 < s * s {
+            total += 1;
+            if kept < e.max_slots {
+                found[kept] = j as u32;
+                kept += 1;
             }
-            let rho = c.pos[j] - c.pos[i];
-            let d2 = rho.length_squared();
-            let s = e.radius[i] + e.radius[j];
-            if d2 == 0.0 {
-                let (a, b) = (i.min(j), i.max(j));
-                let (_, la) = e.locate(a);
-                return Err(EngineError::Coincident {
-                    scene: e.scenes[k].name.clone(),
-                    step: c.step,
-                    i: la,
-                    j: la + b - a,
-                });
-            }
-            if d2 < s * s {
-                total += 1;
-                if kept < e.max_slots {
-                    found[kept] = j as u32;
-                    kept += 1;
-                }
+        }
+        Ok(())
+    };
+    if c.lists.covers(e, i) {
+        for &j in c.lists.of(i) {
+            consider(j as usize)?;
+        }
+    } else {
+        for cell in neighbour_cells(e, k, c.pos[i]) {
+            for &j in c.grid.cell(cell) {
+                consider(j as usize)?;
             }
         }
     }

@@ -6,12 +6,14 @@ pub mod contacts;
 pub mod gravity;
 pub mod grid;
 pub mod integrate;
+pub mod neighbours;
 
 use super::{Engine, EngineError, EngineState, Ensemble, Slot};
 use contacts::{particle_contacts, ContactInputs, ParticleContacts};
 use glam::DVec3;
 use grid::Grid;
 use integrate::Predicted;
+use neighbours::NeighbourLists;
 
 /// Below this many particles threads cost more than they save.
 const PARALLEL_MIN: usize = 256;
@@ -20,6 +22,7 @@ pub struct CpuEngine {
     e: Ensemble,
     st: EngineState,
     grid: Grid,
+    lists: NeighbourLists,
     pred: Predicted,
     grav: Vec<DVec3>,
     /// Gravity works on blocks of LANES particles within one scene; `blocks` holds their starts.
@@ -56,6 +59,7 @@ impl CpuEngine {
             grav_blocks: vec![[DVec3::ZERO; gravity::LANES]; blocks.len()],
             blocks,
             grid: Grid::new(&e),
+            lists: NeighbourLists::new(&e),
             pred: Predicted::new(n),
             grav: vec![DVec3::ZERO; n],
             new_slots: st.slots.clone(),
@@ -80,8 +84,15 @@ impl CpuEngine {
             self.compute_gravity();
         }
         let e = &self.e;
-        grid::bin(e, &self.st.pos, &mut self.grid);
         let pos = &self.st.pos;
+        let stale = self.lists.stale(e, pos);
+        // The grid is binned every step unless every scene with contacts searches valid lists.
+        let all_listed = (0..e.scenes.len())
+            .all(|k| !stale[k] && (NeighbourLists::kept(e, k) || e.pair[k].is_none()));
+        if !all_listed {
+            grid::bin(e, pos, &mut self.grid);
+            self.lists.rebuild(e, step, pos, &self.grid, &stale)?;
+        }
 
         let inputs = ContactInputs {
             e,
@@ -91,6 +102,7 @@ impl CpuEngine {
             spin_pred: &self.pred.spin_pred,
             spin_half: &self.pred.spin_half,
             grid: &self.grid,
+            lists: &self.lists,
             old_slots: &self.st.slots,
         };
         let ms = e.max_slots;
@@ -292,5 +304,8 @@ impl Engine for CpuEngine {
     fn reset_peaks(&mut self) -> Result<(), EngineError> {
         self.st.peak_overlap.fill(0.0);
         Ok(())
+    }
+    fn list_rebuilds(&self) -> Option<u64> {
+        Some(self.lists.rebuilds)
     }
 }

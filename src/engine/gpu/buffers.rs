@@ -32,6 +32,14 @@ pub struct Buffers {
     pub peak: wgpu::Buffer,
     pub overflow: wgpu::Buffer,
     pub status: wgpu::Buffer,
+    /// Verlet lists: per scene the step whose contacts rebuild them (u32), per particle the
+    /// position they were built at, MAX_LISTED candidate ids and how many are in use.
+    pub rebuild_at: wgpu::Buffer,
+    pub built_at: wgpu::Buffer,
+    pub listed: wgpu::Buffer,
+    pub listed_len: wgpu::Buffer,
+    /// Scene-list rebuilds so far (one atomic u32).
+    pub rebuilds: wgpu::Buffer,
     /// Per-scene diagnostics written by reduce.wgsl (DIAG_STRIDE f64 per scene).
     pub diag: wgpu::Buffer,
     /// One persistent readback buffer big enough for the whole state.
@@ -122,6 +130,11 @@ impl Buffers {
             peak: storage(device, "peak", n * 4),
             overflow: storage(device, "overflow", n * 4),
             status: init(device, "status", &status_reset()),
+            rebuild_at: storage(device, "rebuild_at", e.scenes.len() as u64 * 4),
+            built_at: storage(device, "built_at", n * VEC4_F64),
+            listed: storage(device, "listed", n * layout::MAX_LISTED as u64 * 4),
+            listed_len: storage(device, "listed_len", n * 4),
+            rebuilds: storage(device, "rebuilds", 4),
             diag: storage(
                 device,
                 "diag",
@@ -169,6 +182,13 @@ impl Buffers {
         queue.write_buffer(&self.overflow, 0, &u32_bytes(st.overflow.iter().copied()));
         queue.write_buffer(&self.status, 0, &status_reset());
         queue.write_buffer(&self.scene_f, 0, &f64_bytes(layout::scene_f(e, &st.pos)));
+    }
+
+    /// Make the contacts of `step` rebuild every scene's Verlet lists (after a state upload the
+    /// lists belong to other positions).
+    pub fn request_list_rebuild(&self, queue: &wgpu::Queue, e: &Ensemble, step: u64) {
+        let at = vec![step as u32; e.scenes.len()];
+        queue.write_buffer(&self.rebuild_at, 0, &u32_bytes(at));
     }
 
     /// The predicted state the first force evaluation reads: the state itself.

@@ -11,7 +11,7 @@ pub enum AdapterPolicy {
 }
 
 /// Storage buffers the widest kernel binds (integrate.wgsl binds 15).
-pub const REQUIRED_STORAGE_BUFFERS: u32 = 16;
+pub const REQUIRED_STORAGE_BUFFERS: u32 = 18;
 
 /// What the engine cannot run without: f64 for positions, immediates for the step number.
 pub const REQUIRED_FEATURES: wgpu::Features =

@@ -61,6 +61,8 @@ pub struct Kernels {
     pub cell_ids: Kernel,
     pub prefix_sum: Kernel,
     pub scatter: Kernel,
+    /// With Verlet lists: a scene's whole binning in one workgroup, at rebuild steps only.
+    pub build_grid: Kernel,
     pub gravity: Kernel,
     pub contacts: Kernel,
     /// Per-scene diagnostics; bind group `s % 2` reads the slots current after step s.
@@ -177,6 +179,8 @@ pub struct ModelNeeds {
     pub tangential: bool,
     pub rolling: bool,
     pub spring_rolling: bool,
+    /// Verlet lists replace the per-step grid (some scene with contacts has a skin).
+    pub lists: bool,
 }
 
 impl ModelNeeds {
@@ -189,6 +193,7 @@ impl ModelNeeds {
             tangential: flags & super::layout::FLAG_TANGENTIAL != 0,
             rolling: flags & super::layout::FLAG_ROLLING != 0,
             spring_rolling: flags & super::layout::FLAG_ROLLING_SPRING != 0,
+            lists: e.uses_skin(),
         }
     }
 }
@@ -217,7 +222,7 @@ impl Kernels {
             p,
             &[
                 false, false, false, false, false, false, true, true, true, true, true, false,
-                false, false, false,
+                false, false, false, true, false,
             ],
             true,
         );
@@ -238,6 +243,8 @@ impl Kernels {
                 &b.status,
                 &b.cell_of,
                 &b.counts,
+                &b.built_at,
+                &b.rebuild_at,
             ])
         };
 
@@ -246,8 +253,10 @@ impl Kernels {
             "grid",
             &[shaders::GRID],
             p,
-            &[true, true, true, false, false, false, false, false, true],
-            false,
+            &[
+                true, true, true, false, false, false, false, false, true, true, false,
+            ],
+            true,
         );
         let gg = || {
             grid.group(&[
@@ -260,6 +269,8 @@ impl Kernels {
                 &b.cursor,
                 &b.sorted,
                 &b.scene_u,
+                &b.rebuild_at,
+                &b.rebuilds,
             ])
         };
 
@@ -287,7 +298,7 @@ impl Kernels {
             p,
             &[
                 true, true, true, true, true, true, true, true, true, false, false, false, false,
-                false,
+                false, true, false, false, false,
             ],
             true,
         );
@@ -333,6 +344,10 @@ impl Kernels {
                 &b.peak,
                 &b.overflow,
                 &b.status,
+                &b.rebuild_at,
+                &b.listed,
+                &b.listed_len,
+                &b.built_at,
             ])
         };
         let need = ModelNeeds::of(e);
@@ -343,9 +358,12 @@ impl Kernels {
             ("HAS_ROLLING", flag(need.rolling)),
             ("HAS_SPRING_ROLLING", flag(need.spring_rolling)),
         ];
+        let lists = ("LISTS", flag(need.lists));
 
-        let bin = ("BIN", flag(need.contacts));
-        let fused_constants = [integ_constants.as_slice(), &[bin]].concat();
+        // kick_drift bins the new positions, or with Verlet lists checks how far they moved.
+        let bin = ("BIN", flag(need.contacts && !need.lists));
+        let drift_constants = [("WG", WG as f64), bin, lists];
+        let fused_constants = [integ_constants.as_slice(), &[bin, lists]].concat();
         let scene_loop = scene_loop.then(|| {
             let m = Module::new(
                 device,
@@ -383,12 +401,7 @@ impl Kernels {
         });
         Kernels {
             scene_loop,
-            kick_drift: integ.kernel(
-                "kick_drift",
-                &[("WG", WG as f64), bin],
-                vec![ig()],
-                per_particle,
-            ),
+            kick_drift: integ.kernel("kick_drift", &drift_constants, vec![ig()], per_particle),
             initial_accelerations: integ.kernel(
                 "initial_accelerations",
                 &integ_constants,
@@ -417,13 +430,19 @@ impl Kernels {
             cell_ids: grid.kernel("cell_ids", &wg, vec![gg()], per_particle),
             prefix_sum: grid.kernel("prefix_sum", &wg, vec![gg()], e.scenes.len() as u32),
             scatter: grid.kernel("scatter", &wg, vec![gg()], per_particle),
+            build_grid: grid.kernel("build_grid", &wg, vec![gg()], e.scenes.len() as u32),
             gravity: grav.kernel(
                 "main",
                 &[("WG", WG as f64), ("RELATIVE", flag(p == Precision::F32))],
                 vec![gravity_group],
                 per_particle,
             ),
-            contacts: cont.kernel("main", &contact_constants, vec![cg(0), cg(1)], per_particle),
+            contacts: cont.kernel(
+                "main",
+                &[contact_constants.as_slice(), &[lists]].concat(),
+                vec![cg(0), cg(1)],
+                per_particle,
+            ),
             reduce: red.kernel(
                 "main",
                 &[("MAX_SLOTS", e.max_slots as f64)],

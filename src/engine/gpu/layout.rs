@@ -23,6 +23,8 @@ pub const SF_DT: usize = 13;
 pub const SF_REF_X: usize = 14;
 pub const SF_REF_Y: usize = 15;
 pub const SF_REF_Z: usize = 16;
+pub const SF_SKIN: usize = 17;
+pub const SF_REBUILD_DIST: usize = 18;
 
 pub const SCENE_U_STRIDE: usize = 4;
 pub const SU_START: usize = 0;
@@ -50,11 +52,13 @@ pub const D_PEAK: usize = 12;
 pub const D_OVERFLOW: usize = 13;
 pub const CONTACT_VEC4: usize = 3;
 pub const MAX_CANDIDATES: usize = 64;
-pub const STATUS_WORDS: usize = 16;
+pub const MAX_LISTED: usize = crate::engine::cpu::neighbours::MAX_LISTED;
+pub const STATUS_WORDS: usize = 20;
 pub const FAULT_COINCIDENT: usize = 0;
 pub const FAULT_OVERFLOW: usize = 1;
 pub const FAULT_DEEP_OVERLAP: usize = 2;
 pub const FAULT_NON_FINITE: usize = 3;
+pub const FAULT_LIST_OVERFLOW: usize = 4;
 
 impl Precision {
     pub fn bytes(self) -> usize {
@@ -136,6 +140,14 @@ pub fn scene_f(e: &Ensemble, pos: &[glam::DVec3]) -> Vec<f64> {
         w[SF_REF_X] = com.x;
         w[SF_REF_Y] = com.y;
         w[SF_REF_Z] = com.z;
+        w[SF_SKIN] = e.skin[k];
+        w[SF_REBUILD_DIST] = if e.pair[k].is_none() {
+            1e300
+        } else if e.skin[k] > 0.0 {
+            crate::engine::cpu::neighbours::REBUILD_FRACTION * e.skin[k]
+        } else {
+            -1.0
+        };
     }
     out
 }
@@ -192,6 +204,8 @@ mod tests {
             ("SF_REF_X", SF_REF_X as u32),
             ("SF_REF_Y", SF_REF_Y as u32),
             ("SF_REF_Z", SF_REF_Z as u32),
+            ("SF_SKIN", SF_SKIN as u32),
+            ("SF_REBUILD_DIST", SF_REBUILD_DIST as u32),
             ("SCENE_U_STRIDE", SCENE_U_STRIDE as u32),
             ("SU_START", SU_START as u32),
             ("SU_END", SU_END as u32),
@@ -204,11 +218,13 @@ mod tests {
             ("SLOT_VEC4", SLOT_VEC4 as u32),
             ("CONTACT_VEC4", CONTACT_VEC4 as u32),
             ("MAX_CANDIDATES", MAX_CANDIDATES as u32),
+            ("MAX_LISTED", MAX_LISTED as u32),
             ("STATUS_WORDS", STATUS_WORDS as u32),
             ("FAULT_COINCIDENT", FAULT_COINCIDENT as u32),
             ("FAULT_OVERFLOW", FAULT_OVERFLOW as u32),
             ("FAULT_DEEP_OVERLAP", FAULT_DEEP_OVERLAP as u32),
             ("FAULT_NON_FINITE", FAULT_NON_FINITE as u32),
+            ("FAULT_LIST_OVERFLOW", FAULT_LIST_OVERFLOW as u32),
             ("GRID_DIM", crate::engine::layout::GRID_DIM),
             ("CELLS_PER_SCENE", crate::engine::layout::CELLS_PER_SCENE),
         ];

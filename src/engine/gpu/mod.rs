@@ -60,6 +60,8 @@ pub struct GpuEngine {
     label: String,
     uses_gravity: bool,
     uses_contacts: bool,
+    /// Contacts search Verlet lists; the grid is rebuilt only at the steps that rebuild them.
+    uses_lists: bool,
 }
 
 /// What the grid kernels produced, for the integer equality tests.
@@ -157,6 +159,7 @@ impl GpuEngine {
         let k = Kernels::new(&device, &e, &b, precision, design == Design::SceneLoop);
         let uses_gravity = e.scenes.iter().any(|s| s.gravity.is_some());
         let uses_contacts = e.scenes.iter().any(|s| s.material.is_some());
+        let uses_lists = kernels::ModelNeeds::of(&e).lists;
         let label = format!(
             "gpu ({precision:?} forces{}) on {}",
             if design == Design::SceneLoop {
@@ -178,6 +181,7 @@ impl GpuEngine {
             label,
             uses_gravity,
             uses_contacts,
+            uses_lists,
         };
         let st = eng.e.initial_state();
         eng.start_from(&st, true)?;
@@ -192,6 +196,10 @@ impl GpuEngine {
     fn start_from(&mut self, st: &EngineState, evaluate: bool) -> Result<(), EngineError> {
         self.b.upload(&self.queue, &self.e, self.precision, st);
         self.step = st.step;
+        // The lists are rebuilt by the first contact search from this state.
+        let first_search = if evaluate { st.step } else { st.step + 1 };
+        self.b
+            .request_list_rebuild(&self.queue, &self.e, first_search);
         if evaluate {
             self.b
                 .upload_prediction_at_rest(&self.queue, self.precision, st);
@@ -220,7 +228,9 @@ impl GpuEngine {
     /// Grid, gravity and contacts at the current positions and predicted velocities (the
     /// initial evaluation; steps record theirs through `for_each_dispatch`).
     fn record_forces(&self, pass: &mut wgpu::ComputePass<'_>) {
-        if self.uses_contacts {
+        if self.uses_lists {
+            self.k.build_grid.dispatch(pass, 0, self.step);
+        } else if self.uses_contacts {
             self.k.cell_ids.dispatch(pass, 0, self.step);
             self.k.prefix_sum.dispatch(pass, 0, self.step);
             self.k.scatter.dispatch(pass, 0, self.step);
@@ -254,7 +264,9 @@ impl GpuEngine {
         f("kick_drift", &k.kick_drift, 0, s0 + 1);
         for s in s0..s1 {
             let done = s + 1;
-            if self.uses_contacts {
+            if self.uses_lists {
+                f("build_grid", &k.build_grid, 0, done);
+            } else if self.uses_contacts {
                 f("prefix_sum", &k.prefix_sum, 0, done);
                 f("scatter", &k.scatter, 0, done);
             }
@@ -502,6 +514,7 @@ impl GpuEngine {
             FAULT_COINCIDENT,
             FAULT_DEEP_OVERLAP,
             FAULT_OVERFLOW,
+            FAULT_LIST_OVERFLOW,
         ] {
             if !raised(code) {
                 continue;
@@ -536,6 +549,14 @@ impl GpuEngine {
                         fraction,
                     }
                 }
+                FAULT_LIST_OVERFLOW => EngineError::ListOverflow {
+                    scene,
+                    step,
+                    particle: local,
+                    candidates: other,
+                    listed: MAX_LISTED,
+                    skin: self.e.skin[k],
+                },
                 _ => EngineError::SlotOverflow {
                     scene,
                     step,
@@ -678,5 +699,13 @@ impl Engine for GpuEngine {
         self.queue
             .write_buffer(&self.b.peak, 0, &vec![0u8; self.e.len() * 4]);
         Ok(())
+    }
+    fn list_rebuilds(&self) -> Option<u64> {
+        if !self.uses_lists {
+            return None;
+        }
+        let words = self.read(&[(&self.b.rebuilds, 4)]).ok()?;
+        let w: [u8; 4] = words[0][..4].try_into().ok()?;
+        Some(u32::from_le_bytes(w) as u64)
     }
 }

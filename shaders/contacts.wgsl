@@ -44,12 +44,9 @@ fn set_new_slot(b: u32, v: vec4<real>) {
     slots_out[b] = v;
 }
 
+// contact_sum.wgsl raises its faults through this (leapfrog.wgsl's raise_fault at this step).
 fn fault(code: u32, i: u32, j: u32) {
-    let s = 4u * code;
-    atomicAdd(&status[s], 1u);
-    atomicMin(&status[s + 1u], i);
-    atomicMin(&status[s + 2u], now.step);
-    atomicStore(&status[s + 3u], j);
+    raise_fault(code, i, j, now.step);
 }
 
 // Whether j overlaps i; overlapping partners are kept sorted by id, up to MAX_SLOTS of them.

@@ -1,5 +1,6 @@
 // integrate.wgsl: leapfrog kick-drift-kick with predicted velocities (CPU twin:
-// src/engine/cpu/integrate.rs). State is f64; what the force kernels read is converted to `real`.
+// src/engine/cpu/integrate.rs; composed after leapfrog.wgsl, whose arithmetic it applies to
+// storage). State is f64; what the force kernels read is converted to `real`.
 
 @group(0) @binding(0) var<storage, read_write> pos: array<vec4<f64>>;
 @group(0) @binding(1) var<storage, read_write> vel: array<vec4<f64>>;
@@ -53,14 +54,14 @@ fn kick_drift_one(i: u32, step: u32) {
         let h = 0.5 * dt;
         let a = acc[2u * i].xyz;
         let wdot = acc[2u * i + 1u].xyz;
-        let vh = vel[i].xyz + h * a;
-        let wh = spin[i].xyz + h * wdot;
+        let vh = half_kick(vel[i].xyz, h, a);
+        let wh = half_kick(spin[i].xyz, h, wdot);
         x = x + dt * vh;
         pos[i] = vec4<f64>(x, 0.0);
         half_step[2u * i] = vec4<f64>(vh, 0.0);
         half_step[2u * i + 1u] = vec4<f64>(wh, 0.0);
-        pred[3u * i] = vec4<real>(vr(vh + h * a), 0.0);
-        pred[3u * i + 1u] = vec4<real>(vr(wh + h * wdot), 0.0);
+        pred[3u * i] = vec4<real>(vr(half_kick(vh, h, a)), 0.0);
+        pred[3u * i + 1u] = vec4<real>(vr(half_kick(wh, h, wdot)), 0.0);
         pred[3u * i + 2u] = vec4<real>(vr(wh), 0.0);
     }
     if (BIN) {
@@ -99,11 +100,7 @@ fn accelerations(i: u32) -> bool {
     let ext = vec3<f64>(scene_f[base + SF_EXT_X], scene_f[base + SF_EXT_Y], scene_f[base + SF_EXT_Z]);
     let f = vec3<f64>(contact_out[CONTACT_VEC4 * i].xyz);
     let t = vec3<f64>(contact_out[CONTACT_VEC4 * i + 1u].xyz);
-    if (IMPULSES) {
-        acc[2u * i] = vec4<f64>(f * b.y + ext, 0.0);
-    } else {
-        acc[2u * i] = vec4<f64>(f * b.y + vec3<f64>(grav[i].xyz) + ext, 0.0);
-    }
+    acc[2u * i] = vec4<f64>(linear_acceleration(f, b.y, vec3<f64>(grav[i].xyz), ext, !IMPULSES), 0.0);
     acc[2u * i + 1u] = vec4<f64>(t * b.z, 0.0);
     return true;
 }
@@ -121,7 +118,7 @@ fn initial_accelerations(@builtin(global_invocation_id) gid: vec3<u32>) {
 fn impulse_one(i: u32) {
     if (body[i].y != 0.0) {
         let t = 0.5 * (f64(INTERVAL) * dt_of(body_scene[i]));
-        vel[i] = vec4<f64>(vel[i].xyz + t * vec3<f64>(grav[i].xyz), 0.0);
+        vel[i] = vec4<f64>(half_kick(vel[i].xyz, t, vec3<f64>(grav[i].xyz)), 0.0);
     }
 }
 
@@ -132,30 +129,21 @@ fn gravity_impulse(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
 }
 
-fn is_finite3(v: vec3<f64>) -> bool {
-    // NaN fails every comparison; infinities exceed any finite bound.
-    let m: f64 = 1.0e300;
-    return all(abs(v) < vec3<f64>(m));
-}
-
 fn kick_one(i: u32) {
     if (accelerations(i)) {
         let dt = dt_of(body_scene[i]);
         let h = 0.5 * dt;
-        let v = half_step[2u * i].xyz + h * acc[2u * i].xyz;
-        let w = half_step[2u * i + 1u].xyz + h * acc[2u * i + 1u].xyz;
+        let v = half_kick(half_step[2u * i].xyz, h, acc[2u * i].xyz);
+        let w = half_kick(half_step[2u * i + 1u].xyz, h, acc[2u * i + 1u].xyz);
         vel[i] = vec4<f64>(v, 0.0);
         spin[i] = vec4<f64>(w, 0.0);
         // Charge the non-conservative work on v_{n+1}: see charge_dissipation in the CPU twin.
         let c = contact_out[CONTACT_VEC4 * i];
         let f_nc = vec3<f64>(c.xyz) - vec3<f64>(contact_out[CONTACT_VEC4 * i + 2u].xyz);
         let t = vec3<f64>(contact_out[CONTACT_VEC4 * i + 1u].xyz);
-        dissipated[i] += f64(c.w) - dt * (dot(f_nc, v) + dot(t, w));
+        dissipated[i] += dissipation(f64(c.w), f_nc, t, v, w, dt);
         if (!(is_finite3(pos[i].xyz) && is_finite3(v) && is_finite3(w))) {
-            let s = 4u * FAULT_NON_FINITE;
-            atomicAdd(&status[s], 1u);
-            atomicMin(&status[s + 1u], i);
-            atomicMin(&status[s + 2u], now.step);
+            raise_fault(FAULT_NON_FINITE, i, 0u, now.step);
         }
     }
 }

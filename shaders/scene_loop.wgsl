@@ -3,7 +3,8 @@
 // pass over the scene (the j-loop visits every pair anyway, so no grid), contact_sum.wgsl, kick.
 // No per-step dispatch at all. The same operations in the same order as integrate.wgsl,
 // gravity.wgsl (absolute mode) and contacts.wgsl, so the bits equal the dispatch design's and the
-// CPU's. Composed after contact_law.wgsl and contact_sum.wgsl. Scenes of at most WG particles;
+// CPU's: the integration arithmetic is leapfrog.wgsl's, shared with integrate.wgsl. Composed
+// after leapfrog.wgsl, contact_law.wgsl and contact_sum.wgsl. Scenes of at most WG particles;
 // gravity every step or as impulses every INTERVAL steps.
 
 @group(0) @binding(0) var<storage, read_write> pos: array<vec4<f64>>;
@@ -61,17 +62,9 @@ fn set_new_slot(b: u32, v: vec4<real>) {
     }
 }
 
+// contact_sum.wgsl raises its faults through this (leapfrog.wgsl's raise_fault at this step).
 fn fault(code: u32, i: u32, j: u32) {
-    let s = 4u * code;
-    atomicAdd(&status[s], 1u);
-    atomicMin(&status[s + 1u], i);
-    atomicMin(&status[s + 2u], step_now);
-    atomicStore(&status[s + 3u], j);
-}
-
-fn is_finite3(v: vec3<f64>) -> bool {
-    let m: f64 = 1.0e300;
-    return all(abs(v) < vec3<f64>(m));
+    raise_fault(code, i, j, step_now);
 }
 
 struct Sweep {
@@ -179,18 +172,18 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
 
         // A gravity block opens with a half-impulse (integrate.wgsl's impulse_one).
         if (IMPULSES && free && (step_now - 1u) % INTERVAL == 0u) {
-            v = v + impulse * vec3<f64>(gr);
+            v = half_kick(v, impulse, vec3<f64>(gr));
         }
         // Kick-drift (integrate.wgsl's kick_drift).
         var vh = v;
         var wh = w;
         if (free) {
-            vh = v + h * a;
-            wh = w + h * wdot;
+            vh = half_kick(v, h, a);
+            wh = half_kick(w, h, wdot);
             x = x + dt * vh;
             pos[i] = vec4<f64>(x, 0.0);
-            pred[3u * i] = vec4<real>(vr(vh + h * a), 0.0);
-            pred[3u * i + 1u] = vec4<real>(vr(wh + h * wdot), 0.0);
+            pred[3u * i] = vec4<real>(vr(half_kick(vh, h, a)), 0.0);
+            pred[3u * i + 1u] = vec4<real>(vr(half_kick(wh, h, wdot)), 0.0);
             pred[3u * i + 2u] = vec4<real>(vr(wh), 0.0);
         }
         // Every new position and prediction is in storage before any thread reads them.
@@ -216,26 +209,19 @@ fn main(@builtin(local_invocation_index) lid: u32, @builtin(workgroup_id) wid: v
             let o = CONTACT_VEC4 * i;
             let f = vec3<f64>(contact_out[o].xyz);
             let t = vec3<f64>(contact_out[o + 1u].xyz);
-            if (IMPULSES) {
-                a = f * bi.y + ext;
-            } else {
-                a = f * bi.y + vec3<f64>(gr) + ext;
-            }
+            a = linear_acceleration(f, bi.y, vec3<f64>(gr), ext, !IMPULSES);
             wdot = t * bi.z;
-            v = vh + h * a;
-            w = wh + h * wdot;
+            v = half_kick(vh, h, a);
+            w = half_kick(wh, h, wdot);
             let f_nc = f - vec3<f64>(contact_out[o + 2u].xyz);
-            dissipated[i] += f64(contact_out[o].w) - dt * (dot(f_nc, v) + dot(t, w));
+            dissipated[i] += dissipation(f64(contact_out[o].w), f_nc, t, v, w, dt);
             if (!bad && !(is_finite3(x) && is_finite3(v) && is_finite3(w))) {
                 bad = true;
-                let c = 4u * FAULT_NON_FINITE;
-                atomicAdd(&status[c], 1u);
-                atomicMin(&status[c + 1u], i);
-                atomicMin(&status[c + 2u], step_now);
+                raise_fault(FAULT_NON_FINITE, i, 0u, step_now);
             }
             // ... and closes with one.
             if (IMPULSES && block_end) {
-                v = v + impulse * vec3<f64>(gr);
+                v = half_kick(v, impulse, vec3<f64>(gr));
             }
         } else if (live) {
             a = vec3<f64>(0.0);

@@ -20,6 +20,18 @@ fn cloud(n: u32, seed: u64) -> rubblepile::scene::Scene {
     .unwrap()
 }
 
+/// The scene-loop engine (f64) and the CPU reference on the same ensemble.
+fn scene_loop_and_cpu(e: &Ensemble) -> (GpuEngine, CpuEngine) {
+    let g = GpuEngine::with_design(
+        e.clone(),
+        AdapterPolicy::Any,
+        Precision::F64,
+        Design::SceneLoop,
+    )
+    .unwrap();
+    (g, CpuEngine::new(e.clone()).unwrap())
+}
+
 /// Equal to the bit, or a message naming the first particle that differs and by how much.
 fn same(a: &[glam::DVec3], b: &[glam::DVec3], what: &str, step: u64) {
     if let Some(i) = (0..a.len()).find(|&i| a[i] != b[i]) {
@@ -40,14 +52,7 @@ fn scene_loop_equals_the_cpu_bit_for_bit() {
     }
     // Scenes of different sizes, one filling the workgroup, one smaller than a position tile.
     let e = Ensemble::new(vec![cloud(1000, 1), cloud(200, 2), cloud(1024, 3)]).unwrap();
-    let mut g = GpuEngine::with_design(
-        e.clone(),
-        AdapterPolicy::Any,
-        Precision::F64,
-        Design::SceneLoop,
-    )
-    .unwrap();
-    let mut c = CpuEngine::new(e).unwrap();
+    let (mut g, mut c) = scene_loop_and_cpu(&e);
     // 300 steps: two submits (256 + 44) of many dispatches; then an odd remainder.
     for steps in [300, 7] {
         g.advance(steps).unwrap();
@@ -143,14 +148,7 @@ fn scene_loop_with_gravity_impulses_equals_the_cpu_bit_for_bit() {
         "the helper's gravity block changed"
     );
     let e = Ensemble::new(vec![scene_from(&json).unwrap()]).unwrap();
-    let mut g = GpuEngine::with_design(
-        e.clone(),
-        AdapterPolicy::Any,
-        Precision::F64,
-        Design::SceneLoop,
-    )
-    .unwrap();
-    let mut c = CpuEngine::new(e).unwrap();
+    let (mut g, mut c) = scene_loop_and_cpu(&e);
     g.advance(600).unwrap();
     c.advance(600).unwrap();
     let (sg, sc) = (g.state().unwrap(), c.state().unwrap());

@@ -82,8 +82,10 @@ pub fn csv_fields(s: Option<&Sorting>) -> String {
         None => ",".repeat(SHELLS + 5),
         Some(s) => {
             let shells: Vec<String> = s.small_per_shell.iter().map(|c| c.to_string()).collect();
+            // p in exponent form: deep sorting drives it to 1e-100 and below, which plain
+            // decimals would spell out digit by digit (both forms round-trip exactly).
             format!(
-                "{},{},{},{},{},{},{}",
+                "{},{},{:e},{},{:e},{},{:e}",
                 shells.join(","),
                 s.large_vs_small.d,
                 s.large_vs_small.p,

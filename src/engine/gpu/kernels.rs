@@ -218,7 +218,7 @@ impl Kernels {
         let integ = Module::new(
             device,
             "integrate",
-            &[shaders::INTEGRATE],
+            shaders::INTEGRATE,
             p,
             &[
                 false, false, false, false, false, false, true, true, true, true, true, false,

@@ -30,8 +30,9 @@ pub enum Precision {
 /// How the GPU engine turns steps into work.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Design {
-    /// Every phase of every step is a dispatch over all particles of the ensemble (5 a step
-    /// with contacts and gravity); works for any ensemble.
+    /// Every phase of every step is a dispatch over all particles of the ensemble (4 a step
+    /// with contacts, Verlet lists and gravity; 5 searching the grid every step); works for any
+    /// ensemble.
     Dispatches,
     /// One workgroup per scene loops a whole chunk of steps inside one dispatch, with barriers
     /// between phases (shaders/scene_loop.wgsl): no per-step dispatch. Scenes of at most 1024
@@ -248,7 +249,8 @@ impl GpuEngine {
     /// Call `f(name, kernel, parity, step)` for each dispatch that takes the state from step `s0`
     /// to `s1`, in order; `step` is the step the dispatch completes. The kick of one step and the
     /// kick-drift of the next run as one kernel; only the first kick-drift and the last kick stand
-    /// alone. kick_drift bins the new positions. With gravity impulses, gravity runs only at
+    /// alone. kick_drift bins the new positions (or, with Verlet lists, asks for a rebuild when a
+    /// particle has moved far enough, and build_grid bins only the scenes that asked). With gravity impulses, gravity runs only at
     /// block ends and half-impulses close and open each block.
     fn for_each_dispatch<'k>(
         &'k self,

@@ -9,20 +9,25 @@ pub const GRAVITY: &str = include_str!("../../../shaders/gravity.wgsl");
 pub const CONTACT_LAW: &str = include_str!("../../../shaders/contact_law.wgsl");
 pub const CONTACT_SUM: &str = include_str!("../../../shaders/contact_sum.wgsl");
 pub const CONTACTS_SEARCH: &str = include_str!("../../../shaders/contacts.wgsl");
-/// The contacts kernel: the pair law, the per-particle sum, then the grid search and entry point.
-pub const CONTACTS: &[&str] = &[CONTACT_LAW, CONTACT_SUM, CONTACTS_SEARCH];
-pub const INTEGRATE: &str = include_str!("../../../shaders/integrate.wgsl");
+/// The contacts kernel: the fault words (leapfrog.wgsl), the pair law, the per-particle sum, then
+/// the grid search and entry point.
+pub const CONTACTS: &[&str] = &[LEAPFROG, CONTACT_LAW, CONTACT_SUM, CONTACTS_SEARCH];
+pub const LEAPFROG: &str = include_str!("../../../shaders/leapfrog.wgsl");
+pub const INTEGRATE_MAIN: &str = include_str!("../../../shaders/integrate.wgsl");
+/// The integration kernels: the shared step arithmetic, then the kernels on storage.
+pub const INTEGRATE: &[&str] = &[LEAPFROG, INTEGRATE_MAIN];
 pub const REDUCE: &str = include_str!("../../../shaders/reduce.wgsl");
 pub const SCENE_LOOP_MAIN: &str = include_str!("../../../shaders/scene_loop.wgsl");
-/// The scene-loop kernel: the pair law, the per-particle sum, then the loop over steps.
-pub const SCENE_LOOP: &[&str] = &[CONTACT_LAW, CONTACT_SUM, SCENE_LOOP_MAIN];
+/// The scene-loop kernel: the step arithmetic, the pair law, the per-particle sum, then the loop
+/// over steps.
+pub const SCENE_LOOP: &[&str] = &[LEAPFROG, CONTACT_LAW, CONTACT_SUM, SCENE_LOOP_MAIN];
 
 /// Every kernel source, by name (for the naga validation test and for errors).
 pub const KERNELS: [(&str, &[&str]); 6] = [
     ("grid", &[GRID]),
     ("gravity", &[GRAVITY]),
     ("contacts", CONTACTS),
-    ("integrate", &[INTEGRATE]),
+    ("integrate", INTEGRATE),
     ("reduce", &[REDUCE]),
     ("scene_loop", SCENE_LOOP),
 ];

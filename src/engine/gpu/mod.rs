@@ -702,8 +702,10 @@ impl Engine for GpuEngine {
             .write_buffer(&self.b.peak, 0, &vec![0u8; self.e.len() * 4]);
         Ok(())
     }
+
+    /// The dispatch design's rebuilds (the scene-loop design sweeps whole scenes, no lists).
     fn list_rebuilds(&self) -> Option<u64> {
-        if !self.uses_lists {
+        if !self.uses_lists || self.design == Design::SceneLoop {
             return None;
         }
         let words = self.read(&[(&self.b.rebuilds, 4)]).ok()?;

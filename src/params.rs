@@ -118,6 +118,16 @@ pub fn report(s: &Scene) -> String {
                     s.gravity_interval
                 );
             }
+            let _ = writeln!(
+                o,
+                "  contact.skin {} m: {}",
+                s.skin,
+                if s.skin > 0.0 {
+                    "Verlet lists, rebuilt after half a skin of travel (exact)"
+                } else {
+                    "no lists, the grid is searched every step"
+                }
+            );
         }
     }
     for w in &s.warnings {

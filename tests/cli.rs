@@ -85,6 +85,11 @@ fn params_reproduce_the_p16_numbers() {
         out.contains("these contacts allow at most 7"),
         "largest gravity interval: {out}"
     );
+    // The default skin: a tenth of the 40 m small radius.
+    assert!(
+        out.contains("contact.skin 4 m: Verlet lists"),
+        "skin line: {out}"
+    );
 }
 
 #[test]

@@ -10,6 +10,8 @@
 @group(0) @binding(3) var<storage, read> scene_u: array<u32>;
 @group(0) @binding(4) var<storage, read> scene_f: array<f64>;
 @group(0) @binding(5) var<storage, read_write> grav: array<vec4<real>>;
+// Split mode: the chunk sums, chunk-major (SPLIT x N).
+@group(0) @binding(6) var<storage, read_write> partial: array<vec4<real>>;
 
 override WG: u32 = 64u;
 // Relative mode (f32 forces): positions enter the tile once as f32 offsets from their scene's
@@ -90,4 +92,66 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation
         let g = real(scene_f[SCENE_F_STRIDE * k + SF_G]);
         grav[i] = vec4<real>(a * g, 0.0);
     }
+}
+
+// Split mode (gravity.split = SPLIT > 1): SPLIT threads per body, to fill a GPU that one thread
+// per body leaves mostly idle. Thread t = c N + i sums body i's chunk c of its scene (j in
+// increasing order, the pair term as in `main`) into partial[t]; the threads of a warp share c and
+// so read the same j together. `combine` adds the chunk sums in chunk order. CPU twin:
+// acceleration_block's chunks in src/engine/cpu/gravity.rs.
+override SPLIT: u32 = 1u;
+
+// Particles [x, y) of chunk c of scene k (SPLIT contiguous chunks of equal length, the last short).
+fn chunk_of(k: u32, c: u32) -> vec2<u32> {
+    let lo = scene_u[SCENE_U_STRIDE * k + SU_START];
+    let hi = scene_u[SCENE_U_STRIDE * k + SU_END];
+    let len = (hi - lo + SPLIT - 1u) / SPLIT;
+    let a = min(lo + c * len, hi);
+    return vec2<u32>(a, min(a + len, hi));
+}
+
+@compute @workgroup_size(WG)
+fn partial_sums(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let n = arrayLength(&body_scene);
+    let t = gid.x;
+    if (t >= n * SPLIT) {
+        return;
+    }
+    let i = t % n;
+    let k = body_scene[i];
+    let ri = pos[i].xyz;
+    let ri_rel = vec3<f32>(ri - reference(k));
+    let si = real(body[i].x);
+    let r = chunk_of(k, t / n);
+    var a = vr(0.0);
+    for (var j = r.x; j < r.y; j++) {
+        if (j == i) {
+            continue;
+        }
+        var rho: vr;
+        if (RELATIVE) {
+            rho = vr(vec3<f32>(pos[j].xyz - reference(k)) - ri_rel);
+        } else {
+            rho = vr(pos[j].xyz - ri);
+        }
+        let bj = body[j];
+        let d = max(length(rho), si + real(bj.x));
+        a += rho * (real(bj.w) / (d * d * d));
+    }
+    partial[t] = vec4<real>(a, 0.0);
+}
+
+@compute @workgroup_size(WG)
+fn combine(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let n = arrayLength(&body_scene);
+    let i = gid.x;
+    if (i >= n) {
+        return;
+    }
+    var a = partial[i].xyz;
+    for (var c = 1u; c < SPLIT; c++) {
+        a += partial[c * n + i].xyz;
+    }
+    let g = real(scene_f[SCENE_F_STRIDE * body_scene[i] + SF_G]);
+    grav[i] = vec4<real>(a * g, 0.0);
 }

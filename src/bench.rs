@@ -70,6 +70,10 @@ fn scene_from(json: &str) -> Result<Scene> {
     Ok(scene::resolve(&cfg, std::path::Path::new("."), "bench")?)
 }
 
+/// Chunks per body the bench measures split gravity with (16 threads a body: 12 P16 scenes
+/// then give 192,000 gravity threads).
+const GRAVITY_SPLIT: u32 = 16;
+
 /// A gravity-only random cloud of n particles (P16 species and density).
 fn gravity_cloud(n: usize) -> Result<Scene> {
     let side = 4000.0 * (n as f64 / 1000.0).cbrt();
@@ -257,6 +261,7 @@ struct Lever {
     dt_fraction: f64,
     gravity_interval: u64,
     lists: bool,
+    gravity_split: u32,
 }
 
 impl Lever {
@@ -267,6 +272,7 @@ impl Lever {
             dt_fraction: 1.0,
             gravity_interval: 1,
             lists: true,
+            gravity_split: 1,
         }
     }
 }
@@ -286,6 +292,7 @@ fn lever_scenario(l: &Lever, settle: u64) -> Result<LeverRun> {
     let mut s = p16_pile(0.0, 0.0)?;
     s.dt *= l.dt_fraction;
     s.gravity_interval = l.gravity_interval;
+    s.gravity_split = l.gravity_split;
     if !l.lists {
         s.skin = 0.0;
     }
@@ -370,15 +377,27 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
         }
     }
 
-    // The two GPU designs on gravity-only ensembles of P16-sized scenes (the scene-loop design
-    // has no contacts yet).
+    // The two GPU designs on gravity-only ensembles of P16-sized scenes, and split gravity.
     for copies in [1usize, 12] {
         let e = Ensemble::new(vec![gravity_cloud(1000)?; copies]).map_err(|m| anyhow!(m))?;
         let mut which = vec![Which::Cpu];
         if engines.len() > 1 {
             which.extend([GPU, GPU_SCENE_LOOP]);
         }
-        for w in which {
+        // Split gravity sums (16 threads a body on the GPU, the same chunks on the CPU).
+        let mut split = gravity_cloud(1000)?;
+        split.gravity_split = GRAVITY_SPLIT;
+        let split_e = Ensemble::new(vec![split; copies]).map_err(|m| anyhow!(m))?;
+        let with_split = which
+            .iter()
+            .filter(|&&w| w != GPU_SCENE_LOOP)
+            .map(|&w| (w, split_e.clone(), format!(", split {GRAVITY_SPLIT}")))
+            .collect::<Vec<_>>();
+        let rows_of = which
+            .iter()
+            .map(|&w| (w, e.clone(), String::new()))
+            .chain(with_split);
+        for (w, e, suffix) in rows_of {
             // 16 steps: one scene-loop dispatch; enough for the medians on lavapipe.
             let steps = if w == Which::Cpu {
                 48 / copies as u64
@@ -386,7 +405,7 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
                 16
             }
             .max(16);
-            let case = format!("gravity only, N = 1000 x {copies}");
+            let case = format!("gravity only, N = 1000 x {copies}{suffix}");
             let r = measure(w, e.clone(), &case, steps, repeats)?;
             log(&format!(
                 "{:<14} {:<28} {:>10.3} ms/step  {:>9.3e} pairs/s",
@@ -490,12 +509,20 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
             lists: false,
             ..Lever::new("CPU, no Verlet lists (grid every step)", Which::Cpu)
         },
+        Lever {
+            gravity_split: GRAVITY_SPLIT,
+            ..Lever::new(format!("CPU, gravity split {GRAVITY_SPLIT}"), Which::Cpu)
+        },
     ];
     for &w in &engines[1..] {
         candidates.push(Lever::new(format!("{}, P16 dt", name(w)), w));
         if w == GPU {
             candidates.push(Lever::new("gpu scene-loop, P16 dt", GPU_SCENE_LOOP));
         }
+        candidates.push(Lever {
+            gravity_split: GRAVITY_SPLIT,
+            ..Lever::new(format!("{}, gravity split {GRAVITY_SPLIT}", name(w)), w)
+        });
         candidates.push(Lever {
             gravity_interval: IMPULSE_INTERVAL,
             ..Lever::new(

@@ -52,6 +52,11 @@ pub struct GravityConfig {
     /// Evaluate gravity every `interval` steps and apply it as impulses (r-RESPA); 1 = every step.
     #[serde(default = "one_step")]
     pub interval: u64,
+    /// Sum each body's gravity in `split` contiguous chunks of its scene (one GPU thread per
+    /// chunk, to fill a large GPU with few scenes); the CPU sums the same chunks in the same
+    /// order. 1 = one sum per body.
+    #[serde(default = "one_chunk")]
+    pub split: u32,
 }
 
 impl Default for GravityConfig {
@@ -60,6 +65,7 @@ impl Default for GravityConfig {
             enabled: true,
             g: default_g(),
             interval: 1,
+            split: 1,
         }
     }
 }
@@ -68,6 +74,9 @@ fn yes() -> bool {
     true
 }
 fn one_step() -> u64 {
+    1
+}
+fn one_chunk() -> u32 {
     1
 }
 fn default_g() -> f64 {

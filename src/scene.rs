@@ -57,6 +57,8 @@ pub struct Scene {
     pub gravity: Option<f64>,
     /// Gravity is evaluated every this many steps and applied as r-RESPA impulses (1 = every step).
     pub gravity_interval: u64,
+    /// Chunks each body's gravity sum is split into (1 = one sequential sum).
+    pub gravity_split: u32,
     pub external_acceleration: DVec3,
     /// None when contacts are off (particles pass through each other).
     pub material: Option<Material>,
@@ -163,6 +165,15 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
         return Err(ck.err("name", "the scene needs a non-empty name"));
     }
     ck.positive("dt", cfg.dt, "the time step")?;
+    if !(1..=MAX_GRAVITY_SPLIT).contains(&cfg.gravity.split) {
+        return Err(ck.err(
+            "gravity.split",
+            format!(
+                "must be between 1 and {MAX_GRAVITY_SPLIT}, got {}; 1 sums each body's gravity in one pass",
+                cfg.gravity.split
+            ),
+        ));
+    }
     let gravity = if cfg.gravity.enabled {
         ck.positive("gravity.G", cfg.gravity.g, "the gravitational constant")?;
         Some(cfg.gravity.g)
@@ -194,6 +205,7 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
         dt: cfg.dt,
         gravity,
         gravity_interval: cfg.gravity.interval,
+        gravity_split: cfg.gravity.split,
         external_acceleration,
         material,
         species,
@@ -258,6 +270,9 @@ fn resolve_material(ck: &Checker, cfg: &SceneConfig) -> Result<Option<Material>,
         beta: c.beta,
     }))
 }
+
+/// Most chunks a body's gravity sum may be split into.
+pub const MAX_GRAVITY_SPLIT: u32 = 64;
 
 /// Fraction of the smallest radius used as the skin when the config gives none.
 pub const DEFAULT_SKIN_FRACTION: f64 = 0.1;

@@ -286,3 +286,16 @@ fn contact_skin_is_checked() {
     );
     expect_error(&skin(1.5 * smallest), &["contact.skin", "between 0"]);
 }
+
+#[test]
+fn gravity_split_is_checked() {
+    let split = |k: u32| with(&["gravity"], json!({ "split": k }));
+    assert_eq!(
+        common::scene_from(&split(16).to_string())
+            .unwrap()
+            .gravity_split,
+        16
+    );
+    expect_error(&split(0), &["gravity.split", "between 1 and 64"]);
+    expect_error(&split(65), &["gravity.split", "between 1 and 64"]);
+}

@@ -23,6 +23,8 @@ pub struct Ensemble {
     pub dt: f64,
     /// Gravity is evaluated every this many steps (r-RESPA impulses); 1 = every step.
     pub gravity_interval: u64,
+    /// Chunks each body's gravity sum is split into (both engines, same order).
+    pub gravity_split: u32,
     pub scenes: Vec<Scene>,
     /// First particle id of each scene, plus the total at the end.
     pub offsets: Vec<usize>,
@@ -65,6 +67,13 @@ impl Ensemble {
                 s.name, s.gravity_interval
             ));
         }
+        let gravity_split = with_gravity().map(|s| s.gravity_split).max().unwrap_or(1);
+        if let Some(s) = with_gravity().find(|s| s.gravity_split != gravity_split) {
+            return Err(format!(
+                "scene \"{}\" has gravity.split = {} but another scene has {gravity_split}; an ensemble shares one split",
+                s.name, s.gravity_split
+            ));
+        }
         let max_slots = scenes
             .iter()
             .map(|s| s.max_slots as usize)
@@ -73,6 +82,7 @@ impl Ensemble {
         let mut e = Ensemble {
             dt,
             gravity_interval,
+            gravity_split,
             offsets: vec![0],
             max_slots,
             scene_of: vec![],
@@ -129,6 +139,13 @@ impl Ensemble {
     /// Velocity change per unit acceleration of one impulse: half the interval's time.
     pub fn impulse_time(&self) -> f64 {
         0.5 * (self.gravity_interval as f64 * self.dt)
+    }
+    /// The chunk of scene k's particles that part c of a split gravity sum covers.
+    pub fn gravity_chunk(&self, k: usize, c: usize) -> std::ops::Range<usize> {
+        let r = self.scene_range(k);
+        let len = r.len().div_ceil(self.gravity_split as usize);
+        let lo = (r.start + c * len).min(r.end);
+        lo..(lo + len).min(r.end)
     }
     /// Whether any scene with contacts keeps Verlet lists.
     pub fn uses_skin(&self) -> bool {

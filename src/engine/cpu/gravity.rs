@@ -4,6 +4,10 @@
 //! Speed without giving up the order: LANES particles i share one pass over j, each lane keeping
 //! its own sum in j order, so the compiler can vectorize across lanes (not across j, which would
 //! reassociate the sum) and every lane gets the bits the scalar loop would give.
+//!
+//! With `gravity.split` = S each body's sum runs over S contiguous chunks of its scene, and the
+//! chunk sums are added in chunk order: what S GPU threads per body compute (gravity_split in
+//! shaders/gravity.wgsl).
 
 use crate::engine::Ensemble;
 use glam::DVec3;
@@ -43,16 +47,20 @@ pub fn acceleration(e: &Ensemble, pos: &[DVec3], i: usize) -> DVec3 {
     };
     let ri = pos[i];
     let si = e.radius[i];
-    let mut a = DVec3::ZERO;
-    for j in e.scene_range(k) {
-        if j == i {
-            continue;
+    let mut total = DVec3::ZERO;
+    for c in 0..e.gravity_split as usize {
+        let mut a = DVec3::ZERO;
+        for j in e.gravity_chunk(k, c) {
+            if j == i {
+                continue;
+            }
+            let rho = pos[j] - ri;
+            let d = rho.length().max(si + e.radius[j]);
+            a += rho * (e.mass[j] / (d * d * d));
         }
-        let rho = pos[j] - ri;
-        let d = rho.length().max(si + e.radius[j]);
-        a += rho * (e.mass[j] / (d * d * d));
+        total = if c == 0 { a } else { total + a };
     }
-    a * g
+    total * g
 }
 
 /// Accelerations of the LANES particles starting at `i0` (all in one scene; lanes past the scene
@@ -63,22 +71,35 @@ pub fn acceleration_block(e: &Ensemble, c: &Columns, i0: usize) -> [DVec3; LANES
     let Some(g) = e.scenes[k].gravity else {
         return [DVec3::ZERO; LANES];
     };
-    let range = e.scene_range(k);
-    let lane = |l: usize| (i0 + l).min(range.end - 1);
+    let end = e.scene_range(k).end;
+    let lane = |l: usize| (i0 + l).min(end - 1);
     let (mut xi, mut yi, mut zi, mut si) = ([0.0; LANES], [0.0; LANES], [0.0; LANES], [0.0; LANES]);
     for l in 0..LANES {
         (xi[l], yi[l], zi[l], si[l]) = (c.x[lane(l)], c.y[lane(l)], c.z[lane(l)], c.r[lane(l)]);
     }
     let (mut ax, mut ay, mut az) = ([0.0f64; LANES], [0.0f64; LANES], [0.0f64; LANES]);
-    for j in range {
-        let (xj, yj, zj, rj, mj) = (c.x[j], c.y[j], c.z[j], c.r[j], c.m[j]);
+    for part in 0..e.gravity_split as usize {
+        let (mut px, mut py, mut pz) = ([0.0f64; LANES], [0.0f64; LANES], [0.0f64; LANES]);
+        for j in e.gravity_chunk(k, part) {
+            let (xj, yj, zj, rj, mj) = (c.x[j], c.y[j], c.z[j], c.r[j], c.m[j]);
+            for l in 0..LANES {
+                let (dx, dy, dz) = (xj - xi[l], yj - yi[l], zj - zi[l]);
+                let d = (dx * dx + dy * dy + dz * dz).sqrt().max(si[l] + rj);
+                let w = mj / (d * d * d);
+                px[l] += dx * w;
+                py[l] += dy * w;
+                pz[l] += dz * w;
+            }
+        }
+        // The chunks' sums in chunk order (the first taken as is, so split 1 is the plain sum).
         for l in 0..LANES {
-            let (dx, dy, dz) = (xj - xi[l], yj - yi[l], zj - zi[l]);
-            let d = (dx * dx + dy * dy + dz * dz).sqrt().max(si[l] + rj);
-            let w = mj / (d * d * d);
-            ax[l] += dx * w;
-            ay[l] += dy * w;
-            az[l] += dz * w;
+            if part == 0 {
+                (ax[l], ay[l], az[l]) = (px[l], py[l], pz[l]);
+            } else {
+                ax[l] += px[l];
+                ay[l] += py[l];
+                az[l] += pz[l];
+            }
         }
     }
     std::array::from_fn(|l| DVec3::new(ax[l], ay[l], az[l]) * g)
@@ -96,7 +117,18 @@ mod tests {
             "particles": { "generator": "random_cube", "side": 1500.0, "seed": 4 } }"#;
         let cfg = crate::config::parse_scene(json, "t").unwrap();
         let s = crate::scene::resolve(&cfg, std::path::Path::new("."), "t").unwrap();
-        let e = Ensemble::new(vec![s.clone(), s]).unwrap();
+        let mut split = s.clone();
+        split.gravity_split = 5;
+        for e in [
+            Ensemble::new(vec![s.clone(), s.clone()]).unwrap(),
+            Ensemble::new(vec![split.clone(), split]).unwrap(),
+        ] {
+            check_lanes(&e);
+        }
+    }
+
+    fn check_lanes(e: &Ensemble) {
+        let e = e.clone();
         let pos = e.initial_state().pos;
         let mut c = Columns::default();
         c.fill(&e, &pos);

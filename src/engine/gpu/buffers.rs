@@ -25,6 +25,8 @@ pub struct Buffers {
     pub cursor: wgpu::Buffer,
     pub sorted: wgpu::Buffer,
     pub grav: wgpu::Buffer,
+    /// Split gravity's chunk sums (gravity.split x N vec4<real>; 4 bytes when unsplit).
+    pub grav_partial: wgpu::Buffer,
     /// Contact histories, ping-pong: after step s the current ones are in `slots[s % 2]`.
     pub slots: [wgpu::Buffer; 2],
     pub contact_out: wgpu::Buffer,
@@ -121,6 +123,15 @@ impl Buffers {
             cursor: storage(device, "cursor", cells * 4),
             sorted: storage(device, "sorted", n * 4),
             grav: storage(device, "grav", n * 4 * r),
+            grav_partial: storage(
+                device,
+                "grav_partial",
+                if e.gravity_split > 1 {
+                    e.gravity_split as u64 * n * 4 * r
+                } else {
+                    0
+                },
+            ),
             slots: [
                 storage(device, "slots_a", slots_len),
                 storage(device, "slots_b", slots_len),

@@ -63,7 +63,10 @@ pub struct Kernels {
     pub scatter: Kernel,
     /// With Verlet lists: a scene's whole binning in one workgroup, at rebuild steps only.
     pub build_grid: Kernel,
+    /// Gravity: one thread per body, or with gravity.split > 1 the chunk sums, which
+    /// `gravity_combine` then adds up.
     pub gravity: Kernel,
+    pub gravity_combine: Option<Kernel>,
     pub contacts: Kernel,
     /// Per-scene diagnostics; bind group `s % 2` reads the slots current after step s.
     pub reduce: Kernel,
@@ -199,6 +202,14 @@ impl ModelNeeds {
 }
 
 impl Kernels {
+    /// Record gravity at the current positions (and the split sums' combination).
+    pub fn record_gravity(&self, pass: &mut wgpu::ComputePass<'_>, step: u64) {
+        self.gravity.dispatch(pass, 0, step);
+        if let Some(c) = &self.gravity_combine {
+            c.dispatch(pass, 0, step);
+        }
+    }
+
     pub fn new(
         device: &wgpu::Device,
         e: &Ensemble,
@@ -279,17 +290,26 @@ impl Kernels {
             "gravity",
             &[shaders::GRAVITY],
             p,
-            &[true, true, true, true, true, false],
+            &[true, true, true, true, true, false, false],
             false,
         );
-        let gravity_group = grav.group(&[
-            &b.pos,
-            &b.body,
-            &b.body_scene,
-            &b.scene_u,
-            &b.scene_f,
-            &b.grav,
-        ]);
+        let gravity_group = || {
+            grav.group(&[
+                &b.pos,
+                &b.body,
+                &b.body_scene,
+                &b.scene_u,
+                &b.scene_f,
+                &b.grav,
+                &b.grav_partial,
+            ])
+        };
+        let split = e.gravity_split;
+        let gravity_constants = [
+            ("WG", WG as f64),
+            ("RELATIVE", flag(p == Precision::F32)),
+            ("SPLIT", split as f64),
+        ];
 
         let cont = Module::new(
             device,
@@ -431,12 +451,29 @@ impl Kernels {
             prefix_sum: grid.kernel("prefix_sum", &wg, vec![gg()], e.scenes.len() as u32),
             scatter: grid.kernel("scatter", &wg, vec![gg()], per_particle),
             build_grid: grid.kernel("build_grid", &wg, vec![gg()], e.scenes.len() as u32),
-            gravity: grav.kernel(
-                "main",
-                &[("WG", WG as f64), ("RELATIVE", flag(p == Precision::F32))],
-                vec![gravity_group],
-                per_particle,
-            ),
+            gravity: if split > 1 {
+                grav.kernel(
+                    "partial_sums",
+                    &gravity_constants,
+                    vec![gravity_group()],
+                    (e.len() as u32 * split).div_ceil(WG),
+                )
+            } else {
+                grav.kernel(
+                    "main",
+                    &gravity_constants,
+                    vec![gravity_group()],
+                    per_particle,
+                )
+            },
+            gravity_combine: (split > 1).then(|| {
+                grav.kernel(
+                    "combine",
+                    &gravity_constants,
+                    vec![gravity_group()],
+                    per_particle,
+                )
+            }),
             contacts: cont.kernel(
                 "main",
                 &[contact_constants.as_slice(), &[lists]].concat(),

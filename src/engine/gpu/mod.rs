@@ -104,6 +104,11 @@ impl GpuEngine {
                 "the scene-loop GPU design holds a scene in one workgroup of {} threads; a scene has {largest} particles",
                 kernels::SCENE_LOOP_WG
             ))
+        } else if e.gravity_split > 1 {
+            Some(format!(
+                "the scene-loop GPU design sums gravity in one pass per body; gravity.split is {} (set it to 1, or use the dispatch design)",
+                e.gravity_split
+            ))
         } else {
             None
         }
@@ -219,7 +224,7 @@ impl GpuEngine {
             let mut enc = self.device.create_command_encoder(&Default::default());
             {
                 let mut pass = enc.begin_compute_pass(&Default::default());
-                self.k.gravity.dispatch(&mut pass, 0, self.step);
+                self.k.record_gravity(&mut pass, self.step);
             }
             self.queue.submit([enc.finish()]);
         }
@@ -237,7 +242,7 @@ impl GpuEngine {
             self.k.scatter.dispatch(pass, 0, self.step);
         }
         if self.uses_gravity {
-            self.k.gravity.dispatch(pass, 0, self.step);
+            self.k.record_gravity(pass, self.step);
         }
         if self.uses_contacts {
             self.k
@@ -275,6 +280,9 @@ impl GpuEngine {
             let block_end = impulses && self.e.is_gravity_step(done);
             if self.uses_gravity && (!impulses || block_end) {
                 f("gravity", &k.gravity, 0, done);
+                if let Some(c) = &k.gravity_combine {
+                    f("gravity_combine", c, 0, done);
+                }
             }
             if self.uses_contacts {
                 // Step s + 1 reads the slots step s wrote.

@@ -19,6 +19,8 @@ fn every_shipped_scene_resolves() {
     let mut n = 0;
     for dir in [
         "configs/perera2016",
+        "configs/perera2016/short",
+        "configs/perera2016/high",
         "configs/quick",
         "configs/validation",
         "configs/bench",

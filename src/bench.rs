@@ -104,16 +104,29 @@ pub fn p16_pile(mu_s: f64, mu_r: f64) -> Result<Scene> {
 /// The gravity interval the bench measures as a lever (the largest P16's dt allows is 7).
 const IMPULSE_INTERVAL: u64 = 4;
 
-/// The pile throughput cases: copies, gravity interval, and whether Verlet lists are kept.
-fn pile_case(copies: usize, interval: u64, lists: bool) -> String {
-    let mut case = format!("P16 pile x {copies}");
-    if interval > 1 {
-        case += &format!(", gravity every {interval} steps");
+/// One pile throughput case: copies, gravity interval and split, and whether Verlet lists are kept.
+#[derive(Clone, Copy)]
+struct PileCase {
+    copies: usize,
+    interval: u64,
+    split: u32,
+    lists: bool,
+}
+
+impl PileCase {
+    fn name(&self) -> String {
+        let mut case = format!("P16 pile x {}", self.copies);
+        if self.interval > 1 {
+            case += &format!(", gravity every {} steps", self.interval);
+        }
+        if self.split > 1 {
+            case += &format!(", split {}", self.split);
+        }
+        if !self.lists {
+            case += ", grid every step";
+        }
+        case
     }
-    if !lists {
-        case += ", grid every step";
-    }
-    case
 }
 
 /// Which engines to measure: the CPU reference, and the GPU in both precisions (and designs)
@@ -419,18 +432,40 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
     }
 
     let ensembles: &[usize] = if quick { &[1, 12] } else { &[1, 12, 96] };
-    let cases = ensembles
-        .iter()
-        .flat_map(|&c| [(c, 1, true), (c, IMPULSE_INTERVAL, true), (c, 1, false)]);
-    for (copies, interval, lists) in cases {
+    let cases = ensembles.iter().flat_map(|&copies| {
+        let plain = PileCase {
+            copies,
+            interval: 1,
+            split: 1,
+            lists: true,
+        };
+        [
+            plain,
+            PileCase {
+                interval: IMPULSE_INTERVAL,
+                ..plain
+            },
+            PileCase {
+                split: GRAVITY_SPLIT,
+                ..plain
+            },
+            PileCase {
+                lists: false,
+                ..plain
+            },
+        ]
+    });
+    for case in cases {
+        let copies = case.copies;
         let mut pile = p16_pile(0.0, 0.0)?;
-        pile.gravity_interval = interval;
-        if !lists {
+        pile.gravity_interval = case.interval;
+        pile.gravity_split = case.split;
+        if !case.lists {
             pile.skin = 0.0;
         }
         let e = Ensemble::new(vec![pile; copies]).map_err(|m| anyhow!(m))?;
         let mut which = engines.clone();
-        if engines.len() > 1 && interval == 1 && lists {
+        if engines.len() > 1 && case.interval == 1 && case.split == 1 && case.lists {
             which.push(GPU_SCENE_LOOP);
         }
         for w in which {
@@ -440,13 +475,7 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
                 (192 / copies as u64).max(16)
             }
             .next_multiple_of(16);
-            let r = measure(
-                w,
-                e.clone(),
-                &pile_case(copies, interval, lists),
-                steps,
-                repeats,
-            )?;
+            let r = measure(w, e.clone(), &case.name(), steps, repeats)?;
             log(&format!(
                 "{:<8} {:<28} {:>10.3} ms/step  {:>9.3e} particle-steps/s{}",
                 r.engine,

@@ -37,6 +37,9 @@ for k in range(12):
     run["name"] = f"run{k + 1:02d}"
     run["contact"]["mu_s"] = 0.7 if friction else 0.0
     run["contact"]["mu_r"] = 0.1 if friction else 0.0
+    # 16 GPU threads per body (12 x 1000 threads fill little of a big GPU); the CPU sums the same
+    # chunks, round-off-level change only (README, gravity.split).
+    run["gravity"]["split"] = 16
     run["protocol"] = [{"shake": {"v_max": round(pct / 100.0 * v_esc, 6), "cycles": 516, "settle_steps": 200000, "seed": k + 1}}]
     run["output"] = {"sample_every": 20000, "snapshot_every": 2000000, "checkpoint_every": 1000000}
     path = os.path.join(HERE, f"{run['name']}.json")

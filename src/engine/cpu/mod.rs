@@ -85,13 +85,13 @@ impl CpuEngine {
         }
         let e = &self.e;
         let pos = &self.st.pos;
-        let stale = self.lists.stale(e, pos);
+        self.lists.mark_stale(e, pos);
         // The grid is binned every step unless every scene with contacts searches valid lists.
-        let all_listed = (0..e.scenes.len())
-            .all(|k| !stale[k] && (NeighbourLists::kept(e, k) || e.pair[k].is_none()));
+        let all_listed =
+            (0..e.scenes.len()).all(|k| self.lists.searches_lists(e, k) || e.pair[k].is_none());
         if !all_listed {
             grid::bin(e, pos, &mut self.grid);
-            self.lists.rebuild(e, step, pos, &self.grid, &stale)?;
+            self.lists.rebuild(e, step, pos, &self.grid)?;
         }
 
         let inputs = ContactInputs {

@@ -23,6 +23,8 @@ pub struct NeighbourLists {
     built_at: Vec<DVec3>,
     /// Per scene: lists exist and are valid for the positions they were last checked at.
     built: Vec<bool>,
+    /// Per scene: must be rebuilt before the next search (set by `mark_stale`).
+    stale: Vec<bool>,
     /// Scene-list rebuilds so far (for the bench).
     pub rebuilds: u64,
 }
@@ -34,6 +36,7 @@ impl NeighbourLists {
             len: vec![0; e.len()],
             built_at: vec![DVec3::ZERO; e.len()],
             built: vec![false; e.scenes.len()],
+            stale: vec![false; e.scenes.len()],
             rebuilds: 0,
         }
     }
@@ -52,33 +55,34 @@ impl NeighbourLists {
         &self.ids[i * MAX_LISTED..i * MAX_LISTED + self.len[i] as usize]
     }
 
-    /// Per scene: whether its lists must be rebuilt before contacts are searched at `pos`.
-    pub fn stale(&self, e: &Ensemble, pos: &[DVec3]) -> Vec<bool> {
-        (0..e.scenes.len())
-            .map(|k| {
-                if !Self::kept(e, k) {
-                    return false;
-                }
-                if !self.built[k] {
-                    return true;
-                }
-                let limit = REBUILD_FRACTION * e.skin[k];
-                e.scene_range(k)
-                    .any(|i| (pos[i] - self.built_at[i]).length_squared() > limit * limit)
-            })
-            .collect()
+    /// Mark the scenes whose lists must be rebuilt before contacts are searched at `pos`.
+    pub fn mark_stale(&mut self, e: &Ensemble, pos: &[DVec3]) {
+        for k in 0..e.scenes.len() {
+            let limit = REBUILD_FRACTION * e.skin[k];
+            self.stale[k] = Self::kept(e, k)
+                && (!self.built[k]
+                    || e.scene_range(k)
+                        .any(|i| (pos[i] - self.built_at[i]).length_squared() > limit * limit));
+        }
     }
 
-    /// Rebuild the lists of the scenes marked in `stale` from a grid binned at `pos`.
+    /// Whether scene k searches valid lists at the positions last marked (no grid needed).
+    pub fn searches_lists(&self, e: &Ensemble, k: usize) -> bool {
+        Self::kept(e, k) && !self.stale[k]
+    }
+
+    /// Rebuild the lists of the scenes `mark_stale` marked, from a grid binned at `pos`.
     pub fn rebuild(
         &mut self,
         e: &Ensemble,
         step: u64,
         pos: &[DVec3],
         grid: &Grid,
-        stale: &[bool],
     ) -> Result<(), EngineError> {
-        for k in (0..e.scenes.len()).filter(|&k| stale[k]) {
+        for k in 0..e.scenes.len() {
+            if !self.stale[k] {
+                continue;
+            }
             for i in e.scene_range(k) {
                 let n = list_of(
                     e,
@@ -103,6 +107,7 @@ impl NeighbourLists {
                 self.built_at[i] = pos[i];
             }
             self.built[k] = true;
+            self.stale[k] = false;
             self.rebuilds += 1;
         }
         Ok(())

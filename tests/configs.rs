@@ -21,6 +21,7 @@ fn every_shipped_scene_resolves() {
         "configs/perera2016",
         "configs/perera2016/short",
         "configs/perera2016/high",
+        "configs/perera2016/high/replicas",
         "configs/quick",
         "configs/validation",
         "configs/bench",

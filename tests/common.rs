@@ -3,7 +3,7 @@
 
 use rubblepile::config::parse_scene;
 use rubblepile::engine::gpu::{AdapterPolicy, GpuEngine, Precision};
-use rubblepile::engine::{self, Engine, EngineChoice, Ensemble};
+use rubblepile::engine::{self, Engine, EngineChoice, EngineState, Ensemble};
 use rubblepile::scene::{self, Scene};
 use rubblepile::validation::Check;
 
@@ -109,4 +109,15 @@ macro_rules! validation_tests {
             }
         }
     };
+}
+
+/// Two states equal bit for bit in everything a run carries forward, or the field that differs.
+pub fn assert_same_state(a: &EngineState, b: &EngineState, what: &str) {
+    assert_eq!(a.step, b.step, "{what}: step");
+    assert_eq!(a.pos, b.pos, "{what}: positions");
+    assert_eq!(a.vel, b.vel, "{what}: velocities");
+    assert_eq!(a.spin, b.spin, "{what}: spins");
+    assert_eq!(a.slots, b.slots, "{what}: contact histories");
+    assert_eq!(a.dissipated, b.dissipated, "{what}: dissipation");
+    assert_eq!(a.overflow, b.overflow, "{what}: slot overflows");
 }

@@ -6,7 +6,7 @@ mod common;
 use common::{gpu, scene_from};
 use rubblepile::engine::cpu::CpuEngine;
 use rubblepile::engine::gpu::Precision;
-use rubblepile::engine::{Engine, EngineState, Ensemble};
+use rubblepile::engine::{Engine, Ensemble};
 
 const INTERVAL: u64 = 4;
 
@@ -21,15 +21,6 @@ fn cloud(interval: u64) -> Ensemble {
         "the helper's gravity block changed"
     );
     Ensemble::new(vec![scene_from(&json).unwrap()]).unwrap()
-}
-
-fn assert_same(a: &EngineState, b: &EngineState, what: &str) {
-    assert_eq!(a.step, b.step, "{what}: step");
-    assert_eq!(a.pos, b.pos, "{what}: positions");
-    assert_eq!(a.vel, b.vel, "{what}: velocities");
-    assert_eq!(a.spin, b.spin, "{what}: spins");
-    assert_eq!(a.slots, b.slots, "{what}: contact histories");
-    assert_eq!(a.dissipated, b.dissipated, "{what}: dissipation");
 }
 
 #[test]
@@ -64,7 +55,7 @@ fn gpu_impulses_equal_the_cpu_bit_for_bit() {
         c.advance(400).unwrap();
         g.advance(400).unwrap();
         let (sc, sg) = (c.state().unwrap(), g.state().unwrap());
-        assert_same(&sc, &sg, &format!("step {}", sc.step));
+        common::assert_same_state(&sc, &sg, &format!("step {}", sc.step));
     }
     let contacts = c.diagnostics().unwrap()[0].contacts;
     assert!(
@@ -82,7 +73,7 @@ fn resumes_bit_for_bit(mut make: impl FnMut() -> Box<dyn Engine>) {
     let mut resumed = make();
     resumed.set_state(&saved).unwrap();
     resumed.advance(400).unwrap();
-    assert_same(
+    common::assert_same_state(
         &whole.state().unwrap(),
         &resumed.state().unwrap(),
         "resumed",

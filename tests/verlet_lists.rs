@@ -7,7 +7,7 @@ mod common;
 use common::{gpu, scene_from};
 use rubblepile::engine::cpu::CpuEngine;
 use rubblepile::engine::gpu::Precision;
-use rubblepile::engine::{Engine, EngineError, EngineState, Ensemble};
+use rubblepile::engine::{Engine, EngineError, Ensemble};
 use rubblepile::scene::Scene;
 
 /// A violent frictional collapse (spring rolling, G x 100): contacts form and break all the time.
@@ -18,16 +18,6 @@ fn collapse() -> Scene {
 fn with_skin(mut s: Scene, skin: f64) -> Ensemble {
     s.skin = skin;
     Ensemble::new(vec![s]).unwrap()
-}
-
-fn assert_same(a: &EngineState, b: &EngineState, what: &str) {
-    assert_eq!(a.step, b.step, "{what}: step");
-    assert_eq!(a.pos, b.pos, "{what}: positions");
-    assert_eq!(a.vel, b.vel, "{what}: velocities");
-    assert_eq!(a.spin, b.spin, "{what}: spins");
-    assert_eq!(a.slots, b.slots, "{what}: contact histories");
-    assert_eq!(a.dissipated, b.dissipated, "{what}: dissipation");
-    assert_eq!(a.overflow, b.overflow, "{what}: slot overflows");
 }
 
 const STEPS: u64 = 1200;
@@ -52,7 +42,7 @@ fn cpu_lists_change_no_bit_and_are_reused() {
     for skin in [4.0, 40.0] {
         let mut lists = CpuEngine::new(with_skin(s.clone(), skin)).unwrap();
         lists.advance(STEPS).unwrap();
-        assert_same(
+        common::assert_same_state(
             &lists.state().unwrap(),
             &reference,
             &format!("skin {skin} m"),
@@ -78,7 +68,7 @@ fn gpu_lists_equal_the_gpu_grid_search_bit_for_bit() {
     assert_eq!(grid.list_rebuilds(), None, "skin 0 must search the grid");
     lists.advance(STEPS).unwrap();
     grid.advance(STEPS).unwrap();
-    assert_same(
+    common::assert_same_state(
         &lists.state().unwrap(),
         &grid.state().unwrap(),
         "GPU lists vs grid",
@@ -104,7 +94,7 @@ fn gpu_lists_resume_from_a_state_bit_for_bit() {
     let mut resumed = gpu(e, Precision::F64).unwrap();
     resumed.set_state(&half).unwrap();
     resumed.advance(STEPS / 2).unwrap();
-    assert_same(
+    common::assert_same_state(
         &resumed.state().unwrap(),
         &straight.state().unwrap(),
         "resumed",

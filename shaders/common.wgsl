@@ -75,6 +75,11 @@ fn cell_coord(x: f64, inv_cell: f64) -> u32 {
     return u32(i32(x * inv_cell + CELL_OFFSET)) % GRID_DIM;
 }
 
+// Wrapped cell coordinates of a position, per axis (CPU twin: Ensemble::cell_coords).
+fn cell_coords(x: vec3<f64>, inv_cell: f64) -> vec3<u32> {
+    return vec3<u32>(cell_coord(x.x, inv_cell), cell_coord(x.y, inv_cell), cell_coord(x.z, inv_cell));
+}
+
 fn cell_id(scene: u32, c: vec3<u32>) -> u32 {
     return scene * CELLS_PER_SCENE + (c.x * GRID_DIM + c.y) * GRID_DIM + c.z;
 }

@@ -49,10 +49,15 @@ fn fault(code: u32, i: u32, j: u32) {
     raise_fault(code, i, j, now.step);
 }
 
+// Whether j can touch i at all: not itself, and not both fixed (CPU twin: may_touch).
+fn may_touch(i: u32, j: u32, bi: vec4<f64>, bj: vec4<f64>) -> bool {
+    return j != i && bi.y + bj.y != 0.0;
+}
+
 // Whether j overlaps i; overlapping partners are kept sorted by id, up to MAX_SLOTS of them.
 fn consider(i: u32, j: u32, xi: vec3<f64>, bi: vec4<f64>, kept: ptr<function, u32>, total: ptr<function, u32>) {
     let bj = body[j];
-    if (j == i || bi.y + bj.y == 0.0) {
+    if (!may_touch(i, j, bi, bj)) {
         return;
     }
     let rho = pos[j].xyz - xi;
@@ -86,14 +91,14 @@ fn neighbour_cell(k: u32, c: vec3<u32>, q: u32) -> u32 {
 fn build_list(i: u32, k: u32, xi: vec3<f64>, bi: vec4<f64>) {
     let inv = scene_f[SCENE_F_STRIDE * k + SF_INV_CELL];
     let skin = scene_f[SCENE_F_STRIDE * k + SF_SKIN];
-    let c = vec3<u32>(cell_coord(xi.x, inv), cell_coord(xi.y, inv), cell_coord(xi.z, inv));
+    let c = cell_coords(xi, inv);
     var n = 0u;
     for (var q = 0u; q < 27u; q++) {
         let cell = neighbour_cell(k, c, q);
         for (var e = starts[cell]; e < starts[cell + 1u]; e++) {
             let j = sorted[e];
             let bj = body[j];
-            if (j == i || bi.y + bj.y == 0.0) {
+            if (!may_touch(i, j, bi, bj)) {
                 continue;
             }
             let rho = pos[j].xyz - xi;
@@ -137,7 +142,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             }
         } else {
             let inv = scene_f[SCENE_F_STRIDE * k + SF_INV_CELL];
-            let c = vec3<u32>(cell_coord(xi.x, inv), cell_coord(xi.y, inv), cell_coord(xi.z, inv));
+            let c = cell_coords(xi, inv);
             for (var q = 0u; q < 27u; q++) {
                 let cell = neighbour_cell(k, c, q);
                 for (var e = starts[cell]; e < starts[cell + 1u]; e++) {

@@ -33,8 +33,7 @@ fn cell_ids(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     let k = body_scene[i];
     let inv = scene_f[SCENE_F_STRIDE * k + SF_INV_CELL];
-    let x = pos[i];
-    let c = cell_id(k, vec3<u32>(cell_coord(x.x, inv), cell_coord(x.y, inv), cell_coord(x.z, inv)));
+    let c = cell_id(k, cell_coords(pos[i].xyz, inv));
     cell_of[i] = c;
     atomicAdd(&counts[c], 1u);
 }
@@ -106,8 +105,7 @@ fn build_grid(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wi
     let end = scene_u[SCENE_U_STRIDE * k + SU_END];
     let inv = scene_f[SCENE_F_STRIDE * k + SF_INV_CELL];
     for (var i = start + t; i < end; i += SCAN_WG) {
-        let x = pos[i];
-        let c = cell_id(k, vec3<u32>(cell_coord(x.x, inv), cell_coord(x.y, inv), cell_coord(x.z, inv)));
+        let c = cell_id(k, cell_coords(pos[i].xyz, inv));
         cell_of[i] = c;
         atomicAdd(&counts[c], 1u);
     }

@@ -31,7 +31,7 @@ override WG: u32 = 64u;
 // kick_drift also bins the new positions (the first grid stage, fused to save a dispatch).
 override BIN: bool = true;
 // With Verlet lists kick_drift instead asks for a rebuild of the scene's lists when the particle
-// has moved further than SF_REBUILD_DIST since they were built (CPU twin: neighbours::stale).
+// has moved further than SF_REBUILD_DIST since they were built (CPU twin: NeighbourLists::mark_stale).
 override LISTS: bool = false;
 // Gravity as r-RESPA impulses: acc holds the fast forces only, and gravity_impulse kicks the
 // velocities by (INTERVAL dt / 2) g at both ends of each block of INTERVAL steps.
@@ -67,7 +67,7 @@ fn kick_drift_one(i: u32, step: u32) {
     if (BIN) {
         // Same arithmetic as grid.wgsl's cell_ids.
         let inv = scene_f[SCENE_F_STRIDE * k + SF_INV_CELL];
-        let c = cell_id(k, vec3<u32>(cell_coord(x.x, inv), cell_coord(x.y, inv), cell_coord(x.z, inv)));
+        let c = cell_id(k, cell_coords(x, inv));
         cell_of[i] = c;
         atomicAdd(&counts[c], 1u);
     }

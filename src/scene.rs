@@ -86,6 +86,12 @@ impl Scene {
     pub fn max_radius(&self) -> f64 {
         self.species.iter().map(|s| s.radius).fold(0.0, f64::max)
     }
+    pub fn min_radius(&self) -> f64 {
+        self.species
+            .iter()
+            .map(|s| s.radius)
+            .fold(f64::INFINITY, f64::min)
+    }
     pub fn species_index(&self, name: &str) -> Option<u32> {
         self.species
             .iter()
@@ -278,11 +284,7 @@ pub const MAX_GRAVITY_SPLIT: u32 = 64;
 pub const DEFAULT_SKIN_FRACTION: f64 = 0.1;
 
 fn resolve_skin(ck: &Checker, cfg: &SceneConfig, scene: &Scene) -> Result<f64, ConfigError> {
-    let smallest = scene
-        .species
-        .iter()
-        .map(|s| s.radius)
-        .fold(f64::INFINITY, f64::min);
+    let smallest = scene.min_radius();
     let Some(skin) = cfg.contact.skin else {
         return Ok(DEFAULT_SKIN_FRACTION * smallest);
     };

@@ -147,9 +147,13 @@ impl Ensemble {
         let lo = (r.start + c * len).min(r.end);
         lo..(lo + len).min(r.end)
     }
-    /// Whether any scene with contacts keeps Verlet lists.
+    /// Whether scene k keeps Verlet lists (contacts on and a skin).
+    pub fn keeps_lists(&self, k: usize) -> bool {
+        self.pair[k].is_some() && self.skin[k] > 0.0
+    }
+    /// Whether any scene keeps Verlet lists.
     pub fn uses_skin(&self) -> bool {
-        (0..self.scenes.len()).any(|k| self.pair[k].is_some() && self.skin[k] > 0.0)
+        (0..self.scenes.len()).any(|k| self.keeps_lists(k))
     }
     pub fn total_cells(&self) -> usize {
         self.scenes.len() * CELLS_PER_SCENE as usize

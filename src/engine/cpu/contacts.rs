@@ -54,6 +54,12 @@ fn body(c: &ContactInputs, i: usize) -> PairBody {
     }
 }
 
+/// Whether j can touch i at all: not itself, and not both fixed (the GPU twin is `may_touch` in
+/// shaders/contacts.wgsl).
+pub fn may_touch(e: &Ensemble, i: usize, j: usize) -> bool {
+    j != i && e.inv_mass[i] + e.inv_mass[j] != 0.0
+}
+
 /// Partners of i that overlap it, sorted by id, kept up to the slot count; and how many there were.
 /// Candidates come from i's Verlet list where its scene keeps one, else from the 27 grid cells.
 fn find_partners(
@@ -66,7 +72,7 @@ fn find_partners(
     let mut kept = 0;
     let mut total = 0;
     let mut consider = |j: usize| -> Result<(), EngineError> {
-        if j == i || e.inv_mass[i] + e.inv_mass[j] == 0.0 {
+        if !may_touch(e, i, j) {
             return Ok(());
         }
         let rho = c.pos[j] - c.pos[i];

@@ -6,8 +6,8 @@
 //! reassociate the sum) and every lane gets the bits the scalar loop would give.
 //!
 //! With `gravity.split` = S each body's sum runs over S contiguous chunks of its scene, and the
-//! chunk sums are added in chunk order: what S GPU threads per body compute (gravity_split in
-//! shaders/gravity.wgsl).
+//! chunk sums are added in chunk order: what S GPU threads per body compute (`partial_sums` and
+//! `combine` in shaders/gravity.wgsl).
 
 use crate::engine::Ensemble;
 use glam::DVec3;

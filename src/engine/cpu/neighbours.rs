@@ -5,6 +5,7 @@
 //! contact test and the sort by partner id are unchanged, so the lists change no bit of a result;
 //! they only spare the grid rebuild and the 27-cell search on most steps.
 
+use super::contacts::may_touch;
 use super::grid::{neighbour_cells, Grid};
 use crate::engine::{EngineError, Ensemble};
 use glam::DVec3;
@@ -41,14 +42,9 @@ impl NeighbourLists {
         }
     }
 
-    /// Whether scene k keeps lists at all (contacts on and a skin).
-    pub fn kept(e: &Ensemble, k: usize) -> bool {
-        e.pair[k].is_some() && e.skin[k] > 0.0
-    }
-
     /// Whether particle i's contacts are searched in its list rather than the grid.
     pub fn covers(&self, e: &Ensemble, i: usize) -> bool {
-        Self::kept(e, e.scene_of[i] as usize)
+        e.keeps_lists(e.scene_of[i] as usize)
     }
 
     pub fn of(&self, i: usize) -> &[u32] {
@@ -59,7 +55,7 @@ impl NeighbourLists {
     pub fn mark_stale(&mut self, e: &Ensemble, pos: &[DVec3]) {
         for k in 0..e.scenes.len() {
             let limit = REBUILD_FRACTION * e.skin[k];
-            self.stale[k] = Self::kept(e, k)
+            self.stale[k] = e.keeps_lists(k)
                 && (!self.built[k]
                     || e.scene_range(k)
                         .any(|i| (pos[i] - self.built_at[i]).length_squared() > limit * limit));
@@ -68,7 +64,7 @@ impl NeighbourLists {
 
     /// Whether scene k searches valid lists at the positions last marked (no grid needed).
     pub fn searches_lists(&self, e: &Ensemble, k: usize) -> bool {
-        Self::kept(e, k) && !self.stale[k]
+        e.keeps_lists(k) && !self.stale[k]
     }
 
     /// Rebuild the lists of the scenes `mark_stale` marked, from a grid binned at `pos`.
@@ -121,7 +117,7 @@ fn list_of(e: &Ensemble, pos: &[DVec3], grid: &Grid, i: usize, out: &mut [u32]) 
     for cell in neighbour_cells(e, k, pos[i]) {
         for &j in grid.cell(cell) {
             let j = j as usize;
-            if j == i || e.inv_mass[i] + e.inv_mass[j] == 0.0 {
+            if !may_touch(e, i, j) {
                 continue;
             }
             let reach = e.radius[i] + e.radius[j] + e.skin[k];

@@ -10,7 +10,7 @@ pub enum AdapterPolicy {
     HardwareOnly,
 }
 
-/// Storage buffers the widest kernel binds (integrate.wgsl binds 15).
+/// Storage buffers the widest kernel binds (contacts.wgsl binds 18).
 pub const REQUIRED_STORAGE_BUFFERS: u32 = 18;
 
 /// What the engine cannot run without: f64 for positions, immediates for the step number.

@@ -143,7 +143,7 @@ pub fn scene_f(e: &Ensemble, pos: &[glam::DVec3]) -> Vec<f64> {
         w[SF_SKIN] = e.skin[k];
         w[SF_REBUILD_DIST] = if e.pair[k].is_none() {
             1e300
-        } else if e.skin[k] > 0.0 {
+        } else if e.keeps_lists(k) {
             crate::engine::cpu::neighbours::REBUILD_FRACTION * e.skin[k]
         } else {
             -1.0

@@ -5,6 +5,7 @@ use crate::analysis::sorting;
 use crate::config::ProtocolStep;
 use crate::engine::{self, Diagnostics, Engine, EngineChoice, Ensemble};
 use crate::io::{checkpoint, run_dir::RunDir, snapshot};
+use crate::progress::Progress;
 use crate::scene::{Particles, Scene};
 use anyhow::{bail, Context, Result};
 use glam::DVec3;
@@ -260,7 +261,7 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
     dir.write_manifest(&manifest(&req, &label, "running", eng.step_count()))
         .map_err(anyhow::Error::msg)?;
 
-    let bar = progress_bar(req.progress, total, eng.step_count());
+    let mut progress = Progress::new(req.progress, total, eng.step_count());
     let t0 = std::time::Instant::now();
     let result = run_loop(
         &mut *eng,
@@ -271,10 +272,10 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
         &mut series,
         total,
         skip_sample_at,
-        &bar,
+        &mut progress,
     );
-    bar.finish_and_clear();
     let step = eng.step_count();
+    progress.finish(step);
     match result {
         Ok(diag) => {
             dir.write_manifest(&manifest(&req, &label, "complete", step))
@@ -298,22 +299,6 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
     }
 }
 
-fn progress_bar(show: bool, total: u64, at: u64) -> indicatif::ProgressBar {
-    if !show {
-        return indicatif::ProgressBar::hidden();
-    }
-    let bar = indicatif::ProgressBar::new(total);
-    bar.set_style(
-        indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:40}] {pos}/{len} steps ({per_sec}, eta {eta})",
-        )
-        .expect("static template")
-        .progress_chars("=> "),
-    );
-    bar.set_position(at);
-    bar
-}
-
 #[allow(clippy::too_many_arguments)]
 fn run_loop(
     eng: &mut dyn Engine,
@@ -324,7 +309,7 @@ fn run_loop(
     series: &mut std::fs::File,
     total: u64,
     skip_sample_at: Option<u64>,
-    bar: &indicatif::ProgressBar,
+    progress: &mut Progress,
 ) -> Result<Vec<Diagnostics>> {
     let mut last = Vec::new();
     let baselines: Vec<Option<sorting::Baseline>> =
@@ -367,19 +352,17 @@ fn run_loop(
             .rev()
             .find(|s| s.start <= step)
             .expect("segments start at 0");
-        if seg.start == step {
-            if seg.shake.is_some() {
-                apply_shakes(eng, e, step)?;
-            }
+        if seg.start == step && seg.shake.is_some() {
+            apply_shakes(eng, e, step)?;
         }
         let mut next = seg.start + seg.steps;
         for every in [out.sample_every, out.snapshot_every, out.checkpoint_every] {
-            if every > 0 {
-                next = next.min((step / every + 1) * every);
+            if let Some(done) = step.checked_div(every) {
+                next = next.min((done + 1) * every);
             }
         }
         eng.advance(next - step)?;
-        bar.set_position(next);
+        progress.set_position(next);
     }
 }
 

@@ -9,6 +9,7 @@ pub mod engine;
 pub mod io;
 pub mod params;
 pub mod physics;
+pub mod progress;
 pub mod report;
 pub mod scene;
 pub mod validation;

@@ -33,7 +33,7 @@ struct RunArgs {
     /// Overwrite an existing run directory.
     #[arg(long)]
     force: bool,
-    /// No progress bar.
+    /// No progress bar (on a terminal) or progress lines (otherwise).
     #[arg(long)]
     quiet: bool,
 }

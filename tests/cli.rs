@@ -119,6 +119,32 @@ fn run_writes_a_complete_run_directory_and_refuses_to_overwrite() {
 }
 
 #[test]
+fn a_run_without_a_terminal_logs_progress_lines() {
+    // The test harness pipes stderr, as nohup or a batch queue would: a bar would draw nothing.
+    let d = scratch("progress");
+    let scene = write_scene(&d);
+    let out = d.join("out");
+    let args = [
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--engine",
+        "cpu",
+    ];
+    let o = rubblepile(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let log = stderr(&o);
+    assert!(log.contains("progress: step 0 of 600 (0.0%)"), "{log}");
+    assert!(log.contains("done: step 600 of 600 (100.0%)"), "{log}");
+    assert!(log.contains("steps/s"), "{log}");
+
+    let quiet = run_cpu(&scene, &out, &["--force"]);
+    assert!(quiet.status.success(), "{}", stderr(&quiet));
+    assert!(!stderr(&quiet).contains("progress:"), "{}", stderr(&quiet));
+}
+
+#[test]
 fn resume_from_an_older_checkpoint_ends_with_the_same_bits() {
     let d = scratch("resume");
     let scene = write_scene(&d);

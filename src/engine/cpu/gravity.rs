@@ -136,13 +136,8 @@ mod tests {
             let r = e.scene_range(k);
             for i0 in r.clone().step_by(LANES) {
                 let block = acceleration_block(&e, &c, i0);
-                for l in 0..LANES.min(r.end - i0) {
-                    assert_eq!(
-                        block[l],
-                        acceleration(&e, &pos, i0 + l),
-                        "particle {}",
-                        i0 + l
-                    );
+                for (l, lane) in block.iter().enumerate().take(r.end - i0) {
+                    assert_eq!(*lane, acceleration(&e, &pos, i0 + l), "particle {}", i0 + l);
                 }
             }
         }

@@ -62,9 +62,9 @@ pub fn kick(e: &Ensemble, st: &mut EngineState, p: &Predicted) {
 /// r-RESPA gravity half-impulse: v += (gravity_interval dt / 2) g, at both ends of a block.
 pub fn gravity_impulse(e: &Ensemble, st: &mut EngineState, grav: &[DVec3]) {
     let t = e.impulse_time();
-    for i in 0..e.len() {
-        if e.inv_mass[i] != 0.0 {
-            st.vel[i] += t * grav[i];
+    for ((v, g), inv_mass) in st.vel.iter_mut().zip(grav).zip(&e.inv_mass) {
+        if *inv_mass != 0.0 {
+            *v += t * *g;
         }
     }
 }

@@ -13,6 +13,8 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use std::io::Write;
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 /// A shake at the start of a segment: new random velocities for every free particle.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -98,7 +100,26 @@ pub struct RunRequest {
     pub resume: bool,
     pub force: bool,
     pub progress: bool,
+    /// Set (by a Ctrl-C or SIGTERM handler) to end the run at the next step boundary with a
+    /// checkpoint there; `--resume` then continues bit-identically.
+    pub stop: Option<Arc<AtomicBool>>,
 }
+
+/// The run ended because `RunRequest::stop` was set; a checkpoint at `step` holds its state.
+#[derive(Debug, thiserror::Error)]
+#[error(
+    "interrupted at step {step} of {total}; a checkpoint was written there, continue with --resume"
+)]
+pub struct Interrupted {
+    pub step: u64,
+    pub total: u64,
+}
+
+/// The driver polls the stop flag between engine advances; it aims for advances of about this
+/// long so that a stop is answered promptly while the GPU still gets long submits.
+const ADVANCE_SECONDS: f64 = 1.0;
+/// Bounds on the steps per advance (the first one, before a rate is known, is the lower).
+const ADVANCE_STEPS: (u64, u64) = (64, 1 << 16);
 
 pub struct RunOutcome {
     pub engine: String,
@@ -273,6 +294,7 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
         total,
         skip_sample_at,
         &mut progress,
+        req.stop.as_deref(),
     );
     let step = eng.step_count();
     progress.finish(step);
@@ -286,6 +308,11 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
                 final_diagnostics: diag,
                 wall_seconds: t0.elapsed().as_secs_f64(),
             })
+        }
+        Err(e) if e.is::<Interrupted>() => {
+            dir.write_manifest(&manifest(&req, &label, "interrupted", step))
+                .map_err(anyhow::Error::msg)?;
+            Err(e)
         }
         Err(e) => {
             let mut m = manifest(&req, &label, "failed", step);
@@ -310,8 +337,10 @@ fn run_loop(
     total: u64,
     skip_sample_at: Option<u64>,
     progress: &mut Progress,
+    stop: Option<&AtomicBool>,
 ) -> Result<Vec<Diagnostics>> {
     let mut last = Vec::new();
+    let mut advance_steps = ADVANCE_STEPS.0;
     let baselines: Vec<Option<sorting::Baseline>> =
         e.scenes.iter().map(sorting::Baseline::of).collect();
     loop {
@@ -347,6 +376,15 @@ fn run_loop(
         if end {
             return Ok(last);
         }
+        // Before this step's shake, as a cadence checkpoint is: the resumed run then shakes.
+        if stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
+            let path = dir.checkpoint_path(step);
+            if step > 0 && !path.exists() {
+                let st = eng.state()?;
+                checkpoint::save(&path, &st).with_context(|| "cannot write a checkpoint")?;
+            }
+            return Err(Interrupted { step, total }.into());
+        }
         let seg = segments
             .iter()
             .rev()
@@ -361,7 +399,14 @@ fn run_loop(
                 next = next.min((done + 1) * every);
             }
         }
+        // Stops must fall between gravity impulses; every other stop above already does.
+        let k = e.gravity_interval;
+        let most = (advance_steps / k).max(1) * k;
+        next = next.min(step + most);
+        let t = std::time::Instant::now();
         eng.advance(next - step)?;
+        let rate = (next - step) as f64 / t.elapsed().as_secs_f64().max(1e-6);
+        advance_steps = ((rate * ADVANCE_SECONDS) as u64).clamp(ADVANCE_STEPS.0, ADVANCE_STEPS.1);
         progress.set_position(next);
     }
 }

@@ -6,6 +6,8 @@ use clap::{Parser, Subcommand};
 use rubblepile::engine::EngineChoice;
 use rubblepile::{driver, params, scene, validation};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
 
 #[derive(Parser)]
 #[command(
@@ -48,6 +50,7 @@ impl RunArgs {
             resume: self.resume,
             force: self.force,
             progress: !self.quiet,
+            stop: Some(stop_on_interrupt()?),
         };
         finish(driver::run(request)?, &self.out)
     }
@@ -100,8 +103,29 @@ enum Cmd {
 fn main() {
     if let Err(e) = real_main() {
         eprintln!("error: {e:#}");
-        std::process::exit(2);
+        // 130: the shell's code for a run ended by Ctrl-C, so scripts can tell it from a failure.
+        let interrupted = e.is::<driver::Interrupted>();
+        std::process::exit(if interrupted { 130 } else { 2 });
     }
+}
+
+/// A flag that the first Ctrl-C or SIGTERM sets (the run then ends with a checkpoint at the next
+/// step boundary); a second one quits at once.
+fn stop_on_interrupt() -> Result<Arc<AtomicBool>> {
+    let stop = Arc::new(AtomicBool::new(false));
+    let flag = stop.clone();
+    ctrlc::set_handler(move || {
+        if flag.swap(true, Ordering::SeqCst) {
+            eprintln!("second interrupt: quitting without a checkpoint");
+            std::process::exit(130);
+        }
+        eprintln!(
+            "interrupt: stopping after the current advance (about a second) with a checkpoint; \
+             interrupt again to quit at once"
+        );
+    })
+    .context("cannot install the Ctrl-C handler")?;
+    Ok(stop)
 }
 
 fn real_main() -> Result<()> {

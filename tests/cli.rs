@@ -145,6 +145,84 @@ fn a_run_without_a_terminal_logs_progress_lines() {
 }
 
 #[test]
+fn an_interrupted_run_checkpoints_where_it_stopped_and_resumes_to_the_same_bits() {
+    use std::io::{BufRead, BufReader};
+    let d = scratch("interrupt");
+    // The tiny scene, long enough (some seconds) to be interrupted mid-way; stops 10,000 steps
+    // apart, so the driver's own rate-sized advances decide where the interrupt lands.
+    let text = read(write_scene(&d))
+        .replace(
+            r#"{ "settle": { "steps": 300 } }"#,
+            r#"{ "settle": { "steps": 40000 } }"#,
+        )
+        .replace(r#""settle_steps": 150"#, r#""settle_steps": 20000"#)
+        .replace(
+            r#""snapshot_every": 300, "checkpoint_every": 100"#,
+            r#""snapshot_every": 80000, "checkpoint_every": 40000"#,
+        )
+        .replace(r#""sample_every": 50"#, r#""sample_every": 10000"#);
+    let scene = d.join("long.json");
+    std::fs::write(&scene, text).unwrap();
+    let whole = d.join("whole");
+    let o = run_cpu(&scene, &whole, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+
+    let cut = d.join("cut");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_rubblepile"))
+        .args([
+            "run",
+            scene.to_str().unwrap(),
+            "--out",
+            cut.to_str().unwrap(),
+            "--engine",
+            "cpu",
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = BufReader::new(child.stderr.take().unwrap());
+    let mut log = String::new();
+    while !log.contains("progress: step 0") {
+        assert!(
+            err.read_line(&mut log).unwrap() > 0,
+            "no progress line: {log}"
+        );
+    }
+    std::thread::sleep(std::time::Duration::from_millis(300));
+    let kill = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(kill.success());
+    let status = child.wait().unwrap();
+    std::io::Read::read_to_string(&mut err, &mut log).unwrap();
+    assert_eq!(status.code(), Some(130), "{log}");
+    let at: u64 = log
+        .split("interrupted at step ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no interrupt message: {log}"));
+    assert!(at > 0 && at < 80000, "stopped at {at}: {log}");
+    assert!(cut.join(format!("checkpoint/step-{at:012}.ckpt")).is_file());
+    let manifest: serde_json::Value =
+        serde_json::from_str(&read(cut.join("manifest.json"))).unwrap();
+    assert_eq!(manifest["status"], "interrupted");
+    assert_eq!(manifest["step"], at);
+
+    let r = run_cpu(&scene, &cut, &["--resume"]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    assert!(
+        stderr(&r).contains(&format!("resuming {} at step {at}", cut.display())),
+        "{}",
+        stderr(&r)
+    );
+    for f in ["snapshots/tiny-0000080000.csv", "series.csv"] {
+        assert_eq!(read(cut.join(f)), read(whole.join(f)), "{f}");
+    }
+}
+
+#[test]
 fn resume_from_an_older_checkpoint_ends_with_the_same_bits() {
     let d = scratch("resume");
     let scene = write_scene(&d);

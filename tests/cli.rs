@@ -353,7 +353,13 @@ fn campaign_run_kill_resume_report() {
     let b_text = std::fs::read_to_string(&a)
         .unwrap()
         .replace("\"name\": \"tiny\"", "\"name\": \"tiny2\"")
-        .replace("\"seed\": 2 }", "\"seed\": 3 }");
+        .replace("\"seed\": 2 }", "\"seed\": 3 }")
+        .replace("\"v_max\": 3.0", "\"v_max\": 1.5")
+        .replace(
+            "\"mu_s\": 0.7, \"mu_r\": 0.1",
+            "\"mu_s\": 0.0, \"mu_r\": 0.0",
+        );
+    assert!(b_text.contains("\"v_max\": 1.5") && b_text.contains("\"mu_s\": 0.0"));
     std::fs::write(d.join("tiny2.json"), b_text).unwrap();
     std::fs::write(
         d.join("campaign.json"),
@@ -414,6 +420,7 @@ fn campaign_run_kill_resume_report() {
         "tiny-end-cut.png",
         "tiny2-start-outside.png",
         "vtk/tiny.pvd",
+        "amplitude.svg",
     ] {
         assert!(
             out.join("report").join(f).is_file(),
@@ -438,6 +445,27 @@ fn campaign_run_kill_resume_report() {
         .map(|r| r[3].parse::<u64>().unwrap())
         .sum();
     assert_eq!(small_total, 20, "all 20 small particles are in some shell");
+    // Two amplitudes, one with friction: the campaign's sorting-against-amplitude summary.
+    let amp = read(out.join("report/amplitude.csv"));
+    let amp: Vec<Vec<&str>> = amp
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect();
+    assert_eq!(amp.len(), 2, "{amp:?}");
+    assert_eq!((amp[0][0], amp[0][1], amp[0][4]), ("tiny", "3", "true"));
+    assert_eq!((amp[1][0], amp[1][1], amp[1][4]), ("tiny2", "1.5", "false"));
+    for r in &amp {
+        let (v, v_esc, pct): (f64, f64, f64) = (
+            r[1].parse().unwrap(),
+            r[2].parse().unwrap(),
+            r[3].parse().unwrap(),
+        );
+        assert!(
+            v_esc > 0.0 && (pct - 100.0 * v / v_esc).abs() < 1e-3,
+            "{r:?}"
+        );
+    }
 
     let bad = rubblepile(&["report", d.to_str().unwrap()]);
     assert!(!bad.status.success());

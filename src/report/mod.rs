@@ -1,8 +1,10 @@
 //! `rubblepile report DIR`: the paper's tables and figures for a finished or running run:
 //! the shell table (percent change of small particles per shell, final counts in parentheses),
 //! K-S probability against time (three panels), small count per shell against time, 20 m radial
-//! histograms, radial tracks, PNG pictures (outside and cut open) and a ParaView time series.
+//! histograms, radial tracks, PNG pictures (outside and cut open) and a ParaView time series;
+//! for a campaign of several amplitudes, sorting against amplitude (amplitude.rs).
 
+pub mod amplitude;
 pub mod render;
 pub mod svg;
 
@@ -198,6 +200,51 @@ pub fn shell_table_markdown(rows: &[ShellRow]) -> String {
     s
 }
 
+/// Scene `k`'s point of the amplitude figure; None for a scene without shakes, gravity or series.
+fn run_point(
+    manifest: &serde_json::Value,
+    k: usize,
+    name: &str,
+    first: &Snap,
+    (initial, last): (&[u64; SHELLS], &[u64; SHELLS]),
+    cols: &BTreeMap<String, Vec<f64>>,
+) -> Result<Option<amplitude::RunPoint>> {
+    let Some(mut config) = manifest["configs"].get(k).cloned() else {
+        return Ok(None);
+    };
+    // A campaign records which replica a scene is beside its config (main.rs, campaign_scenes).
+    if let Some(c) = config.as_object_mut() {
+        c.remove("replica");
+    }
+    let cfg = crate::config::parse_scene(
+        &config.to_string(),
+        &format!("the manifest's config of {name}"),
+    )
+    .map_err(|e| anyhow!("{e}"))?;
+    let v_max = cfg
+        .protocol
+        .iter()
+        .filter_map(|s| match s {
+            crate::config::ProtocolStep::Shake(sh) => Some(sh.v_max),
+            _ => None,
+        })
+        .fold(f64::NAN, f64::max);
+    let ks_p_end = cols.get("ks_ls_p").and_then(|v| v.last().copied());
+    let (Some(ks_p_end), true, true) = (ks_p_end, v_max.is_finite(), cfg.gravity.enabled) else {
+        return Ok(None);
+    };
+    let outer = |c: &[u64; SHELLS]| c[SHELLS - 2] + c[SHELLS - 1];
+    Ok(Some(amplitude::RunPoint {
+        scene: name.to_string(),
+        v_max,
+        v_esc: crate::params::bulk(cfg.gravity.g, &first.mass, &first.radius, &first.pos)
+            .escape_speed,
+        friction: cfg.contact.mu_s > 0.0,
+        outer_small: (outer(initial), outer(last)),
+        ks_p_end,
+    }))
+}
+
 fn write(path: PathBuf, text: &str, files: &mut Vec<PathBuf>) -> Result<()> {
     std::fs::write(&path, text).with_context(|| format!("cannot write {}", path.display()))?;
     files.push(path);
@@ -230,6 +277,7 @@ pub fn report(root: &Path) -> Result<Outcome> {
         .with_context(|| format!("cannot create {}", out.display()))?;
     let mut files = Vec::new();
     let mut shells = Vec::new();
+    let mut run_points = Vec::new();
     let mut ks_panels: Vec<Panel> = [
         "large vs small",
         "large vs initial large",
@@ -269,6 +317,9 @@ pub fn report(root: &Path) -> Result<Outcome> {
 
         // K-S and shell counts from the series (sample cadence).
         let cols = series_columns(&dir, k)?;
+        if let Some(p) = run_point(&manifest, k, name, &first, (&initial, &final_small), &cols)? {
+            run_points.push(p);
+        }
         let hours: Vec<f64> = cols
             .get("time")
             .cloned()
@@ -484,6 +535,14 @@ pub fn report(root: &Path) -> Result<Outcome> {
         &svg::render(&ks_panels, 480.0, 400.0),
         &mut files,
     )?;
+    if let Some(fig) = amplitude::figure(&run_points) {
+        write(out.join("amplitude.svg"), &fig, &mut files)?;
+        write(
+            out.join("amplitude.csv"),
+            &amplitude::csv(&run_points),
+            &mut files,
+        )?;
+    }
 
     let mut md = shell_table_markdown(&shells);
     let replicas = replica_table_markdown(&shells);

@@ -3,6 +3,9 @@
 
 use std::fmt::Write as _;
 
+/// Series with at most this many points are drawn with a marker at each point.
+const MARKED_POINTS: usize = 40;
+
 pub struct Series {
     pub label: String,
     pub color: String,
@@ -159,6 +162,18 @@ pub fn render(panels: &[Panel], panel_w: f64, panel_h: f64) -> String {
                     se.color,
                     d.join(" ")
                 );
+            }
+            // Sparse series (one point per run, a few samples) get their points marked: a line
+            // through two points hides where the data are, and one point draws no line at all.
+            if d.len() <= MARKED_POINTS {
+                for xy in &d {
+                    let (x, y) = xy.split_once(',').expect("formatted as x,y");
+                    let _ = writeln!(
+                        s,
+                        r#"<circle cx="{x}" cy="{y}" r="3" fill="{}"/>"#,
+                        se.color
+                    );
+                }
             }
         }
         for (i, se) in p

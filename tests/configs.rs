@@ -22,13 +22,16 @@ fn every_shipped_scene_resolves() {
         "configs/perera2016/short",
         "configs/perera2016/high",
         "configs/perera2016/high/replicas",
+        "configs/perera2016/threshold",
         "configs/quick",
         "configs/validation",
         "configs/bench",
         "tests/data",
     ] {
         for p in scene_files(dir) {
-            if p.file_name().is_some_and(|f| f == "campaign.json") {
+            let name = p.file_name().unwrap().to_string_lossy();
+            if name.starts_with("campaign") {
+                load_campaign_file(&p).unwrap_or_else(|e| panic!("{e}"));
                 continue;
             }
             scene::load(&p).unwrap_or_else(|e| panic!("{e}"));

@@ -135,11 +135,19 @@ fn real_main() -> Result<()> {
             for w in &sc.warnings {
                 eprintln!("warning: {w}");
             }
+            if let Some(note) = params::shake_note(&sc) {
+                eprintln!("{}: {note}", sc.name);
+            }
             how.run(vec![sc], vec![scene_config_value(&path)?])
         }
         Cmd::Campaign { campaign, how } => {
             let (scenes, configs) = campaign_scenes(&campaign)?;
             eprintln!("campaign: {} scenes in one ensemble", scenes.len());
+            for sc in &scenes {
+                if let Some(note) = params::shake_note(sc) {
+                    eprintln!("  {}: {note}", sc.name);
+                }
+            }
             how.run(scenes, configs)
         }
         Cmd::Report { dir } => {

@@ -44,6 +44,37 @@ pub fn bulk(g: f64, masses: &[f64], radii: &[f64], pos: &[DVec3]) -> Bulk {
     }
 }
 
+/// The scene's shake amplitudes against the escape speed of its starting particles, e.g.
+/// "shakes at v_max 0.3435 m/s = 46.21 % of the escape speed (0.7433 m/s) of its starting
+/// particles"; None without shakes or gravity. P16's ladder is in these fractions, so a run says
+/// what it is doing in the paper's terms before it starts.
+pub fn shake_note(s: &Scene) -> Option<String> {
+    let g = s.gravity?;
+    let v: Vec<f64> = s
+        .protocol
+        .iter()
+        .filter_map(|p| match p {
+            crate::config::ProtocolStep::Shake(sh) => Some(sh.v_max),
+            _ => None,
+        })
+        .collect();
+    if v.is_empty() {
+        return None;
+    }
+    let n = s.particles.len();
+    let masses: Vec<f64> = (0..n).map(|i| s.mass(i)).collect();
+    let radii: Vec<f64> = (0..n).map(|i| s.radius(i)).collect();
+    let v_esc = bulk(g, &masses, &radii, &s.particles.pos).escape_speed;
+    let each: Vec<String> = v
+        .iter()
+        .map(|v| format!("{v:.4} m/s = {:.2} %", 100.0 * v / v_esc))
+        .collect();
+    Some(format!(
+        "shakes at v_max {} of the escape speed ({v_esc:.4} m/s) of its starting particles",
+        each.join(", ")
+    ))
+}
+
 pub fn report(s: &Scene) -> String {
     let mut o = String::new();
     let _ = writeln!(

@@ -138,6 +138,7 @@ fn a_run_without_a_terminal_logs_progress_lines() {
     assert!(log.contains("progress: step 0 of 600 (0.0%)"), "{log}");
     assert!(log.contains("done: step 600 of 600 (100.0%)"), "{log}");
     assert!(log.contains("steps/s"), "{log}");
+    assert!(log.contains("tiny: shakes at v_max 3.0000 m/s = "), "{log}");
 
     let quiet = run_cpu(&scene, &out, &["--force"]);
     assert!(quiet.status.success(), "{}", stderr(&quiet));

@@ -62,6 +62,14 @@ fn p16_runs_use_the_ladder_of_the_formed_aggregate() {
             "{file}: {} of v_esc",
             sh.v_max / v_esc
         );
+        let note = rubblepile::params::shake_note(&s).unwrap();
+        assert!(
+            note.contains(&format!(
+                "= {:.2} % of the escape speed (0.7433 m/s)",
+                ladder[k % 6]
+            )),
+            "{file}: {note}"
+        );
         let friction = s.material.unwrap().mu_s > 0.0;
         assert_eq!(friction, k >= 6, "{file}: runs 7-12 have friction");
     }

@@ -34,6 +34,9 @@ impl RunPoint {
     }
 }
 
+/// What a panel plots of each run.
+type Quantity = fn(&RunPoint) -> f64;
+
 fn distinct_amplitudes(points: &[RunPoint]) -> usize {
     let mut v: Vec<f64> = points.iter().map(|p| p.v_max).collect();
     v.sort_by(f64::total_cmp);
@@ -46,7 +49,7 @@ pub fn figure(points: &[RunPoint]) -> Option<String> {
     if distinct_amplitudes(points) < 2 {
         return None;
     }
-    let quantities: [(&str, &str, fn(&RunPoint) -> f64); 2] = [
+    let quantities: [(&str, &str, Quantity); 2] = [
         (
             "small particles in the outer two shells",
             "change, first to last snapshot (%)",

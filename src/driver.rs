@@ -284,6 +284,11 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
 
     let mut progress = Progress::new(req.progress, total, eng.step_count());
     let t0 = std::time::Instant::now();
+    // While running, the manifest's step is that of the newest checkpoint: what --resume starts from.
+    let checkpointed = |step: u64| {
+        dir.write_manifest(&manifest(&req, &label, "running", step))
+            .map_err(anyhow::Error::msg)
+    };
     let result = run_loop(
         &mut *eng,
         &ensemble,
@@ -295,6 +300,7 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
         skip_sample_at,
         &mut progress,
         req.stop.as_deref(),
+        &checkpointed,
     );
     let step = eng.step_count();
     progress.finish(step);
@@ -338,6 +344,7 @@ fn run_loop(
     skip_sample_at: Option<u64>,
     progress: &mut Progress,
     stop: Option<&AtomicBool>,
+    checkpointed: &dyn Fn(u64) -> Result<()>,
 ) -> Result<Vec<Diagnostics>> {
     let mut last = Vec::new();
     let mut advance_steps = ADVANCE_STEPS.0;
@@ -372,6 +379,7 @@ fn run_loop(
             checkpoint::save(&dir.checkpoint_path(step), &st)
                 .with_context(|| "cannot write a checkpoint")?;
             dir.prune_checkpoints();
+            checkpointed(step)?;
         }
         if end {
             return Ok(last);

@@ -189,7 +189,21 @@ fn an_interrupted_run_checkpoints_where_it_stopped_and_resumes_to_the_same_bits(
             "no progress line: {log}"
         );
     }
-    std::thread::sleep(std::time::Duration::from_millis(300));
+    // While it runs, the manifest names the newest checkpoint; interrupt once the first is there.
+    let started = std::time::Instant::now();
+    loop {
+        let m: serde_json::Value =
+            serde_json::from_str(&read(cut.join("manifest.json"))).unwrap_or_default();
+        if m["step"] == 40000 {
+            assert_eq!(m["status"], "running");
+            break;
+        }
+        assert!(
+            started.elapsed().as_secs() < 60,
+            "no checkpoint in the manifest: {m}"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(10));
+    }
     let kill = Command::new("kill")
         .args(["-INT", &child.id().to_string()])
         .status()
@@ -204,7 +218,7 @@ fn an_interrupted_run_checkpoints_where_it_stopped_and_resumes_to_the_same_bits(
         .and_then(|s| s.split(' ').next())
         .and_then(|s| s.parse().ok())
         .unwrap_or_else(|| panic!("no interrupt message: {log}"));
-    assert!(at > 0 && at < 80000, "stopped at {at}: {log}");
+    assert!((40000..80000).contains(&at), "stopped at {at}: {log}");
     assert!(cut.join(format!("checkpoint/step-{at:012}.ckpt")).is_file());
     let manifest: serde_json::Value =
         serde_json::from_str(&read(cut.join("manifest.json"))).unwrap();

@@ -23,19 +23,26 @@ fn scratch(name: &str) -> PathBuf {
     d
 }
 
+/// `run SCENE --out OUT --engine cpu`
+fn cpu_run_args<'a>(scene: &'a Path, out: &'a Path) -> Vec<&'a str> {
+    let (scene, out) = (scene.to_str().unwrap(), out.to_str().unwrap());
+    vec!["run", scene, "--out", out, "--engine", "cpu"]
+}
+
 /// `rubblepile run SCENE --out OUT --engine cpu --quiet EXTRA...`
 fn run_cpu(scene: &Path, out: &Path, extra: &[&str]) -> Output {
-    let mut args = vec![
-        "run",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--engine",
-        "cpu",
-        "--quiet",
-    ];
+    let mut args = cpu_run_args(scene, out);
+    args.push("--quiet");
     args.extend_from_slice(extra);
     rubblepile(&args)
+}
+
+/// The fields of each row of a CSV text, header skipped.
+fn csv_rows(text: &str) -> Vec<Vec<&str>> {
+    text.lines()
+        .skip(1)
+        .map(|l| l.split(',').collect())
+        .collect()
 }
 
 fn read(p: PathBuf) -> String {
@@ -124,15 +131,7 @@ fn a_run_without_a_terminal_logs_progress_lines() {
     let d = scratch("progress");
     let scene = write_scene(&d);
     let out = d.join("out");
-    let args = [
-        "run",
-        scene.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--engine",
-        "cpu",
-    ];
-    let o = rubblepile(&args);
+    let o = rubblepile(&cpu_run_args(&scene, &out));
     assert!(o.status.success(), "{}", stderr(&o));
     let log = stderr(&o);
     assert!(log.contains("progress: step 0 of 600 (0.0%)"), "{log}");
@@ -170,14 +169,7 @@ fn an_interrupted_run_checkpoints_where_it_stopped_and_resumes_to_the_same_bits(
 
     let cut = d.join("cut");
     let mut child = Command::new(env!("CARGO_BIN_EXE_rubblepile"))
-        .args([
-            "run",
-            scene.to_str().unwrap(),
-            "--out",
-            cut.to_str().unwrap(),
-            "--engine",
-            "cpu",
-        ])
+        .args(cpu_run_args(&scene, &cut))
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
@@ -444,11 +436,7 @@ fn campaign_run_kill_resume_report() {
     }
     // The shell table adds up: every shell of a 30-particle scene holds 3 particles.
     let csv = read(out.join("report/shells.csv"));
-    let rows: Vec<Vec<&str>> = csv
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').collect())
-        .collect();
+    let rows = csv_rows(&csv);
     assert_eq!(rows.len(), 20);
     for r in &rows {
         assert_eq!(r[4], "3", "particles per shell: {r:?}");
@@ -462,11 +450,7 @@ fn campaign_run_kill_resume_report() {
     assert_eq!(small_total, 20, "all 20 small particles are in some shell");
     // Two amplitudes, one with friction: the campaign's sorting-against-amplitude summary.
     let amp = read(out.join("report/amplitude.csv"));
-    let amp: Vec<Vec<&str>> = amp
-        .lines()
-        .skip(1)
-        .map(|l| l.split(',').collect())
-        .collect();
+    let amp = csv_rows(&amp);
     assert_eq!(amp.len(), 2, "{amp:?}");
     assert_eq!((amp[0][0], amp[0][1], amp[0][4]), ("tiny", "3", "true"));
     assert_eq!((amp[1][0], amp[1][1], amp[1][4]), ("tiny2", "1.5", "false"));

@@ -312,16 +312,7 @@ fn lever_scenario(l: &Lever, settle: u64) -> Result<LeverRun> {
     let e = Ensemble::new(vec![s.clone()]).map_err(|m| anyhow!(m))?;
     let mut eng = build(l.w, e)?;
     // A shake at a quarter of the pile's escape speed, drawn like a protocol's shake.
-    let b = crate::params::bulk(
-        s.gravity.unwrap_or(0.0),
-        &(0..s.particles.len())
-            .map(|i| s.mass(i))
-            .collect::<Vec<_>>(),
-        &(0..s.particles.len())
-            .map(|i| s.radius(i))
-            .collect::<Vec<_>>(),
-        &s.particles.pos,
-    );
+    let b = crate::params::scene_bulk(&s, s.gravity.unwrap_or(0.0));
     let shake = crate::driver::Shake {
         cycle: 0,
         v_max: 0.25 * b.escape_speed,

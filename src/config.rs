@@ -172,6 +172,14 @@ pub enum ProtocolStep {
     Shake(ShakeStep),
 }
 
+/// The v_max of each shake step of a protocol, in order.
+pub fn shake_speeds(protocol: &[ProtocolStep]) -> impl Iterator<Item = f64> + '_ {
+    protocol.iter().filter_map(|p| match p {
+        ProtocolStep::Shake(sh) => Some(sh.v_max),
+        ProtocolStep::Settle(_) => None,
+    })
+}
+
 #[derive(Debug, Clone, Deserialize, serde::Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SettleStep {

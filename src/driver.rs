@@ -374,22 +374,23 @@ fn run_loop(
         if !resumed_here && (is_due(step, out.snapshot_every) || step == 0 || end) {
             write_snapshots(eng, e, dir)?;
         }
-        if !resumed_here && step > 0 && (is_due(step, out.checkpoint_every) || end) {
+        let save_checkpoint = |eng: &mut dyn Engine| -> Result<()> {
             let st = eng.state()?;
             checkpoint::save(&dir.checkpoint_path(step), &st)
                 .with_context(|| "cannot write a checkpoint")?;
             dir.prune_checkpoints();
-            checkpointed(step)?;
+            checkpointed(step)
+        };
+        if !resumed_here && step > 0 && (is_due(step, out.checkpoint_every) || end) {
+            save_checkpoint(eng)?;
         }
         if end {
             return Ok(last);
         }
         // Before this step's shake, as a cadence checkpoint is: the resumed run then shakes.
         if stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
-            let path = dir.checkpoint_path(step);
-            if step > 0 && !path.exists() {
-                let st = eng.state()?;
-                checkpoint::save(&path, &st).with_context(|| "cannot write a checkpoint")?;
+            if step > 0 && !dir.checkpoint_path(step).exists() {
+                save_checkpoint(eng)?;
             }
             return Err(Interrupted { step, total }.into());
         }

@@ -48,23 +48,21 @@ pub fn bulk(g: f64, masses: &[f64], radii: &[f64], pos: &[DVec3]) -> Bulk {
 /// "shakes at v_max 0.3435 m/s = 46.21 % of the escape speed (0.7433 m/s) of its starting
 /// particles"; None without shakes or gravity. P16's ladder is in these fractions, so a run says
 /// what it is doing in the paper's terms before it starts.
-pub fn shake_note(s: &Scene) -> Option<String> {
-    let g = s.gravity?;
-    let v: Vec<f64> = s
-        .protocol
-        .iter()
-        .filter_map(|p| match p {
-            crate::config::ProtocolStep::Shake(sh) => Some(sh.v_max),
-            _ => None,
-        })
-        .collect();
-    if v.is_empty() {
-        return None;
-    }
+/// `bulk` of a scene's particles as given (its starting state), with gravitational constant `g`.
+pub fn scene_bulk(s: &Scene, g: f64) -> Bulk {
     let n = s.particles.len();
     let masses: Vec<f64> = (0..n).map(|i| s.mass(i)).collect();
     let radii: Vec<f64> = (0..n).map(|i| s.radius(i)).collect();
-    let v_esc = bulk(g, &masses, &radii, &s.particles.pos).escape_speed;
+    bulk(g, &masses, &radii, &s.particles.pos)
+}
+
+pub fn shake_note(s: &Scene) -> Option<String> {
+    let g = s.gravity?;
+    let v: Vec<f64> = crate::config::shake_speeds(&s.protocol).collect();
+    if v.is_empty() {
+        return None;
+    }
+    let v_esc = scene_bulk(s, g).escape_speed;
     let each: Vec<String> = v
         .iter()
         .map(|v| format!("{v:.4} m/s = {:.2} %", 100.0 * v / v_esc))
@@ -97,11 +95,10 @@ pub fn report(s: &Scene) -> String {
             sp.name, sp.radius, sp.density, sp.mass
         );
     }
-    let masses: Vec<f64> = (0..s.particles.len()).map(|i| s.mass(i)).collect();
-    let _ = writeln!(o, "  total mass {:.4e} kg", masses.iter().sum::<f64>());
+    let total: f64 = (0..s.particles.len()).map(|i| s.mass(i)).sum();
+    let _ = writeln!(o, "  total mass {total:.4e} kg");
     if let Some(g) = s.gravity {
-        let radii: Vec<f64> = (0..s.particles.len()).map(|i| s.radius(i)).collect();
-        let b = bulk(g, &masses, &radii, &s.particles.pos);
+        let b = scene_bulk(s, g);
         let _ = writeln!(
             o,
             "  as one body: outer radius {:.1} m (max r + s), bulk density {:.3} g/cm^3, escape speed {:.6} m/s at the outer radius; rms-equivalent radius {:.1} m (sqrt(5/3 <r^2>), escape speed {:.6} m/s there)",

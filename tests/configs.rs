@@ -49,10 +49,7 @@ fn p16_runs_use_the_ladder_of_the_formed_aggregate() {
     for (k, file) in c.scenes.iter().enumerate() {
         let s = scene::load(&Path::new("configs/perera2016").join(file)).unwrap();
         assert_eq!(s.particles.len(), 1000);
-        let masses: Vec<f64> = (0..1000).map(|i| s.mass(i)).collect();
-        let radii: Vec<f64> = (0..1000).map(|i| s.radius(i)).collect();
-        let v_esc = rubblepile::params::bulk(s.gravity.unwrap(), &masses, &radii, &s.particles.pos)
-            .escape_speed;
+        let v_esc = rubblepile::params::scene_bulk(&s, s.gravity.unwrap()).escape_speed;
         let ProtocolStep::Shake(sh) = &s.protocol[0] else {
             panic!("{file}: a shake protocol")
         };

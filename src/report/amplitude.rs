@@ -49,21 +49,24 @@ pub fn figure(points: &[RunPoint]) -> Option<String> {
     if distinct_amplitudes(points) < 2 {
         return None;
     }
-    let quantities: [(&str, &str, Quantity); 2] = [
+    // Title, y label, the value per run and the reference line.
+    let quantities: [(&str, &str, Quantity, (f64, &str)); 2] = [
         (
             "small particles in the outer two shells",
             "change, first to last snapshot (%)",
             RunPoint::outer_change,
+            (0.0, "no change"),
         ),
         (
             "K-S large vs small at the end",
             "log10 p",
             |p: &RunPoint| p.ks_p_end.max(1e-300).log10(),
+            (0.05f64.log10(), "p = 0.05"),
         ),
     ];
     let panels: Vec<Panel> = quantities
         .iter()
-        .map(|(title, ylabel, value)| {
+        .map(|(title, ylabel, value, (line, line_label))| {
             let mut series = Vec::new();
             for (g, (friction, label)) in [(false, "frictionless"), (true, "with friction")]
                 .into_iter()
@@ -99,18 +102,13 @@ pub fn figure(points: &[RunPoint]) -> Option<String> {
                     });
                 }
             }
-            let hlines = if ylabel.starts_with("log10") {
-                vec![(0.05f64.log10(), "p = 0.05".into())]
-            } else {
-                vec![(0.0, "no change".into())]
-            };
             Panel {
                 title: title.to_string(),
                 xlabel: "shake v_max (% of escape speed)".into(),
                 ylabel: ylabel.to_string(),
                 series,
                 y_range: None,
-                hlines,
+                hlines: vec![(*line, line_label.to_string())],
             }
         })
         .collect();

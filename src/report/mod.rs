@@ -128,14 +128,7 @@ fn run_point(
         &format!("the manifest's config of {name}"),
     )
     .map_err(|e| anyhow!("{e}"))?;
-    let v_max = cfg
-        .protocol
-        .iter()
-        .filter_map(|s| match s {
-            crate::config::ProtocolStep::Shake(sh) => Some(sh.v_max),
-            _ => None,
-        })
-        .fold(f64::NAN, f64::max);
+    let v_max = crate::config::shake_speeds(&cfg.protocol).fold(f64::NAN, f64::max);
     let ks_p_end = cols.get("ks_ls_p").and_then(|v| v.last().copied());
     let (Some(ks_p_end), true, true) = (ks_p_end, v_max.is_finite(), cfg.gravity.enabled) else {
         return Ok(None);

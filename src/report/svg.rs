@@ -149,12 +149,13 @@ pub fn render(panels: &[Panel], panel_w: f64, panel_h: f64) -> String {
             }
         }
         for se in &p.series {
-            let d: Vec<String> = se
+            let xy: Vec<(f64, f64)> = se
                 .points
                 .iter()
                 .filter(|q| q.0.is_finite() && q.1.is_finite())
-                .map(|&(x, y)| format!("{:.2},{:.2}", px(x), py(y.clamp(yl, yh))))
+                .map(|&(x, y)| (px(x), py(y.clamp(yl, yh))))
                 .collect();
+            let d: Vec<String> = xy.iter().map(|(x, y)| format!("{x:.2},{y:.2}")).collect();
             if !d.is_empty() {
                 let _ = writeln!(
                     s,
@@ -165,12 +166,11 @@ pub fn render(panels: &[Panel], panel_w: f64, panel_h: f64) -> String {
             }
             // Sparse series (one point per run, a few samples) get their points marked: a line
             // through two points hides where the data are, and one point draws no line at all.
-            if d.len() <= MARKED_POINTS {
-                for xy in &d {
-                    let (x, y) = xy.split_once(',').expect("formatted as x,y");
+            if xy.len() <= MARKED_POINTS {
+                for (x, y) in &xy {
                     let _ = writeln!(
                         s,
-                        r#"<circle cx="{x}" cy="{y}" r="3" fill="{}"/>"#,
+                        r#"<circle cx="{x:.2}" cy="{y:.2}" r="3" fill="{}"/>"#,
                         se.color
                     );
                 }

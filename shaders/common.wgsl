@@ -6,7 +6,7 @@ alias real = f32;
 alias vr = vec3<real>;
 
 // Per-scene f64 parameters: scene_f[SCENE_F_STRIDE * k + index].
-const SCENE_F_STRIDE: u32 = 20u;
+const SCENE_F_STRIDE: u32 = 24u;
 const SF_KN: u32 = 0u;
 const SF_KT: u32 = 1u;
 const SF_CN_FACTOR: u32 = 2u;
@@ -29,6 +29,32 @@ const SF_REF_Z: u32 = 16u;
 // rebuilt (< 0: every step, a scene without skin; 1e300: never, a scene without contacts).
 const SF_SKIN: u32 = 17u;
 const SF_REBUILD_DIST: u32 = 18u;
+// Gravity budget (src/engine/gravity_budget.rs): q = tol^2 / (2 kappa)^2 (0: no budget, the
+// exact sum every step), the squared displacement cap, the most steps between evaluations,
+// tol^2 and (SAFETY tol)^2.
+const SF_GRAV_Q: u32 = 19u;
+const SF_GRAV_CAP2: u32 = 20u;
+const SF_GRAV_MAX_INTERVAL: u32 = 21u;
+const SF_GRAV_TOL2: u32 = 22u;
+const SF_GRAV_TARGET2: u32 = 23u;
+
+// Per-scene gravity budget state, f64 words: grav_budget[BUDGET_STRIDE * k + index]: the squared
+// displacement that forces the next evaluation, the step at which the longest interval is up,
+// the step of the last evaluation, evaluations so far (integers exact in f64), the rigorous
+// floor of the limit, and the largest measured (error / (tol a_rms))^2.
+const BUDGET_STRIDE: u32 = 6u;
+const B_LIMIT2: u32 = 0u;
+const B_DUE: u32 = 1u;
+const B_LAST: u32 = 2u;
+const B_EVALUATIONS: u32 = 3u;
+const B_FLOOR2: u32 = 4u;
+const B_WORST2: u32 = 5u;
+
+// The step a dispatch completes, set by the host per dispatch as an immediate: no kernel
+// writes it, so no kernel can race another over it (fault reports carry it).
+struct Now {
+    step: u32,
+}
 
 // Per-scene u32 parameters: scene_u[SCENE_U_STRIDE * k + index].
 const SCENE_U_STRIDE: u32 = 4u;

@@ -24,10 +24,6 @@
 @group(0) @binding(16) var<storage, read_write> listed_len: array<u32>;
 @group(0) @binding(17) var<storage, read_write> built_at: array<vec4<f64>>;
 
-// The step this dispatch completes (an immediate set by the host; see integrate.wgsl).
-struct Now {
-    step: u32,
-}
 var<immediate> now: Now;
 
 override WG: u32 = 64u;

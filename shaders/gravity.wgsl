@@ -12,6 +12,15 @@
 @group(0) @binding(5) var<storage, read_write> grav: array<vec4<real>>;
 // Split mode: the chunk sums, chunk-major (SPLIT x N).
 @group(0) @binding(6) var<storage, read_write> partial: array<vec4<real>>;
+// Gravity budget (BUDGET): where each particle was at its scene's last evaluation, the step
+// whose evaluation each scene asked for (kick_drift), and each scene's budget state.
+@group(0) @binding(7) var<storage, read_write> grav_origin: array<vec4<f64>>;
+@group(0) @binding(8) var<storage, read> refresh_at: array<u32>;
+@group(0) @binding(9) var<storage, read_write> grav_budget: array<f64>;
+// Per particle at its scene's last evaluation: (|a_new - a_held|^2, squared displacement).
+@group(0) @binding(10) var<storage, read_write> grav_change: array<vec2<f64>>;
+
+var<immediate> now: Now;
 
 override WG: u32 = 64u;
 // Relative mode (f32 forces): positions enter the tile once as f32 offsets from their scene's
@@ -19,12 +28,22 @@ override WG: u32 = 64u;
 // (6e-5 m rounding 1 km from the reference, 1e-6 of an 80 m separation; the target is 1e-5). Absolute mode (f64 forces) differences the
 // f64 positions per pair, as the CPU does, and matches it bit for bit.
 override RELATIVE: bool = false;
+// Some scene holds gravity within a tolerance: a scene with one is evaluated only at the steps
+// kick_drift asked for (the others every step), and each body also sums its tidal coefficient
+// G sum_j m_j / max(d, s)^3 into grav.w (src/engine/gravity_budget.rs).
+override BUDGET: bool = false;
+
+// Whether scene k's gravity is evaluated at this dispatch's step.
+fn evaluates(k: u32) -> bool {
+    return !BUDGET || scene_f[SCENE_F_STRIDE * k + SF_GRAV_Q] == 0.0 || refresh_at[k] == now.step;
+}
 
 var<workgroup> tile_pos: array<vec4<f64>, WG>;
 var<workgroup> tile_rel: array<vec4<f32>, WG>;
 var<workgroup> tile_body: array<vec2<real>, WG>;
 var<workgroup> range_lo: u32;
 var<workgroup> range_hi: u32;
+var<workgroup> range_evaluates: u32;
 
 fn reference(k: u32) -> vec3<f64> {
     let b = SCENE_F_STRIDE * k;
@@ -41,11 +60,23 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation
         let last = min(first + WG, n) - 1u;
         range_lo = scene_u[SCENE_U_STRIDE * body_scene[first] + SU_START];
         range_hi = scene_u[SCENE_U_STRIDE * body_scene[last] + SU_END];
+        var any = false;
+        for (var k = body_scene[first]; k <= body_scene[last]; k++) {
+            any = any || evaluates(k);
+        }
+        range_evaluates = select(0u, 1u, any);
     }
     let lo = workgroupUniformLoad(&range_lo);
     let hi = workgroupUniformLoad(&range_hi);
+    // A workgroup whose scenes all hold their gravity this step has nothing to do.
+    if (workgroupUniformLoad(&range_evaluates) == 0u) {
+        return;
+    }
 
-    let live = i < n;
+    var live = i < n;
+    if (live) {
+        live = evaluates(body_scene[i]);
+    }
     var k = 0u;
     var my_lo = 0u;
     var my_hi = 0u;
@@ -61,6 +92,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation
         si = real(body[i].x);
     }
     var a = vr(0.0);
+    var tidal = real(0.0);
     for (var base = lo; base < hi; base += WG) {
         let j = base + lid;
         if (j < hi) {
@@ -83,15 +115,31 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation
                     rho = vr(tile_pos[t].xyz - ri);
                 }
                 let d = max(length(rho), si + tile_body[t].x);
-                a += rho * (tile_body[t].y / (d * d * d));
+                let w = tile_body[t].y / (d * d * d);
+                a += rho * w;
+                if (BUDGET) {
+                    tidal += w;
+                }
             }
         }
         workgroupBarrier();
     }
     if (live) {
         let g = real(scene_f[SCENE_F_STRIDE * k + SF_G]);
-        grav[i] = vec4<real>(a * g, 0.0);
+        store(i, vec4<real>(a * g, tidal * g));
     }
+}
+
+// Write body i's new gravity; with a budget, first measure how far the held one had drifted.
+fn store(i: u32, fresh: vec4<real>) {
+    if (BUDGET && scene_f[SCENE_F_STRIDE * body_scene[i] + SF_GRAV_Q] != 0.0) {
+        let da = vec3<f64>(fresh.xyz) - vec3<f64>(grav[i].xyz);
+        let dx = pos[i].xyz - grav_origin[i].xyz;
+        grav_change[i] = vec2<f64>(da.x * da.x + da.y * da.y + da.z * da.z,
+                                   dx.x * dx.x + dx.y * dx.y + dx.z * dx.z);
+        grav_origin[i] = pos[i];
+    }
+    grav[i] = fresh;
 }
 
 // Split mode (gravity.split = SPLIT > 1): SPLIT threads per body, to fill a GPU that one thread
@@ -119,11 +167,15 @@ fn partial_sums(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     let i = t % n;
     let k = body_scene[i];
+    if (!evaluates(k)) {
+        return;
+    }
     let ri = pos[i].xyz;
     let ri_rel = vec3<f32>(ri - reference(k));
     let si = real(body[i].x);
     let r = chunk_of(k, t / n);
     var a = vr(0.0);
+    var tidal = real(0.0);
     for (var j = r.x; j < r.y; j++) {
         if (j == i) {
             continue;
@@ -136,22 +188,93 @@ fn partial_sums(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         let bj = body[j];
         let d = max(length(rho), si + real(bj.x));
-        a += rho * (real(bj.w) / (d * d * d));
+        let w = real(bj.w) / (d * d * d);
+        a += rho * w;
+        if (BUDGET) {
+            tidal += w;
+        }
     }
-    partial[t] = vec4<real>(a, 0.0);
+    partial[t] = vec4<real>(a, tidal);
 }
 
 @compute @workgroup_size(WG)
 fn combine(@builtin(global_invocation_id) gid: vec3<u32>) {
     let n = arrayLength(&body_scene);
     let i = gid.x;
-    if (i >= n) {
+    if (i >= n || !evaluates(body_scene[i])) {
         return;
     }
-    var a = partial[i].xyz;
+    var a = partial[i];
     for (var c = 1u; c < SPLIT; c++) {
-        a += partial[c * n + i].xyz;
+        a += partial[c * n + i];
     }
     let g = real(scene_f[SCENE_F_STRIDE * body_scene[i] + SF_G]);
-    grav[i] = vec4<real>(a * g, 0.0);
+    store(i, a * g);
+}
+
+// After an evaluation, one thread per scene with a budget: in particle order sum |a|^2 and take
+// the largest tidal coefficient, drift and displacement, then set the next displacement limit:
+// the same operations as BudgetConstants::after_evaluation. CPU twin: CpuEngine::gravity_budget.
+@compute @workgroup_size(WG)
+fn budget(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let k = gid.x;
+    if (k >= arrayLength(&scene_u) / SCENE_U_STRIDE) {
+        return;
+    }
+    let fb = SCENE_F_STRIDE * k;
+    let q = scene_f[fb + SF_GRAV_Q];
+    if (q == 0.0 || refresh_at[k] != now.step) {
+        return;
+    }
+    let lo = scene_u[SCENE_U_STRIDE * k + SU_START];
+    let hi = scene_u[SCENE_U_STRIDE * k + SU_END];
+    var a2 = 0.0lf;
+    var c_max = 0.0lf;
+    var e2_max = 0.0lf;
+    var d2_max = 0.0lf;
+    for (var i = lo; i < hi; i++) {
+        let g = vec4<f64>(grav[i]);
+        a2 += g.x * g.x + g.y * g.y + g.z * g.z;
+        c_max = max(c_max, g.w);
+        let ch = grav_change[i];
+        e2_max = max(e2_max, ch.x);
+        d2_max = max(d2_max, ch.y);
+    }
+    let mean = a2 / f64(hi - lo);
+    let cap2 = scene_f[fb + SF_GRAV_CAP2];
+    var floor2 = cap2;
+    if (c_max > 0.0) {
+        floor2 = min(q * mean / (c_max * c_max), cap2);
+    }
+    let b = BUDGET_STRIDE * k;
+    var limit2 = floor2;
+    var worst2 = grav_budget[b + B_WORST2];
+    let evaluations = grav_budget[b + B_EVALUATIONS];
+    if (evaluations > 0.0) {
+        var next2 = 4.0 * grav_budget[b + B_LIMIT2];
+        if (e2_max > 0.0) {
+            next2 = min(scene_f[fb + SF_GRAV_TARGET2] * mean * d2_max / e2_max, next2);
+            if (mean > 0.0) {
+                worst2 = max(worst2, e2_max / (scene_f[fb + SF_GRAV_TOL2] * mean));
+            }
+        }
+        limit2 = max(next2, floor2);
+    }
+    grav_budget[b + B_LIMIT2] = limit2;
+    grav_budget[b + B_DUE] = f64(now.step) + scene_f[fb + SF_GRAV_MAX_INTERVAL];
+    grav_budget[b + B_LAST] = f64(now.step);
+    grav_budget[b + B_EVALUATIONS] = evaluations + 1.0;
+    grav_budget[b + B_FLOOR2] = floor2;
+    grav_budget[b + B_WORST2] = worst2;
+}
+
+// After a velocity change from outside (a shake): each scene's limit back to its floor, since
+// the measured error rate belongs to the motion before. CPU twin: CpuEngine::set_velocities.
+@compute @workgroup_size(WG)
+fn budget_reset(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let k = gid.x;
+    if (k < arrayLength(&scene_u) / SCENE_U_STRIDE) {
+        let b = BUDGET_STRIDE * k;
+        grav_budget[b + B_LIMIT2] = grav_budget[b + B_FLOOR2];
+    }
 }

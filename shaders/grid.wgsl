@@ -16,10 +16,6 @@
 // Scene-list rebuilds so far (the bench reports how often lists are rebuilt).
 @group(0) @binding(10) var<storage, read_write> rebuilds: array<atomic<u32>>;
 
-// The step this dispatch completes (an immediate set by the host; see integrate.wgsl).
-struct Now {
-    step: u32,
-}
 var<immediate> now: Now;
 
 override WG: u32 = 64u;

@@ -19,12 +19,12 @@
 @group(0) @binding(14) var<storage, read_write> counts: array<atomic<u32>>;
 @group(0) @binding(15) var<storage, read> built_at: array<vec4<f64>>;
 @group(0) @binding(16) var<storage, read_write> rebuild_at: array<atomic<u32>>;
+// Gravity budget (gravity.wgsl): where the last evaluation saw each particle, each scene's
+// budget state, and the step whose evaluation each scene asks for.
+@group(0) @binding(17) var<storage, read> grav_origin: array<vec4<f64>>;
+@group(0) @binding(18) var<storage, read> grav_budget: array<f64>;
+@group(0) @binding(19) var<storage, read_write> refresh_at: array<atomic<u32>>;
 
-// The step this dispatch completes, set by the host per dispatch as an immediate: no kernel
-// writes it, so no kernel can race another over it (fault reports carry it).
-struct Now {
-    step: u32,
-}
 var<immediate> now: Now;
 
 override WG: u32 = 64u;
@@ -33,6 +33,10 @@ override BIN: bool = true;
 // With Verlet lists kick_drift instead asks for a rebuild of the scene's lists when the particle
 // has moved further than SF_REBUILD_DIST since they were built (CPU twin: NeighbourLists::mark_stale).
 override LISTS: bool = false;
+// Some scene holds gravity within a tolerance: kick_drift asks for its evaluation when a
+// particle has moved further than the scene's limit since the last one, or its longest interval
+// is up (CPU twin: CpuEngine::flag_gravity_refresh).
+override BUDGET: bool = false;
 // Gravity as r-RESPA impulses: acc holds the fast forces only, and gravity_impulse kicks the
 // velocities by (INTERVAL dt / 2) g at both ends of each block of INTERVAL steps.
 override IMPULSES: bool = false;
@@ -76,6 +80,14 @@ fn kick_drift_one(i: u32, step: u32) {
         let d = x - built_at[i].xyz;
         if (limit < 0.0 || dot(d, d) > limit * limit) {
             atomicMax(&rebuild_at[k], step);
+        }
+    }
+    if (BUDGET && scene_f[SCENE_F_STRIDE * k + SF_GRAV_Q] != 0.0) {
+        let d = x - grav_origin[i].xyz;
+        let b = BUDGET_STRIDE * k;
+        if (d.x * d.x + d.y * d.y + d.z * d.z > grav_budget[b + B_LIMIT2]
+            || f64(step) >= grav_budget[b + B_DUE]) {
+            atomicMax(&refresh_at[k], step);
         }
     }
 }

@@ -57,6 +57,13 @@ pub struct GravityConfig {
     /// order. 1 = one sum per body.
     #[serde(default = "one_chunk")]
     pub split: u32,
+    /// Accepted error of each particle's gravitational acceleration, relative to the scene's rms
+    /// gravitational acceleration at the last full evaluation; 0 = the exact sum every step.
+    #[serde(default)]
+    pub tolerance: f64,
+    /// With a tolerance: the most steps between two full evaluations.
+    #[serde(default = "default_max_interval")]
+    pub max_interval: u64,
 }
 
 impl Default for GravityConfig {
@@ -66,6 +73,8 @@ impl Default for GravityConfig {
             g: default_g(),
             interval: 1,
             split: 1,
+            tolerance: 0.0,
+            max_interval: default_max_interval(),
         }
     }
 }
@@ -78,6 +87,9 @@ fn one_step() -> u64 {
 }
 fn one_chunk() -> u32 {
     1
+}
+fn default_max_interval() -> u64 {
+    1000
 }
 fn default_g() -> f64 {
     6.674e-11

@@ -49,6 +49,18 @@ impl Particles {
     }
 }
 
+/// `gravity.tolerance` and `gravity.max_interval` of a scene that sets a tolerance.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GravityBudget {
+    /// Accepted error of each particle's gravitational acceleration over the scene's rms.
+    pub tolerance: f64,
+    /// Most steps between two full evaluations.
+    pub max_interval: u64,
+}
+
+/// Largest accepted `gravity.tolerance`: beyond it the "error" is no longer small.
+pub const MAX_GRAVITY_TOLERANCE: f64 = 0.1;
+
 #[derive(Debug, Clone)]
 pub struct Scene {
     pub name: String,
@@ -59,6 +71,8 @@ pub struct Scene {
     pub gravity_interval: u64,
     /// Chunks each body's gravity sum is split into (1 = one sequential sum).
     pub gravity_split: u32,
+    /// Held gravity re-evaluated within an error budget (None: the exact sum every step).
+    pub gravity_budget: Option<GravityBudget>,
     pub external_acceleration: DVec3,
     /// None when contacts are off (particles pass through each other).
     pub material: Option<Material>,
@@ -212,6 +226,7 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
         gravity,
         gravity_interval: cfg.gravity.interval,
         gravity_split: cfg.gravity.split,
+        gravity_budget: resolve_gravity_budget(&ck, cfg)?,
         external_acceleration,
         material,
         species,
@@ -381,6 +396,51 @@ fn impulse_time_limit(scene: &Scene) -> Option<f64> {
         .material
         .as_ref()
         .map(|m| 2.0 * shortest_contact(scene, m) / 3.0)
+}
+
+/// A tolerance asks for held gravity; it excludes impulses and needs gravity on.
+fn resolve_gravity_budget(
+    ck: &Checker,
+    cfg: &SceneConfig,
+) -> Result<Option<GravityBudget>, ConfigError> {
+    let g = &cfg.gravity;
+    if !(g.tolerance.is_finite() && (0.0..=MAX_GRAVITY_TOLERANCE).contains(&g.tolerance)) {
+        return Err(ck.err(
+            "gravity.tolerance",
+            format!(
+                "must be a number between 0 and {MAX_GRAVITY_TOLERANCE}, got {}; 0 (the default) sums gravity exactly every step, 1e-3 is a tree code's typical force error",
+                g.tolerance
+            ),
+        ));
+    }
+    if g.max_interval == 0 {
+        return Err(ck.err(
+            "gravity.max_interval",
+            "must be at least 1 step (it caps the steps between two full gravity evaluations)",
+        ));
+    }
+    if g.tolerance == 0.0 {
+        return Ok(None);
+    }
+    if !g.enabled {
+        return Err(ck.err(
+            "gravity.tolerance",
+            "is set but gravity is off; remove \"tolerance\" or enable gravity",
+        ));
+    }
+    if g.interval > 1 {
+        return Err(ck.err(
+            "gravity.tolerance",
+            format!(
+                "and gravity.interval = {} are two ways to evaluate gravity less often; use one (the tolerance bounds the error, the interval does not)",
+                g.interval
+            ),
+        ));
+    }
+    Ok(Some(GravityBudget {
+        tolerance: g.tolerance,
+        max_interval: g.max_interval,
+    }))
 }
 
 /// The largest `gravity.interval` the scene's contacts allow (None: no contacts, no limit).

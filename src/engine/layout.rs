@@ -147,6 +147,12 @@ impl Ensemble {
         let lo = (r.start + c * len).min(r.end);
         lo..(lo + len).min(r.end)
     }
+    /// Whether some scene holds gravity within a tolerance (`gravity.tolerance` > 0).
+    pub fn uses_gravity_budget(&self) -> bool {
+        self.scenes
+            .iter()
+            .any(|s| s.gravity.is_some() && s.gravity_budget.is_some())
+    }
     /// Whether scene k keeps Verlet lists (contacts on and a skin).
     pub fn keeps_lists(&self, k: usize) -> bool {
         self.pair[k].is_some() && self.skin[k] > 0.0
@@ -190,6 +196,16 @@ impl Ensemble {
             dissipated: vec![0.0; n],
             peak_overlap: vec![0.0; n],
             overflow: vec![0; n],
+            gravity_origin: if self.uses_gravity_budget() {
+                vec![DVec3::ZERO; n]
+            } else {
+                Vec::new()
+            },
+            gravity_budget: if self.uses_gravity_budget() {
+                vec![Default::default(); self.scenes.len()]
+            } else {
+                Vec::new()
+            },
         }
     }
 

@@ -4,6 +4,7 @@
 pub mod cpu;
 pub mod diagnostics;
 pub mod gpu;
+pub mod gravity_budget;
 pub mod layout;
 
 pub use diagnostics::Diagnostics;
@@ -52,6 +53,11 @@ pub struct EngineState {
     pub peak_overlap: Vec<f64>,
     /// Steps in which the particle had more contacts than slots.
     pub overflow: Vec<u32>,
+    /// Where a scene with a gravity tolerance last evaluated gravity: each particle's position
+    /// then (zero in scenes without one) and the scene's budget. Both empty when no scene of
+    /// the ensemble has a tolerance.
+    pub gravity_origin: Vec<DVec3>,
+    pub gravity_budget: Vec<gravity_budget::SceneBudget>,
 }
 
 impl EngineState {
@@ -70,7 +76,14 @@ impl EngineState {
         ]
         .iter()
         .all(|&l| l == n)
-            && self.slots.len() == n * e.max_slots;
+            && self.slots.len() == n * e.max_slots
+            && self.gravity_origin.len() == if e.uses_gravity_budget() { n } else { 0 }
+            && self.gravity_budget.len()
+                == if e.uses_gravity_budget() {
+                    e.scenes.len()
+                } else {
+                    0
+                };
         if ok {
             Ok(())
         } else {
@@ -153,6 +166,17 @@ pub trait Engine {
     /// Verlet-list rebuilds so far, summed over scenes, where the engine counts them (the bench).
     fn list_rebuilds(&self) -> Option<u64> {
         None
+    }
+
+    /// Full gravity evaluations per scene so far (None: a scene without gravity).
+    fn gravity_evaluations(&mut self) -> Result<Vec<Option<u64>>, EngineError> {
+        let st = self.state()?;
+        let counted: Vec<u64> = st.gravity_budget.iter().map(|b| b.evaluations).collect();
+        Ok(gravity_budget::evaluations(
+            self.ensemble(),
+            st.step,
+            &counted,
+        ))
     }
 
     /// Positions only (what the sorting analysis needs at a sample).

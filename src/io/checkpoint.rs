@@ -2,13 +2,17 @@
 //! atomically (temporary file, fsync, rename) so a crash never leaves a half-written checkpoint
 //! under the real name.
 
+use crate::engine::gravity_budget::SceneBudget;
 use crate::engine::{EngineState, Slot};
 use crate::physics::pair::History;
 use glam::DVec3;
 use std::io::Write;
 use std::path::Path;
 
+/// Version 1; version 2 appends the gravity budget (written only where a scene has a tolerance,
+/// so runs without one write the same bytes as before).
 const MAGIC: &[u8; 8] = b"RPCKPT01";
+const MAGIC_BUDGET: &[u8; 8] = b"RPCKPT02";
 
 /// FNV-1a, 64 bit: enough to catch truncation and bit rot; not a security measure.
 pub fn checksum(bytes: &[u8]) -> u64 {
@@ -69,7 +73,8 @@ pub fn encode(st: &EngineState) -> Vec<u8> {
     let mut w = Writer(Vec::with_capacity(
         64 + st.pos.len() * 200 + st.slots.len() * 88,
     ));
-    w.0.extend_from_slice(MAGIC);
+    let budget = !st.gravity_budget.is_empty();
+    w.0.extend_from_slice(if budget { MAGIC_BUDGET } else { MAGIC });
     w.u64(st.step);
     for v in [&st.pos, &st.vel, &st.spin, &st.acc, &st.spin_acc] {
         w.v3s(v);
@@ -88,13 +93,24 @@ pub fn encode(st: &EngineState) -> Vec<u8> {
     }
     w.u64(st.overflow.len() as u64);
     st.overflow.iter().for_each(|x| w.u64(*x as u64));
+    if budget {
+        w.v3s(&st.gravity_origin);
+        w.u64(st.gravity_budget.len() as u64);
+        for b in &st.gravity_budget {
+            w.f64(b.limit2);
+            w.f64(b.floor2);
+            w.f64(b.worst2);
+            w.u64(b.last);
+            w.u64(b.evaluations);
+        }
+    }
     let sum = checksum(&w.0);
     w.u64(sum);
     w.0
 }
 
 pub fn decode(bytes: &[u8]) -> Result<EngineState, String> {
-    if bytes.len() < MAGIC.len() + 8 || &bytes[..8] != MAGIC {
+    if bytes.len() < MAGIC.len() + 8 || (&bytes[..8] != MAGIC && &bytes[..8] != MAGIC_BUDGET) {
         return Err("not a rubblepile checkpoint (bad header)".into());
     }
     let (body, tail) = bytes.split_at(bytes.len() - 8);
@@ -127,6 +143,20 @@ pub fn decode(bytes: &[u8]) -> Result<EngineState, String> {
     let overflow = (0..n)
         .map(|_| r.u64().map(|v| v as u32))
         .collect::<Result<_, _>>()?;
+    let (mut gravity_origin, mut gravity_budget) = (Vec::new(), Vec::new());
+    if &bytes[..8] == MAGIC_BUDGET {
+        gravity_origin = r.v3s()?;
+        let scenes = r.len()?;
+        for _ in 0..scenes {
+            gravity_budget.push(SceneBudget {
+                limit2: r.f64()?,
+                floor2: r.f64()?,
+                worst2: r.f64()?,
+                last: r.u64()?,
+                evaluations: r.u64()?,
+            });
+        }
+    }
     Ok(EngineState {
         step,
         pos,
@@ -138,6 +168,8 @@ pub fn decode(bytes: &[u8]) -> Result<EngineState, String> {
         dissipated,
         peak_overlap,
         overflow,
+        gravity_origin,
+        gravity_budget,
     })
 }
 

@@ -65,11 +65,17 @@ pub fn acceleration(e: &Ensemble, pos: &[DVec3], i: usize) -> DVec3 {
 
 /// Accelerations of the LANES particles starting at `i0` (all in one scene; lanes past the scene
 /// end repeat its last particle and are ignored by the caller). Bit-identical to `acceleration`:
-/// for j == i the difference is +0 and adds nothing.
-pub fn acceleration_block(e: &Ensemble, c: &Columns, i0: usize) -> [DVec3; LANES] {
+/// for j == i the difference is +0 and adds nothing. With `TIDAL` each lane also sums its tidal
+/// coefficient G sum_j m_j / max(d, s)^3 (the gravity budget's, src/engine/gravity_budget.rs)
+/// beside the acceleration, which keeps its bits.
+pub fn acceleration_block<const TIDAL: bool>(
+    e: &Ensemble,
+    c: &Columns,
+    i0: usize,
+) -> ([DVec3; LANES], [f64; LANES]) {
     let k = e.scene_of[i0] as usize;
     let Some(g) = e.scenes[k].gravity else {
-        return [DVec3::ZERO; LANES];
+        return ([DVec3::ZERO; LANES], [0.0; LANES]);
     };
     let end = e.scene_range(k).end;
     let lane = |l: usize| (i0 + l).min(end - 1);
@@ -78,8 +84,10 @@ pub fn acceleration_block(e: &Ensemble, c: &Columns, i0: usize) -> [DVec3; LANES
         (xi[l], yi[l], zi[l], si[l]) = (c.x[lane(l)], c.y[lane(l)], c.z[lane(l)], c.r[lane(l)]);
     }
     let (mut ax, mut ay, mut az) = ([0.0f64; LANES], [0.0f64; LANES], [0.0f64; LANES]);
+    let mut tidal = [0.0f64; LANES];
     for part in 0..e.gravity_split as usize {
         let (mut px, mut py, mut pz) = ([0.0f64; LANES], [0.0f64; LANES], [0.0f64; LANES]);
+        let mut pt = [0.0f64; LANES];
         for j in e.gravity_chunk(k, part) {
             let (xj, yj, zj, rj, mj) = (c.x[j], c.y[j], c.z[j], c.r[j], c.m[j]);
             for l in 0..LANES {
@@ -89,20 +97,29 @@ pub fn acceleration_block(e: &Ensemble, c: &Columns, i0: usize) -> [DVec3; LANES
                 px[l] += dx * w;
                 py[l] += dy * w;
                 pz[l] += dz * w;
+                // The acceleration's self term is +0; the tidal sum must skip it.
+                if TIDAL && j != i0 + l {
+                    pt[l] += w;
+                }
             }
         }
         // The chunks' sums in chunk order (the first taken as is, so split 1 is the plain sum).
         for l in 0..LANES {
             if part == 0 {
                 (ax[l], ay[l], az[l]) = (px[l], py[l], pz[l]);
+                tidal[l] = pt[l];
             } else {
                 ax[l] += px[l];
                 ay[l] += py[l];
                 az[l] += pz[l];
+                tidal[l] += pt[l];
             }
         }
     }
-    std::array::from_fn(|l| DVec3::new(ax[l], ay[l], az[l]) * g)
+    (
+        std::array::from_fn(|l| DVec3::new(ax[l], ay[l], az[l]) * g),
+        std::array::from_fn(|l| tidal[l] * g),
+    )
 }
 
 #[cfg(test)]
@@ -135,9 +152,16 @@ mod tests {
         for k in 0..2 {
             let r = e.scene_range(k);
             for i0 in r.clone().step_by(LANES) {
-                let block = acceleration_block(&e, &c, i0);
+                let (block, _) = acceleration_block::<false>(&e, &c, i0);
+                let (with_tidal, tidal) = acceleration_block::<true>(&e, &c, i0);
+                assert_eq!(block, with_tidal, "the tidal sum changes no acceleration");
                 for (l, lane) in block.iter().enumerate().take(r.end - i0) {
                     assert_eq!(*lane, acceleration(&e, &pos, i0 + l), "particle {}", i0 + l);
+                    assert!(
+                        tidal[l] > 0.0,
+                        "particle {} has a tidal coefficient",
+                        i0 + l
+                    );
                 }
             }
         }

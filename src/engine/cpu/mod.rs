@@ -8,6 +8,7 @@ pub mod grid;
 pub mod integrate;
 pub mod neighbours;
 
+use super::gravity_budget::{BudgetConstants, Measured};
 use super::{Engine, EngineError, EngineState, Ensemble, Slot};
 use contacts::{particle_contacts, ContactInputs, ParticleContacts};
 use glam::DVec3;
@@ -28,7 +29,16 @@ pub struct CpuEngine {
     /// Gravity works on blocks of LANES particles within one scene; `blocks` holds their starts.
     columns: gravity::Columns,
     blocks: Vec<usize>,
-    grav_blocks: Vec<[DVec3; gravity::LANES]>,
+    grav_blocks: Vec<([DVec3; gravity::LANES], [f64; gravity::LANES])>,
+    /// Each particle's tidal coefficient from its scene's last evaluation (gravity budget).
+    tidal: Vec<f64>,
+    /// Per particle at its scene's last evaluation: |a_new - a_held|^2 and the squared
+    /// displacement since the held evaluation (what the budget measures).
+    change: Vec<[f64; 2]>,
+    /// Per scene: the budget's constants (None: the exact sum on the fixed schedule) and
+    /// whether gravity is evaluated at the coming force evaluation.
+    budget: Vec<Option<BudgetConstants>>,
+    refresh: Vec<bool>,
     new_slots: Vec<Slot>,
     sums: Vec<Result<ParticleContacts, EngineError>>,
     threads: usize,
@@ -56,7 +66,13 @@ impl CpuEngine {
             .collect();
         CpuEngine {
             columns: gravity::Columns::default(),
-            grav_blocks: vec![[DVec3::ZERO; gravity::LANES]; blocks.len()],
+            grav_blocks: vec![([DVec3::ZERO; gravity::LANES], [0.0; gravity::LANES]); blocks.len()],
+            tidal: vec![0.0; n],
+            change: vec![[0.0; 2]; n],
+            budget: (0..e.scenes.len())
+                .map(|k| BudgetConstants::of(&e, k))
+                .collect(),
+            refresh: vec![true; e.scenes.len()],
             blocks,
             grid: Grid::new(&e),
             lists: NeighbourLists::new(&e),
@@ -81,6 +97,12 @@ impl CpuEngine {
         let step = self.st.step;
         let impulses = self.e.gravity_impulses();
         if !impulses || self.e.is_gravity_step(step) {
+            // Scenes with a budget keep the flags the drift set; the others evaluate.
+            for k in 0..self.e.scenes.len() {
+                if self.budget[k].is_none() {
+                    self.refresh[k] = true;
+                }
+            }
             self.compute_gravity();
         }
         let e = &self.e;
@@ -160,20 +182,88 @@ impl CpuEngine {
         first_error.map_or(Ok(()), Err)
     }
 
-    /// Gravitational accelerations at the current positions into `grav`.
+    /// Gravitational accelerations at the current positions into `grav`, for the scenes whose
+    /// `refresh` flag is set (clearing it); scenes with a budget also take their tidal
+    /// coefficients, where the evaluation saw each particle, and their next displacement limit.
     fn compute_gravity(&mut self) {
+        if !self.refresh.iter().any(|&r| r) {
+            return;
+        }
         let e = &self.e;
         self.columns.fill(e, &self.st.pos);
         let cols = &self.columns;
         let starts = &self.blocks;
+        let (refresh, budget) = (&self.refresh, &self.budget);
         par_items(self.threads, &mut self.grav_blocks, 1, |b, out| {
-            out[0] = gravity::acceleration_block(e, cols, starts[b])
+            let k = e.scene_of[starts[b]] as usize;
+            if refresh[k] {
+                out[0] = if budget[k].is_some() {
+                    gravity::acceleration_block::<true>(e, cols, starts[b])
+                } else {
+                    gravity::acceleration_block::<false>(e, cols, starts[b])
+                };
+            }
         });
         for (b, &i0) in self.blocks.iter().enumerate() {
-            let end = e.scene_range(e.scene_of[i0] as usize).end;
-            for l in 0..gravity::LANES.min(end - i0) {
-                self.grav[i0 + l] = self.grav_blocks[b][l];
+            let k = e.scene_of[i0] as usize;
+            if !self.refresh[k] {
+                continue;
             }
+            let end = e.scene_range(k).end;
+            for l in 0..gravity::LANES.min(end - i0) {
+                let i = i0 + l;
+                let (new, tidal) = (self.grav_blocks[b].0[l], self.grav_blocks[b].1[l]);
+                if self.budget[k].is_some() {
+                    // How far the held acceleration had drifted, and the particle with it.
+                    let (da, dx) = (
+                        new - self.grav[i],
+                        self.st.pos[i] - self.st.gravity_origin[i],
+                    );
+                    self.change[i] = [
+                        da.x * da.x + da.y * da.y + da.z * da.z,
+                        dx.x * dx.x + dx.y * dx.y + dx.z * dx.z,
+                    ];
+                    self.tidal[i] = tidal;
+                }
+                self.grav[i] = new;
+            }
+        }
+        for k in 0..e.scenes.len() {
+            if let (true, Some(c)) = (self.refresh[k], self.budget[k]) {
+                self.gravity_budget(k, &c);
+            }
+            self.refresh[k] = false;
+        }
+    }
+
+    /// After scene k's evaluation: remember where it saw each particle and set how far they may
+    /// move before the next (the twin of `budget` in shaders/gravity.wgsl).
+    fn gravity_budget(&mut self, k: usize, c: &BudgetConstants) {
+        let r = self.e.scene_range(k);
+        let mut m = Measured::default();
+        for i in r.clone() {
+            let g = self.grav[i];
+            m.a2 += g.x * g.x + g.y * g.y + g.z * g.z;
+            m.c_max = m.c_max.max(self.tidal[i]);
+            m.e2_max = m.e2_max.max(self.change[i][0]);
+            m.d2_max = m.d2_max.max(self.change[i][1]);
+            self.st.gravity_origin[i] = self.st.pos[i];
+        }
+        let b = &mut self.st.gravity_budget[k];
+        *b = c.after_evaluation(b, &m, r.len(), self.st.step);
+    }
+
+    /// After a drift to the positions of `step`: flag each scene with a budget that some
+    /// particle has left, or whose longest interval is up (the twin of kick_drift's check).
+    fn flag_gravity_refresh(&mut self) {
+        let step = self.st.step;
+        for k in 0..self.e.scenes.len() {
+            let Some(c) = &self.budget[k] else { continue };
+            let b = &self.st.gravity_budget[k];
+            self.refresh[k] = self.e.scene_range(k).any(|i| {
+                let d = self.st.pos[i] - self.st.gravity_origin[i];
+                b.due(c, step, d.x * d.x + d.y * d.y + d.z * d.z)
+            });
         }
     }
 
@@ -268,6 +358,7 @@ impl Engine for CpuEngine {
             }
             integrate::kick_drift(&self.e, &mut self.st, &mut self.pred);
             self.st.step += 1;
+            self.flag_gravity_refresh();
             let forces = self.evaluate();
             integrate::kick(&self.e, &mut self.st, &self.pred);
             integrate::charge_dissipation(&self.e, &mut self.st, &self.sums);
@@ -290,6 +381,14 @@ impl Engine for CpuEngine {
             // Gravity at a block boundary is a function of the positions alone.
             fresh.compute_gravity();
         }
+        if fresh.e.uses_gravity_budget() {
+            // Held gravity is a function of where the last evaluation saw the particles: take
+            // it there again, then restore the state's own positions and budget.
+            fresh.refresh = fresh.budget.iter().map(Option::is_some).collect();
+            fresh.st.pos.clone_from(&state.gravity_origin);
+            fresh.compute_gravity();
+            fresh.st = state.clone();
+        }
         *self = fresh;
         Ok(())
     }
@@ -298,6 +397,10 @@ impl Engine for CpuEngine {
             if self.e.inv_mass[i] > 0.0 {
                 self.st.vel[i] = *v;
             }
+        }
+        // The measured error rate belongs to the motion before: back to the rigorous floor.
+        for b in &mut self.st.gravity_budget {
+            b.limit2 = b.floor2;
         }
         Ok(())
     }

@@ -2,6 +2,7 @@
 
 use super::layout::{self, f64_bytes, u32_bytes, CONTACT_VEC4, SLOT_VEC4, STATUS_WORDS};
 use super::Precision;
+use crate::engine::gravity_budget::{BudgetConstants, SceneBudget};
 use crate::engine::{EngineState, Ensemble, Slot, NO_PARTNER};
 use crate::physics::pair::History;
 use glam::DVec3;
@@ -42,6 +43,14 @@ pub struct Buffers {
     pub listed_len: wgpu::Buffer,
     /// Scene-list rebuilds so far (one atomic u32).
     pub rebuilds: wgpu::Buffer,
+    /// Gravity budget: per particle where its scene's last evaluation saw it (vec4<f64>), per
+    /// scene the step whose evaluation kick_drift asks for (u32) and the budget state
+    /// (BUDGET_STRIDE f64). A word each where no scene has a tolerance.
+    pub grav_origin: wgpu::Buffer,
+    /// Per particle at its scene's last evaluation: (|a_new - a_held|^2, squared displacement).
+    pub grav_change: wgpu::Buffer,
+    pub refresh_at: wgpu::Buffer,
+    pub grav_budget: wgpu::Buffer,
     /// Per-scene diagnostics written by reduce.wgsl (DIAG_STRIDE f64 per scene).
     pub diag: wgpu::Buffer,
     /// One persistent readback buffer big enough for the whole state.
@@ -95,7 +104,9 @@ impl Buffers {
         let r = p.bytes() as u64;
         let cells = e.total_cells() as u64;
         let slots_len = n * (e.max_slots * SLOT_VEC4) as u64 * 4 * r;
+        let budget = e.uses_gravity_budget() as u64;
         let state_bytes = 3 * n * VEC4_F64
+            + budget * (n * VEC4_F64 + (e.scenes.len() * layout::BUDGET_STRIDE * 8) as u64)
             + 2 * n * VEC4_F64
             + 2 * slots_len / 2
             + n * 8
@@ -146,6 +157,14 @@ impl Buffers {
             listed: storage(device, "listed", n * layout::MAX_LISTED as u64 * 4),
             listed_len: storage(device, "listed_len", n * 4),
             rebuilds: storage(device, "rebuilds", 4),
+            grav_origin: storage(device, "grav_origin", budget * n * VEC4_F64),
+            grav_change: storage(device, "grav_change", budget * n * 16),
+            refresh_at: storage(device, "refresh_at", budget * e.scenes.len() as u64 * 4),
+            grav_budget: storage(
+                device,
+                "grav_budget",
+                budget * (e.scenes.len() * layout::BUDGET_STRIDE * 8) as u64,
+            ),
             diag: storage(
                 device,
                 "diag",
@@ -193,6 +212,35 @@ impl Buffers {
         queue.write_buffer(&self.overflow, 0, &u32_bytes(st.overflow.iter().copied()));
         queue.write_buffer(&self.status, 0, &status_reset());
         queue.write_buffer(&self.scene_f, 0, &f64_bytes(layout::scene_f(e, &st.pos)));
+        if e.uses_gravity_budget() {
+            queue.write_buffer(&self.grav_origin, 0, &vec4s(&st.gravity_origin));
+            self.upload_gravity_budget(queue, e, st);
+        }
+    }
+
+    /// Each scene's budget state from `st` (the due step is derived from the last evaluation).
+    pub fn upload_gravity_budget(&self, queue: &wgpu::Queue, e: &Ensemble, st: &EngineState) {
+        let words = (0..e.scenes.len()).flat_map(|k| {
+            let b = st.gravity_budget[k];
+            let most = BudgetConstants::of(e, k).map_or(0, |c| c.max_interval);
+            [
+                b.limit2,
+                (b.last + most) as f64,
+                b.last as f64,
+                b.evaluations as f64,
+                b.floor2,
+                b.worst2,
+            ]
+        });
+        queue.write_buffer(&self.grav_budget, 0, &f64_bytes(words));
+    }
+
+    /// Make the coming gravity dispatch at `step` evaluate every scene with a budget.
+    pub fn request_gravity_refresh(&self, queue: &wgpu::Queue, e: &Ensemble, step: u64) {
+        if e.uses_gravity_budget() {
+            let at = vec![step as u32; e.scenes.len()];
+            queue.write_buffer(&self.refresh_at, 0, &u32_bytes(at));
+        }
     }
 
     /// Make the contacts of `step` rebuild every scene's Verlet lists (after a state upload the
@@ -283,6 +331,23 @@ pub fn decode_vec4s(bytes: &[u8]) -> Vec<DVec3> {
         .map(|c| {
             let f = |k: usize| f64::from_le_bytes(c[8 * k..8 * k + 8].try_into().expect("8 bytes"));
             DVec3::new(f(0), f(1), f(2))
+        })
+        .collect()
+}
+
+/// Budget state words (BUDGET_STRIDE f64 per scene) back into per-scene budgets.
+pub fn decode_gravity_budget(bytes: &[u8]) -> Vec<SceneBudget> {
+    bytes
+        .chunks_exact(layout::BUDGET_STRIDE * 8)
+        .map(|w| {
+            let f = |j: usize| f64::from_le_bytes(w[8 * j..8 * j + 8].try_into().expect("8 bytes"));
+            SceneBudget {
+                limit2: f(layout::B_LIMIT2),
+                floor2: f(layout::B_FLOOR2),
+                worst2: f(layout::B_WORST2),
+                last: f(layout::B_LAST) as u64,
+                evaluations: f(layout::B_EVALUATIONS) as u64,
+            }
         })
         .collect()
 }

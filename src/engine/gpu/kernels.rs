@@ -67,6 +67,10 @@ pub struct Kernels {
     /// `gravity_combine` then adds up.
     pub gravity: Kernel,
     pub gravity_combine: Option<Kernel>,
+    /// With a gravity tolerance: each evaluated scene's displacement limit (one thread a scene).
+    pub gravity_budget: Option<Kernel>,
+    /// After a shake: each scene's displacement limit back to its rigorous floor.
+    pub gravity_budget_reset: Option<Kernel>,
     pub contacts: Kernel,
     /// Per-scene diagnostics; bind group `s % 2` reads the slots current after step s.
     pub reduce: Kernel,
@@ -208,6 +212,9 @@ impl Kernels {
         if let Some(c) = &self.gravity_combine {
             c.dispatch(pass, 0, step);
         }
+        if let Some(b) = &self.gravity_budget {
+            b.dispatch(pass, 0, step);
+        }
     }
 
     pub fn new(
@@ -220,10 +227,12 @@ impl Kernels {
         let per_particle = (e.len() as u32).div_ceil(WG);
         let wg = [("WG", WG as f64)];
         let flag = |b: bool| if b { 1.0 } else { 0.0 };
+        let budget = ("BUDGET", flag(e.uses_gravity_budget()));
         let integ_constants = [
             ("WG", WG as f64),
             ("IMPULSES", flag(e.gravity_impulses())),
             ("INTERVAL", e.gravity_interval as f64),
+            budget,
         ];
 
         let integ = Module::new(
@@ -233,7 +242,7 @@ impl Kernels {
             p,
             &[
                 false, false, false, false, false, false, true, true, true, true, true, false,
-                false, false, false, true, false,
+                false, false, false, true, false, true, true, false,
             ],
             true,
         );
@@ -256,6 +265,9 @@ impl Kernels {
                 &b.counts,
                 &b.built_at,
                 &b.rebuild_at,
+                &b.grav_origin,
+                &b.grav_budget,
+                &b.refresh_at,
             ])
         };
 
@@ -290,8 +302,10 @@ impl Kernels {
             "gravity",
             &[shaders::GRAVITY],
             p,
-            &[true, true, true, true, true, false, false],
-            false,
+            &[
+                true, true, true, true, true, false, false, false, true, false, false,
+            ],
+            true,
         );
         let gravity_group = || {
             grav.group(&[
@@ -302,6 +316,10 @@ impl Kernels {
                 &b.scene_f,
                 &b.grav,
                 &b.grav_partial,
+                &b.grav_origin,
+                &b.refresh_at,
+                &b.grav_budget,
+                &b.grav_change,
             ])
         };
         let split = e.gravity_split;
@@ -309,6 +327,7 @@ impl Kernels {
             ("WG", WG as f64),
             ("RELATIVE", flag(p == Precision::F32)),
             ("SPLIT", split as f64),
+            budget,
         ];
 
         let cont = Module::new(
@@ -382,7 +401,7 @@ impl Kernels {
 
         // kick_drift bins the new positions, or with Verlet lists checks how far they moved.
         let bin = ("BIN", flag(need.contacts && !need.lists));
-        let drift_constants = [("WG", WG as f64), bin, lists];
+        let drift_constants = [("WG", WG as f64), bin, lists, budget];
         let fused_constants = [integ_constants.as_slice(), &[bin, lists]].concat();
         let scene_loop = scene_loop.then(|| {
             let m = Module::new(
@@ -416,7 +435,7 @@ impl Kernels {
             ]);
             let mut constants = contact_constants.to_vec();
             constants[0] = ("WG", SCENE_LOOP_WG as f64);
-            constants.extend_from_slice(&integ_constants[1..]);
+            constants.extend_from_slice(&integ_constants[1..3]);
             m.kernel("main", &constants, vec![group], e.scenes.len() as u32)
         });
         Kernels {
@@ -466,6 +485,22 @@ impl Kernels {
                     per_particle,
                 )
             },
+            gravity_budget: e.uses_gravity_budget().then(|| {
+                grav.kernel(
+                    "budget",
+                    &gravity_constants,
+                    vec![gravity_group()],
+                    (e.scenes.len() as u32).div_ceil(WG),
+                )
+            }),
+            gravity_budget_reset: e.uses_gravity_budget().then(|| {
+                grav.kernel(
+                    "budget_reset",
+                    &gravity_constants,
+                    vec![gravity_group()],
+                    (e.scenes.len() as u32).div_ceil(WG),
+                )
+            }),
             gravity_combine: (split > 1).then(|| {
                 grav.kernel(
                     "combine",

@@ -5,7 +5,7 @@ use super::Precision;
 use crate::engine::Ensemble;
 use crate::physics::RollingModel;
 
-pub const SCENE_F_STRIDE: usize = 20;
+pub const SCENE_F_STRIDE: usize = 24;
 pub const SF_KN: usize = 0;
 pub const SF_KT: usize = 1;
 pub const SF_CN_FACTOR: usize = 2;
@@ -25,6 +25,18 @@ pub const SF_REF_Y: usize = 15;
 pub const SF_REF_Z: usize = 16;
 pub const SF_SKIN: usize = 17;
 pub const SF_REBUILD_DIST: usize = 18;
+pub const SF_GRAV_Q: usize = 19;
+pub const SF_GRAV_CAP2: usize = 20;
+pub const SF_GRAV_MAX_INTERVAL: usize = 21;
+pub const SF_GRAV_TOL2: usize = 22;
+pub const SF_GRAV_TARGET2: usize = 23;
+pub const BUDGET_STRIDE: usize = 6;
+pub const B_LIMIT2: usize = 0;
+pub const B_DUE: usize = 1;
+pub const B_LAST: usize = 2;
+pub const B_EVALUATIONS: usize = 3;
+pub const B_FLOOR2: usize = 4;
+pub const B_WORST2: usize = 5;
 
 pub const SCENE_U_STRIDE: usize = 4;
 pub const SU_START: usize = 0;
@@ -148,6 +160,13 @@ pub fn scene_f(e: &Ensemble, pos: &[glam::DVec3]) -> Vec<f64> {
         } else {
             -1.0
         };
+        if let Some(c) = crate::engine::gravity_budget::BudgetConstants::of(e, k) {
+            w[SF_GRAV_Q] = c.q;
+            w[SF_GRAV_CAP2] = c.cap2;
+            w[SF_GRAV_MAX_INTERVAL] = c.max_interval as f64;
+            w[SF_GRAV_TOL2] = c.tol2;
+            w[SF_GRAV_TARGET2] = c.target2;
+        }
     }
     out
 }
@@ -206,6 +225,18 @@ mod tests {
             ("SF_REF_Z", SF_REF_Z as u32),
             ("SF_SKIN", SF_SKIN as u32),
             ("SF_REBUILD_DIST", SF_REBUILD_DIST as u32),
+            ("SF_GRAV_Q", SF_GRAV_Q as u32),
+            ("SF_GRAV_CAP2", SF_GRAV_CAP2 as u32),
+            ("SF_GRAV_MAX_INTERVAL", SF_GRAV_MAX_INTERVAL as u32),
+            ("BUDGET_STRIDE", BUDGET_STRIDE as u32),
+            ("B_LIMIT2", B_LIMIT2 as u32),
+            ("B_DUE", B_DUE as u32),
+            ("B_LAST", B_LAST as u32),
+            ("B_EVALUATIONS", B_EVALUATIONS as u32),
+            ("B_FLOOR2", B_FLOOR2 as u32),
+            ("B_WORST2", B_WORST2 as u32),
+            ("SF_GRAV_TOL2", SF_GRAV_TOL2 as u32),
+            ("SF_GRAV_TARGET2", SF_GRAV_TARGET2 as u32),
             ("SCENE_U_STRIDE", SCENE_U_STRIDE as u32),
             ("SU_START", SU_START as u32),
             ("SU_END", SU_END as u32),

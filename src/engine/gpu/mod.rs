@@ -104,6 +104,8 @@ impl GpuEngine {
                 "the scene-loop GPU design holds a scene in one workgroup of {} threads; a scene has {largest} particles",
                 kernels::SCENE_LOOP_WG
             ))
+        } else if e.uses_gravity_budget() {
+            Some("the scene-loop GPU design evaluates gravity every step; gravity.tolerance needs the dispatch design (--engine gpu)".into())
         } else if e.gravity_split > 1 {
             Some(format!(
                 "the scene-loop GPU design sums gravity in one pass per body; gravity.split is {} (set it to 1, or use the dispatch design)",
@@ -208,6 +210,8 @@ impl GpuEngine {
             .request_list_rebuild(&self.queue, &self.e, first_search);
         if evaluate {
             self.b
+                .request_gravity_refresh(&self.queue, &self.e, st.step);
+            self.b
                 .upload_prediction_at_rest(&self.queue, self.precision, st);
             let mut enc = self.device.create_command_encoder(&Default::default());
             {
@@ -227,6 +231,23 @@ impl GpuEngine {
                 self.k.record_gravity(&mut pass, self.step);
             }
             self.queue.submit([enc.finish()]);
+        }
+        if !evaluate && self.e.uses_gravity_budget() {
+            // Held gravity is a function of where the last evaluation saw the particles: take
+            // it there again, then restore the state's own positions and budget.
+            self.queue
+                .write_buffer(&self.b.pos, 0, &buffers::vec4s(&st.gravity_origin));
+            self.b
+                .request_gravity_refresh(&self.queue, &self.e, st.step);
+            let mut enc = self.device.create_command_encoder(&Default::default());
+            {
+                let mut pass = enc.begin_compute_pass(&Default::default());
+                self.k.record_gravity(&mut pass, self.step);
+            }
+            self.queue.submit([enc.finish()]);
+            self.queue
+                .write_buffer(&self.b.pos, 0, &buffers::vec4s(&st.pos));
+            self.b.upload_gravity_budget(&self.queue, &self.e, st);
         }
         Ok(())
     }
@@ -282,6 +303,9 @@ impl GpuEngine {
                 f("gravity", &k.gravity, 0, done);
                 if let Some(c) = &k.gravity_combine {
                     f("gravity_combine", c, 0, done);
+                }
+                if let Some(b) = &k.gravity_budget {
+                    f("gravity_budget", b, 0, done);
                 }
             }
             if self.uses_contacts {
@@ -657,6 +681,18 @@ impl Engine for GpuEngine {
             (&b.peak, n * 4),
             (&b.overflow, n * 4),
         ])?;
+        let (gravity_origin, gravity_budget) = if self.e.uses_gravity_budget() {
+            let g = self.read(&[
+                (&b.grav_origin, n * 32),
+                (&b.grav_budget, b.grav_budget.size()),
+            ])?;
+            (
+                buffers::decode_vec4s(&g[0]),
+                buffers::decode_gravity_budget(&g[1]),
+            )
+        } else {
+            (Vec::new(), Vec::new())
+        };
         let acc = buffers::decode_vec4s(&r[3]);
         let mut slots = buffers::decode_slots(self.precision, &r[4]);
         slots.truncate(self.e.len() * self.e.max_slots);
@@ -680,6 +716,8 @@ impl Engine for GpuEngine {
                 .chunks_exact(4)
                 .map(|c| u32::from_le_bytes(c.try_into().expect("4 bytes")))
                 .collect(),
+            gravity_origin,
+            gravity_budget,
         })
     }
 
@@ -702,6 +740,14 @@ impl Engine for GpuEngine {
             })
             .collect();
         self.queue.write_buffer(&self.b.vel, 0, &buffers::vec4s(&v));
+        if let Some(reset) = &self.k.gravity_budget_reset {
+            let mut enc = self.device.create_command_encoder(&Default::default());
+            {
+                let mut pass = enc.begin_compute_pass(&Default::default());
+                reset.dispatch(&mut pass, 0, self.step);
+            }
+            self.queue.submit([enc.finish()]);
+        }
         Ok(())
     }
 

@@ -1,0 +1,153 @@
+//! Held gravity within an error budget (`gravity.tolerance`), the arithmetic both engines share
+//! (docs/MODEL.md sec. 6.3). After a full evaluation of scene k the engine holds each particle's
+//! acceleration and applies it every step until some particle has moved further than the
+//! scene's displacement limit delta since then (or `max_interval` steps have passed).
+//!
+//! The limit comes from two sources:
+//! - A rigorous floor. With the tidal coefficient c_i = G sum_j m_j / max(d_ij, s_i + s_j)^3
+//!   (summed beside the acceleration) and each softened pair term's Jacobian of norm at most
+//!   2 G m_j / max(d, s)^3, a scene whose particles have all moved at most D <= d_cap has
+//!   |a_i(now) - a_i(held)| <= 2 KAPPA C D (C = max_i c_i; KAPPA allows the pair to come 2 d_cap
+//!   closer). So D <= min(tol a_rms / (2 KAPPA C), d_cap) keeps every error inside the tolerance.
+//!   This worst case adds every neighbour's displacement in the same direction and is 10-30x
+//!   more pessimistic than a real pile (measured), so it is only the floor.
+//! - The measured error. Each evaluation compares the new accelerations with the held ones: E =
+//!   max_i |a_new - a_held| is the error the held force had reached, after the largest
+//!   displacement D = max_i |r_i - r_i(held)|. The error grows with displacement, so the next limit
+//!   is the displacement that gives SAFETY x tol a_rms at the measured rate (E / D), at most twice
+//!   the last limit (the rate is re-measured at every evaluation as the limit grows) and never
+//!   below the floor. Every measured E is kept: the largest, over tol a_rms, is reported.
+//! A velocity change from outside (a shake) resets the limit to the floor, since the measured
+//! rate belongs to the motion before it. The comparisons are on squares: no square roots.
+
+use super::Ensemble;
+
+/// d_cap as a fraction of the scene's smallest radius: a pair (separation >= 2 r_min) comes at
+/// most 2 d_cap = 2 % closer, which KAPPA allows for.
+pub const D_CAP_FRACTION: f64 = 0.01;
+
+/// Bound on |da| per unit of tidal coefficient and relative displacement.
+pub const KAPPA: f64 =
+    2.0 / ((1.0 - D_CAP_FRACTION) * (1.0 - D_CAP_FRACTION) * (1.0 - D_CAP_FRACTION));
+
+/// The measured limit aims at this fraction of the tolerance.
+pub const SAFETY: f64 = 0.5;
+
+/// Per-scene constants of the budget.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct BudgetConstants {
+    /// tol^2 / (2 KAPPA)^2: the floor is q (sum |a|^2 / n) / C^2.
+    pub q: f64,
+    /// d_cap^2.
+    pub cap2: f64,
+    /// tol^2, and (SAFETY tol)^2.
+    pub tol2: f64,
+    pub target2: f64,
+    pub max_interval: u64,
+}
+
+/// What one evaluation of a scene measured, summed or maximised in particle order.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Measured {
+    /// sum |a_new|^2, max c_i, max |a_new - a_held|^2, max squared displacement since the held
+    /// evaluation.
+    pub a2: f64,
+    pub c_max: f64,
+    pub e2_max: f64,
+    pub d2_max: f64,
+}
+
+impl BudgetConstants {
+    pub fn of(e: &Ensemble, k: usize) -> Option<BudgetConstants> {
+        let s = &e.scenes[k];
+        let b = s.gravity.and(s.gravity_budget)?;
+        let two_kappa = 2.0 * KAPPA;
+        let cap = D_CAP_FRACTION * s.min_radius();
+        let target = SAFETY * b.tolerance;
+        Some(BudgetConstants {
+            q: b.tolerance * b.tolerance / (two_kappa * two_kappa),
+            cap2: cap * cap,
+            tol2: b.tolerance * b.tolerance,
+            target2: target * target,
+            max_interval: b.max_interval,
+        })
+    }
+
+    /// The budget after an evaluation at `step` of a scene of `n` particles. The same operations
+    /// in the same order as `budget` in shaders/gravity.wgsl.
+    pub fn after_evaluation(
+        &self,
+        old: &SceneBudget,
+        m: &Measured,
+        n: usize,
+        step: u64,
+    ) -> SceneBudget {
+        let mean = m.a2 / n as f64;
+        let mut floor2 = self.cap2;
+        if m.c_max > 0.0 {
+            floor2 = (self.q * mean / (m.c_max * m.c_max)).min(self.cap2);
+        }
+        let mut limit2 = floor2;
+        let mut worst2 = old.worst2;
+        if old.evaluations > 0 {
+            let mut next2 = 4.0 * old.limit2;
+            if m.e2_max > 0.0 {
+                next2 = (self.target2 * mean * m.d2_max / m.e2_max).min(next2);
+                if mean > 0.0 {
+                    worst2 = worst2.max(m.e2_max / (self.tol2 * mean));
+                }
+            }
+            limit2 = next2.max(floor2);
+        }
+        SceneBudget {
+            limit2,
+            floor2,
+            worst2,
+            last: step,
+            evaluations: old.evaluations + 1,
+        }
+    }
+}
+
+/// Where a scene with a tolerance stands between two evaluations.
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct SceneBudget {
+    /// Squared displacement that triggers the next evaluation, and its rigorous floor.
+    pub limit2: f64,
+    pub floor2: f64,
+    /// Largest measured (error / (tol a_rms))^2 at any evaluation so far.
+    pub worst2: f64,
+    /// Step of the last full evaluation.
+    pub last: u64,
+    /// Full evaluations so far (the first, at the start, included).
+    pub evaluations: u64,
+}
+
+impl SceneBudget {
+    /// Whether a particle `d2` (squared) from where the last evaluation saw it forces a new
+    /// one at `step` (the step whose forces come next).
+    pub fn due(&self, c: &BudgetConstants, step: u64, d2: f64) -> bool {
+        d2 > self.limit2 || step >= self.last + c.max_interval
+    }
+
+    /// The largest measured error at an evaluation, as a fraction of the tolerance.
+    pub fn worst_fraction(&self) -> f64 {
+        self.worst2.sqrt()
+    }
+}
+
+/// Full gravity evaluations per scene so far: counted for scenes with a tolerance, and for the
+/// others what their fixed schedule implies (one at the start, then one per step or per
+/// `gravity.interval` block).
+pub fn evaluations(e: &Ensemble, step: u64, counted: &[u64]) -> Vec<Option<u64>> {
+    (0..e.scenes.len())
+        .map(|k| {
+            e.scenes[k].gravity?;
+            Some(if BudgetConstants::of(e, k).is_some() {
+                counted[k]
+            } else {
+                1 + step / e.gravity_interval
+            })
+        })
+        .collect()
+}

@@ -1,0 +1,275 @@
+//! `gravity.tolerance`: held gravity re-evaluated within an error budget. The realised error is
+//! measured against a fresh exact sum on hard cases; the GPU gives the CPU's bits; a resume
+//! between two evaluations continues to the same bits.
+
+mod common;
+
+use rubblepile::driver::{shake_velocities, Shake};
+use rubblepile::engine::cpu::gravity;
+use rubblepile::engine::gpu::Precision;
+use rubblepile::engine::{self, Engine, EngineChoice, EngineState, Ensemble};
+use rubblepile::scene::{self, GravityBudget, Scene};
+use std::path::Path;
+
+const TOL: f64 = 1e-3;
+
+/// The shipped P16 aggregate (the quick scene's particles) with a gravity tolerance.
+fn p16_aggregate(tolerance: f64) -> Scene {
+    let mut s = scene::load(Path::new("configs/quick/shake.json")).expect("quick scene");
+    s.gravity_budget = Some(GravityBudget {
+        tolerance,
+        max_interval: 1000,
+    });
+    s
+}
+
+/// Max and rms over particles of |held - exact| / rms |held| for scene 0, where `held` is the
+/// exact sum at the positions the last evaluation saw (what the engine applies) and `exact` the
+/// exact sum at the current positions.
+fn realised_error(e: &Ensemble, st: &EngineState) -> (f64, f64) {
+    let r = e.scene_range(0);
+    let n = r.len() as f64;
+    let (mut held2, mut max_err, mut err2) = (0.0, 0.0f64, 0.0);
+    let errs: Vec<(f64, f64)> = r
+        .map(|i| {
+            let held = gravity::acceleration(e, &st.gravity_origin, i);
+            let exact = gravity::acceleration(e, &st.pos, i);
+            (held.length_squared(), (held - exact).length())
+        })
+        .collect();
+    for (h2, err) in &errs {
+        held2 += h2;
+        max_err = max_err.max(*err);
+        err2 += err * err;
+    }
+    let rms = (held2 / n).sqrt();
+    (max_err / rms, (err2 / n).sqrt() / rms)
+}
+
+/// Shake scene 0 at `v_max`, then advance `steps` steps, measuring the realised error every
+/// `every` steps; returns the worst max and rms errors and the evaluations made.
+fn shaken_error(eng: &mut dyn Engine, v_max: f64, steps: u64, every: u64) -> (f64, f64, u64) {
+    let e = eng.ensemble().clone();
+    let shake = Shake {
+        cycle: 0,
+        v_max,
+        seed: 3,
+    };
+    let v = shake_velocities(&e.scenes[0].particles, &shake);
+    eng.set_velocities(&v).unwrap();
+    let before = eng.gravity_evaluations().unwrap()[0].unwrap();
+    let (mut worst_max, mut worst_rms) = (0.0f64, 0.0f64);
+    for _ in 0..steps / every {
+        eng.advance(every).unwrap();
+        let (m, r) = realised_error(&e, &eng.state().unwrap());
+        worst_max = worst_max.max(m);
+        worst_rms = worst_rms.max(r);
+    }
+    let evaluations = eng.gravity_evaluations().unwrap()[0].unwrap() - before;
+    (worst_max, worst_rms, evaluations)
+}
+
+/// The first field in which two states differ, and where (None: the same bits). Peak overlaps
+/// are left out: the GPU keeps them in f32.
+fn difference(a: &EngineState, b: &EngineState) -> Option<String> {
+    fn first<T: PartialEq + std::fmt::Debug>(name: &str, x: &[T], y: &[T]) -> Option<String> {
+        if x.len() != y.len() {
+            return Some(format!("{name}: {} vs {} entries", x.len(), y.len()));
+        }
+        let i = x.iter().zip(y).position(|(p, q)| p != q)?;
+        Some(format!("{name}[{i}]: {:?} vs {:?}", x[i], y[i]))
+    }
+    if a.step != b.step {
+        return Some(format!("step {} vs {}", a.step, b.step));
+    }
+    first("pos", &a.pos, &b.pos)
+        .or_else(|| first("vel", &a.vel, &b.vel))
+        .or_else(|| first("spin", &a.spin, &b.spin))
+        .or_else(|| first("acc", &a.acc, &b.acc))
+        .or_else(|| first("spin_acc", &a.spin_acc, &b.spin_acc))
+        .or_else(|| first("slots", &a.slots, &b.slots))
+        .or_else(|| first("dissipated", &a.dissipated, &b.dissipated))
+        .or_else(|| first("overflow", &a.overflow, &b.overflow))
+        .or_else(|| first("gravity_origin", &a.gravity_origin, &b.gravity_origin))
+        .or_else(|| first("gravity_budget", &a.gravity_budget, &b.gravity_budget))
+}
+
+fn cpu(scenes: Vec<Scene>) -> Box<dyn Engine> {
+    common::engine(EngineChoice::Cpu, scenes)
+}
+
+#[test]
+fn p16_shaken_at_46_percent_stays_within_the_tolerance() {
+    let mut eng = cpu(vec![p16_aggregate(TOL)]);
+    // 46.21 % of the aggregate's escape speed (the quick scene's amplitude).
+    let (max, rms, evals) = shaken_error(eng.as_mut(), 0.343461, 1200, 20);
+    eprintln!("46 %: max {max:.3e}, rms {rms:.3e}, {evals} evaluations in 1200 steps");
+    assert!(
+        max <= TOL,
+        "max error {max:e} exceeds the tolerance {TOL:e}"
+    );
+    assert!(rms <= max);
+    assert!(evals < 1200, "the budget saved no evaluation ({evals})");
+}
+
+#[test]
+fn p16_shaken_at_0_92_percent_stays_within_the_tolerance_and_rarely_evaluates() {
+    let mut eng = cpu(vec![p16_aggregate(TOL)]);
+    let (max, rms, evals) = shaken_error(eng.as_mut(), 0.00692, 2000, 50);
+    eprintln!("0.92 %: max {max:.3e}, rms {rms:.3e}, {evals} evaluations in 2000 steps");
+    assert!(
+        max <= TOL,
+        "max error {max:e} exceeds the tolerance {TOL:e}"
+    );
+    assert!(
+        evals <= 100,
+        "{evals} evaluations in 2000 steps of a gently shaken pile"
+    );
+}
+
+/// The energy-audit collapse (contacts, friction, G x 100): the error stays inside the budget and
+/// the audit's drift within twice the exact sum's.
+#[test]
+fn energy_audit_collapse_within_the_tolerance_and_the_audit_within_2x() {
+    let base = scene::load(Path::new("configs/validation/energy_audit.json")).unwrap();
+    let mut held = base.clone();
+    held.gravity_budget = Some(GravityBudget {
+        tolerance: TOL,
+        max_interval: 1000,
+    });
+    let steps = 3000;
+    let mut drift = Vec::new();
+    for s in [base, held] {
+        let budget = s.gravity_budget.is_some();
+        let mut eng = cpu(vec![s]);
+        let e0 = eng.diagnostics().unwrap()[0].total_energy();
+        let mut worst = 0.0f64;
+        let mut peak_ke = 0.0f64;
+        let mut max_drift = 0.0f64;
+        for _ in 0..steps / 100 {
+            eng.advance(100).unwrap();
+            let st = eng.state().unwrap();
+            if budget {
+                worst = worst.max(realised_error(eng.ensemble(), &st).0);
+            }
+            let d = eng.diagnostics().unwrap().remove(0);
+            peak_ke = peak_ke.max(d.kinetic_translational);
+            max_drift = max_drift.max((d.total_energy() - e0).abs());
+        }
+        if budget {
+            let evals = eng.gravity_evaluations().unwrap()[0].unwrap();
+            eprintln!("collapse: max error {worst:.3e}, {evals} evaluations in {steps} steps");
+            assert!(worst <= TOL, "max error {worst:e} exceeds {TOL:e}");
+        }
+        drift.push(max_drift / peak_ke);
+    }
+    eprintln!(
+        "audit drift / peak KE: exact {:.3e}, tolerance {:.3e}",
+        drift[0], drift[1]
+    );
+    assert!(
+        drift[1] <= 2.0 * drift[0],
+        "the held gravity's audit drift {:e} exceeds twice the exact sum's {:e}",
+        drift[1],
+        drift[0]
+    );
+}
+
+/// A contact-rich cloud with a tolerance beside one without, in one ensemble. Constant-torque
+/// rolling: with spring rolling the GPU's torques drift from the CPU's by an ulp within a few
+/// hundred steps, tolerance or not (tests/gpu_scene_loop.rs).
+fn mixed_ensemble() -> Vec<Scene> {
+    let cloud = |n, side, seed| {
+        common::small_cloud(n, side, seed).replace("\"spring\"", "\"constant_torque\"")
+    };
+    let mut a = common::scene_from(&cloud(200, 1000.0, 5)).unwrap();
+    a.gravity_budget = Some(GravityBudget {
+        tolerance: 1e-4,
+        max_interval: 40,
+    });
+    let b = common::scene_from(&cloud(120, 900.0, 6)).unwrap();
+    vec![a, b]
+}
+
+#[test]
+fn gpu_gives_the_cpu_bits_with_a_tolerance() {
+    let scenes = mixed_ensemble();
+    let e = Ensemble::new(scenes.clone()).unwrap();
+    let Some(mut g) = common::gpu(e.clone(), Precision::F64) else {
+        return;
+    };
+    let mut c = cpu(scenes);
+    for chunk in [1, 37, 162, 200] {
+        c.advance(chunk).unwrap();
+        g.advance(chunk).unwrap();
+        let (sc, sg) = (c.state().unwrap(), g.state().unwrap());
+        assert_eq!(
+            difference(&sc, &sg),
+            None,
+            "GPU and CPU at step {}",
+            sc.step
+        );
+    }
+    let evals = c.gravity_evaluations().unwrap();
+    assert_eq!(evals, g.gravity_evaluations().unwrap());
+    assert!(
+        evals[0].unwrap() < 400 && evals[0].unwrap() > 1,
+        "{evals:?}"
+    );
+    assert_eq!(evals[1], Some(401));
+}
+
+/// Take the state at a step between two evaluations, resume a fresh engine from it, and compare
+/// with the uninterrupted run.
+fn resume_between_evaluations(choice: EngineChoice) {
+    let scenes = mixed_ensemble();
+    let mut run = engine::create_quiet(choice, Ensemble::new(scenes.clone()).unwrap()).unwrap();
+    run.advance(150).unwrap();
+    // Step on until the state sits strictly between two evaluations of the budget scene.
+    let mut mid = run.state().unwrap();
+    while mid.gravity_budget[0].last == mid.step {
+        run.advance(1).unwrap();
+        mid = run.state().unwrap();
+    }
+    run.advance(250).unwrap();
+    let end = run.state().unwrap();
+
+    let mut resumed = engine::create_quiet(choice, Ensemble::new(scenes).unwrap()).unwrap();
+    resumed.set_state(&mid).unwrap();
+    resumed.advance(250).unwrap();
+    assert_eq!(
+        difference(&resumed.state().unwrap(), &end),
+        None,
+        "{choice:?}: resumed run"
+    );
+}
+
+#[test]
+fn resume_between_evaluations_gives_the_same_bits_cpu() {
+    resume_between_evaluations(EngineChoice::Cpu);
+}
+
+#[test]
+fn resume_between_evaluations_gives_the_same_bits_gpu() {
+    if common::gpu_available() {
+        resume_between_evaluations(EngineChoice::Gpu);
+    }
+}
+
+/// Checkpoints carry the budget; runs without one keep the version-1 bytes.
+#[test]
+fn checkpoints_round_trip_the_budget() {
+    use rubblepile::io::checkpoint::{decode, encode};
+    let mut eng = cpu(mixed_ensemble());
+    eng.advance(30).unwrap();
+    let st = eng.state().unwrap();
+    assert_eq!(decode(&encode(&st)).unwrap(), st);
+    assert_eq!(&encode(&st)[..8], b"RPCKPT02");
+    let plain = cpu(vec![
+        common::scene_from(&common::small_cloud(50, 700.0, 2)).unwrap()
+    ])
+    .state()
+    .unwrap();
+    assert!(plain.gravity_origin.is_empty());
+    assert_eq!(&encode(&plain)[..8], b"RPCKPT01");
+}

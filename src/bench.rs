@@ -48,6 +48,10 @@ pub struct LeverRow {
     pub shell_count_change: u64,
     /// Steps per Verlet-list rebuild during the scenario (None: no lists, or not counted).
     pub steps_per_list_rebuild: Option<f64>,
+    /// With a gravity tolerance: full evaluations per step, and the largest realised error of
+    /// the held gravity against a fresh exact sum, sampled every 10 steps, over the tolerance.
+    pub gravity_evaluations_per_step: Option<f64>,
+    pub gravity_error_over_tolerance: Option<f64>,
 }
 
 #[derive(Debug, Clone, serde::Serialize)]
@@ -103,6 +107,8 @@ pub fn p16_pile(mu_s: f64, mu_r: f64) -> Result<Scene> {
 
 /// The gravity interval the bench measures as a lever (the largest P16's dt allows is 7).
 const IMPULSE_INTERVAL: u64 = 4;
+/// The gravity tolerance the bench measures: a theta = 0.5 tree code's typical force error.
+const GRAVITY_TOLERANCE: f64 = 1e-3;
 
 /// One pile throughput case: copies, gravity interval and split, and whether Verlet lists are kept.
 #[derive(Clone, Copy)]
@@ -275,6 +281,7 @@ struct Lever {
     gravity_interval: u64,
     lists: bool,
     gravity_split: u32,
+    gravity_tolerance: f64,
 }
 
 impl Lever {
@@ -286,6 +293,7 @@ impl Lever {
             gravity_interval: 1,
             lists: true,
             gravity_split: 1,
+            gravity_tolerance: 0.0,
         }
     }
 }
@@ -297,6 +305,8 @@ struct LeverRun {
     audit: f64,
     scene: Scene,
     steps_per_list_rebuild: Option<f64>,
+    gravity_evaluations_per_step: Option<f64>,
+    gravity_error_over_tolerance: Option<f64>,
 }
 
 /// One shake (v_max = 0.25 of the pile's escape speed) and `settle` steps, on a lever's engine and
@@ -306,11 +316,16 @@ fn lever_scenario(l: &Lever, settle: u64) -> Result<LeverRun> {
     s.dt *= l.dt_fraction;
     s.gravity_interval = l.gravity_interval;
     s.gravity_split = l.gravity_split;
+    if l.gravity_tolerance > 0.0 {
+        s.gravity_budget = Some(crate::scene::GravityBudget {
+            tolerance: l.gravity_tolerance,
+            max_interval: 1000,
+        });
+    }
     if !l.lists {
         s.skin = 0.0;
     }
     let e = Ensemble::new(vec![s.clone()]).map_err(|m| anyhow!(m))?;
-    let mut eng = build(l.w, e)?;
     // A shake at a quarter of the pile's escape speed, drawn like a protocol's shake.
     let b = crate::params::scene_bulk(&s, s.gravity.unwrap_or(0.0));
     let shake = crate::driver::Shake {
@@ -318,7 +333,12 @@ fn lever_scenario(l: &Lever, settle: u64) -> Result<LeverRun> {
         v_max: 0.25 * b.escape_speed,
         seed: 12,
     };
-    eng.set_velocities(&crate::driver::shake_velocities(&s.particles, &shake))?;
+    let shaken = || -> Result<Box<dyn Engine>> {
+        let mut eng = build(l.w, e.clone())?;
+        eng.set_velocities(&crate::driver::shake_velocities(&s.particles, &shake))?;
+        Ok(eng)
+    };
+    let mut eng = shaken()?;
     let d0 = eng.diagnostics()?[0].clone();
     let steps = (settle as f64 / l.dt_fraction).round() as u64;
     let rebuilds0 = eng.list_rebuilds();
@@ -332,12 +352,28 @@ fn lever_scenario(l: &Lever, settle: u64) -> Result<LeverRun> {
         (Some(b), Some(a)) if l.lists => Some(steps as f64 / (b - a).max(1) as f64),
         _ => None,
     };
+    let (mut gravity_evaluations_per_step, mut gravity_error_over_tolerance) = (None, None);
+    if l.gravity_tolerance > 0.0 {
+        let evals = eng.gravity_evaluations()?[0].unwrap_or(0);
+        gravity_evaluations_per_step = Some(evals as f64 / steps as f64);
+        // The realised error, in an untimed second pass of the same scenario.
+        let mut sampled = shaken()?;
+        let mut worst = 0.0f64;
+        for _ in 0..steps / 10 {
+            sampled.advance(10)?;
+            let st = sampled.state()?;
+            worst = worst.max(crate::engine::gravity_budget::realised_error(&e, &st, 0).0);
+        }
+        gravity_error_over_tolerance = Some(worst / l.gravity_tolerance);
+    }
     Ok(LeverRun {
         steps_per_second: steps as f64 / secs,
         end,
         audit,
         scene: s,
         steps_per_list_rebuild,
+        gravity_evaluations_per_step,
+        gravity_error_over_tolerance,
     })
 }
 
@@ -508,6 +544,8 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
         energy_audit_error: reference.audit,
         shell_count_change: 0,
         steps_per_list_rebuild: reference.steps_per_list_rebuild,
+        gravity_evaluations_per_step: None,
+        gravity_error_over_tolerance: None,
     }];
     let mut candidates = vec![
         Lever {
@@ -522,6 +560,13 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
             gravity_interval: IMPULSE_INTERVAL,
             ..Lever::new(
                 format!("CPU, gravity every {IMPULSE_INTERVAL} steps"),
+                Which::Cpu,
+            )
+        },
+        Lever {
+            gravity_tolerance: GRAVITY_TOLERANCE,
+            ..Lever::new(
+                format!("CPU, gravity tolerance {GRAVITY_TOLERANCE:e}"),
                 Which::Cpu,
             )
         },
@@ -550,6 +595,15 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
                 w,
             )
         });
+        if w == GPU {
+            candidates.push(Lever {
+                gravity_tolerance: GRAVITY_TOLERANCE,
+                ..Lever::new(
+                    format!("{}, gravity tolerance {GRAVITY_TOLERANCE:e}", name(w)),
+                    w,
+                )
+            });
+        }
     }
     for l in candidates {
         let run = lever_scenario(&l, settle)?;
@@ -563,8 +617,17 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
             .map(|(a, b)| a.abs_diff(*b))
             .sum();
         let rate = run.steps_per_second;
+        let budget = match (
+            run.gravity_evaluations_per_step,
+            run.gravity_error_over_tolerance,
+        ) {
+            (Some(per), Some(over)) => {
+                format!("  gravity evaluations/step {per:.3}, realised error {over:.2} x tolerance")
+            }
+            _ => String::new(),
+        };
         log(&format!(
-            "lever {:<24} {rate:>10.1} steps/s  max |dx| {err:.3e} m  audit {:.2e}  shell change {change}",
+            "lever {:<24} {rate:>10.1} steps/s  max |dx| {err:.3e} m  audit {:.2e}  shell change {change}{budget}",
             l.name, run.audit
         ));
         levers.push(LeverRow {
@@ -575,6 +638,8 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
             energy_audit_error: run.audit,
             shell_count_change: change,
             steps_per_list_rebuild: run.steps_per_list_rebuild,
+            gravity_evaluations_per_step: run.gravity_evaluations_per_step,
+            gravity_error_over_tolerance: run.gravity_error_over_tolerance,
         });
     }
 
@@ -652,19 +717,21 @@ pub fn markdown(r: &Report) -> String {
     for (e, h) in &r.p16_projection_hours {
         s += &format!("- {e}: {h:.1} h\n");
     }
-    s += "\n| lever | engine | steps/s | max position error (m) | energy audit error | shell count change | steps per list rebuild |\n|---|---|---|---|---|---|---|\n";
+    s += "\n| lever | engine | steps/s | max position error (m) | energy audit error | shell count change | steps per list rebuild | gravity evaluations per step | realised gravity error / tolerance |\n|---|---|---|---|---|---|---|---|---|\n";
+    let opt =
+        |v: Option<f64>, digits: usize| v.map(|x| format!("{x:.digits$}")).unwrap_or("-".into());
     for l in &r.speed_vs_error {
         s += &format!(
-            "| {} | {} | {:.1} | {:.3e} | {:.2e} | {} | {} |\n",
+            "| {} | {} | {:.1} | {:.3e} | {:.2e} | {} | {} | {} | {} |\n",
             l.lever,
             l.engine,
             l.steps_per_second,
             l.max_position_error,
             l.energy_audit_error,
             l.shell_count_change,
-            l.steps_per_list_rebuild
-                .map(|n| format!("{n:.0}"))
-                .unwrap_or("-".into())
+            opt(l.steps_per_list_rebuild, 0),
+            opt(l.gravity_evaluations_per_step, 3),
+            opt(l.gravity_error_over_tolerance, 2)
         );
     }
     s

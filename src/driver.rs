@@ -306,8 +306,9 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
     progress.finish(step);
     match result {
         Ok(diag) => {
-            dir.write_manifest(&manifest(&req, &label, "complete", step))
-                .map_err(anyhow::Error::msg)?;
+            let mut m = manifest(&req, &label, "complete", step);
+            m["gravity_evaluations"] = report_gravity_evaluations(&mut *eng)?;
+            dir.write_manifest(&m).map_err(anyhow::Error::msg)?;
             Ok(RunOutcome {
                 engine: label,
                 steps: step,
@@ -330,6 +331,39 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
             )))
         }
     }
+}
+
+/// Say per scene how many full gravity evaluations the run made (and, with a tolerance, the
+/// largest error measured at one); the same as JSON for the manifest.
+fn report_gravity_evaluations(eng: &mut dyn Engine) -> Result<serde_json::Value> {
+    let evaluations = eng.gravity_evaluations()?;
+    let st = eng.state()?;
+    let e = eng.ensemble();
+    let mut out = serde_json::Map::new();
+    for (k, n) in evaluations.iter().enumerate() {
+        let Some(n) = *n else { continue };
+        let s = &e.scenes[k];
+        let every = st.step as f64 / n.max(1) as f64;
+        let worst = s
+            .gravity_budget
+            .map(|b| (b, st.gravity_budget[k].worst_fraction()));
+        match worst {
+            Some((b, w)) => eprintln!(
+                "gravity, scene \"{}\": {n} full evaluations in {} steps (one per {every:.1} steps) at tolerance {:e}; largest error measured at an evaluation: {:.2} of the tolerance",
+                s.name, st.step, b.tolerance, w
+            ),
+            None => eprintln!(
+                "gravity, scene \"{}\": {n} full evaluations in {} steps (exact sum every {} step(s))",
+                s.name, st.step, s.gravity_interval
+            ),
+        }
+        let mut v = serde_json::json!({ "evaluations": n, "steps": st.step });
+        if let Some((_, w)) = worst {
+            v["largest_measured_error_over_tolerance"] = serde_json::json!(w);
+        }
+        out.insert(s.name.clone(), v);
+    }
+    Ok(serde_json::Value::Object(out))
 }
 
 #[allow(clippy::too_many_arguments)]

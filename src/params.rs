@@ -108,6 +108,9 @@ pub fn report(s: &Scene) -> String {
             b.rms_radius,
             (2.0 * g * b.mass / b.rms_radius).sqrt()
         );
+        if let Some(budget) = s.gravity_budget {
+            gravity_budget_lines(&mut o, s, budget);
+        }
     }
     match &s.material {
         None => {
@@ -162,4 +165,59 @@ pub fn report(s: &Scene) -> String {
         let _ = writeln!(o, "  warning: {w}");
     }
     o
+}
+
+/// What `gravity.tolerance` implies for this scene's starting positions: the rigorous
+/// displacement floor, and the evaluations it allows a resting and a shaken pile.
+fn gravity_budget_lines(o: &mut String, s: &Scene, b: crate::scene::GravityBudget) {
+    use crate::engine::cpu::gravity::{acceleration_block, Columns, LANES};
+    use crate::engine::gravity_budget::{BudgetConstants, Measured, SceneBudget};
+    let Ok(e) = crate::engine::Ensemble::new(vec![s.clone()]) else {
+        return;
+    };
+    let Some(c) = BudgetConstants::of(&e, 0) else {
+        return;
+    };
+    let mut cols = Columns::default();
+    cols.fill(&e, &s.particles.pos);
+    let mut m = Measured::default();
+    for i0 in (0..e.len()).step_by(LANES) {
+        let (a, tidal) = acceleration_block::<true>(&e, &cols, i0);
+        for l in 0..LANES.min(e.len() - i0) {
+            m.a2 += a[l].length_squared();
+            m.c_max = m.c_max.max(tidal[l]);
+        }
+    }
+    let floor = c
+        .after_evaluation(&SceneBudget::default(), &m, e.len(), 0)
+        .floor2
+        .sqrt();
+    let rms = (m.a2 / e.len() as f64).sqrt();
+    let _ = writeln!(
+        o,
+        "  gravity.tolerance {:e}: every particle's gravitational acceleration held within {:e} x the rms |a| of the last full evaluation ({rms:.4e} m/s^2 here); rigorous displacement floor {floor:.4e} m here (the limit grows from it as far as the errors measured at each evaluation allow, and a shake resets it)",
+        b.tolerance,
+        b.tolerance
+    );
+    let _ = writeln!(
+        o,
+        "  evaluations: a pile at rest at most one per {} steps (gravity.max_interval); right after a shake {}",
+        b.max_interval,
+        shaken_interval(s, floor)
+    );
+}
+
+/// Steps the fastest particle of the first shake takes to move `floor` (at least 1), in words.
+fn shaken_interval(s: &Scene, floor: f64) -> String {
+    let v_max = s.protocol.iter().find_map(|p| match p {
+        crate::config::ProtocolStep::Shake(k) => Some(k.v_max),
+        _ => None,
+    });
+    match v_max {
+        Some(v) if v > 0.0 => format!(
+            "(v_max {v} m/s) at least one per {:.0} step(s) at the floor; the measured limit is typically 10-30 x the floor (docs/PERFORMANCE.md)",
+            (floor / (v * s.dt)).floor().max(1.0)
+        ),
+        _ => "- (the protocol has no shake)".into(),
+    }
 }

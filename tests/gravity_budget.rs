@@ -5,7 +5,6 @@
 mod common;
 
 use rubblepile::driver::{shake_velocities, Shake};
-use rubblepile::engine::cpu::gravity;
 use rubblepile::engine::gpu::Precision;
 use rubblepile::engine::{self, Engine, EngineChoice, EngineState, Ensemble};
 use rubblepile::scene::{self, GravityBudget, Scene};
@@ -23,27 +22,8 @@ fn p16_aggregate(tolerance: f64) -> Scene {
     s
 }
 
-/// Max and rms over particles of |held - exact| / rms |held| for scene 0, where `held` is the
-/// exact sum at the positions the last evaluation saw (what the engine applies) and `exact` the
-/// exact sum at the current positions.
 fn realised_error(e: &Ensemble, st: &EngineState) -> (f64, f64) {
-    let r = e.scene_range(0);
-    let n = r.len() as f64;
-    let (mut held2, mut max_err, mut err2) = (0.0, 0.0f64, 0.0);
-    let errs: Vec<(f64, f64)> = r
-        .map(|i| {
-            let held = gravity::acceleration(e, &st.gravity_origin, i);
-            let exact = gravity::acceleration(e, &st.pos, i);
-            (held.length_squared(), (held - exact).length())
-        })
-        .collect();
-    for (h2, err) in &errs {
-        held2 += h2;
-        max_err = max_err.max(*err);
-        err2 += err * err;
-    }
-    let rms = (held2 / n).sqrt();
-    (max_err / rms, (err2 / n).sqrt() / rms)
+    rubblepile::engine::gravity_budget::realised_error(e, st, 0)
 }
 
 /// Shake scene 0 at `v_max`, then advance `steps` steps, measuring the realised error every

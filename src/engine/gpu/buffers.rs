@@ -157,13 +157,14 @@ impl Buffers {
             listed: storage(device, "listed", n * layout::MAX_LISTED as u64 * 4),
             listed_len: storage(device, "listed_len", n * 4),
             rebuilds: storage(device, "rebuilds", 4),
-            grav_origin: storage(device, "grav_origin", budget * n * VEC4_F64),
-            grav_change: storage(device, "grav_change", budget * n * 16),
+            // Unused, they still hold one element: a binding is never smaller than its type.
+            grav_origin: storage(device, "grav_origin", (budget * n).max(1) * VEC4_F64),
+            grav_change: storage(device, "grav_change", (budget * n).max(1) * 16),
             refresh_at: storage(device, "refresh_at", budget * e.scenes.len() as u64 * 4),
             grav_budget: storage(
                 device,
                 "grav_budget",
-                budget * (e.scenes.len() * layout::BUDGET_STRIDE * 8) as u64,
+                (budget * e.scenes.len() as u64).max(1) * (layout::BUDGET_STRIDE * 8) as u64,
             ),
             diag: storage(
                 device,

@@ -76,7 +76,7 @@ enum Cmd {
     },
     /// Derived constants of a scene: masses, damping, contact durations, steps per contact.
     Params { scene: PathBuf },
-    /// Run the physics validation cases (physics.md sec. 10) and print a table.
+    /// Run the physics validation cases (docs/MODEL.md sec. 10) and print a table.
     Validate {
         #[arg(long, value_enum, default_value = "cpu")]
         engine: EngineChoice,

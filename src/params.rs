@@ -1,4 +1,4 @@
-//! `rubblepile params`: the numbers a scene implies (S12 sec. 2, physics.md sec. 8-9), so a user
+//! `rubblepile params`: the numbers a scene implies (S12 sec. 2, docs/MODEL.md sec. 8-9), so a user
 //! can see before a long run how well dt resolves each contact and what the aggregate weighs.
 
 use crate::physics::{contact_duration, damping_coefficient, reduced_mass, undamped_half_period};

@@ -451,7 +451,7 @@ pub fn max_gravity_interval(scene: &Scene) -> Option<u64> {
 /// Gravity impulses every `interval` steps (r-RESPA) need every place where the driver stops
 /// the engine (protocol phases, samples, snapshots, checkpoints) on a multiple of the interval,
 /// where velocities are synchronous; and the impulse period well below the contact oscillation
-/// (../shared/performance.md lever 5: under a third of its period, 2 x the contact duration).
+/// (docs/MODEL.md sec. 6.1: under a third of its period, 2 x the contact duration).
 fn check_gravity_interval(
     ck: &Checker,
     cfg: &SceneConfig,

@@ -299,3 +299,31 @@ fn gravity_split_is_checked() {
     expect_error(&split(0), &["gravity.split", "between 1 and 64"]);
     expect_error(&split(65), &["gravity.split", "between 1 and 64"]);
 }
+
+#[test]
+fn gravity_tolerance_is_checked() {
+    for bad in [json!(-1e-3), json!(0.5)] {
+        expect_error(
+            &with(&["gravity"], json!({ "tolerance": bad })),
+            &["gravity.tolerance", "between 0 and 0.1"],
+        );
+    }
+    expect_error(
+        &with(&["gravity"], json!({ "tolerance": 1e-3, "interval": 4 })),
+        &["gravity.tolerance", "gravity.interval = 4", "use one"],
+    );
+    expect_error(
+        &with(&["gravity"], json!({ "tolerance": 1e-3, "enabled": false })),
+        &["gravity.tolerance", "gravity is off"],
+    );
+    expect_error(
+        &with(
+            &["gravity"],
+            json!({ "tolerance": 1e-3, "max_interval": 0 }),
+        ),
+        &["gravity.max_interval", "at least 1"],
+    );
+    let ok =
+        common::scene_from(&with(&["gravity"], json!({ "tolerance": 1e-3 })).to_string()).unwrap();
+    assert_eq!(ok.gravity_budget.map(|b| b.max_interval), Some(1000));
+}

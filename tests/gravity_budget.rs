@@ -253,3 +253,10 @@ fn checkpoints_round_trip_the_budget() {
     assert!(plain.gravity_origin.is_empty());
     assert_eq!(&encode(&plain)[..8], b"RPCKPT01");
 }
+
+#[test]
+fn the_scene_loop_design_refuses_a_tolerance() {
+    let e = Ensemble::new(mixed_ensemble()).unwrap();
+    let why = rubblepile::engine::gpu::GpuEngine::scene_loop_refusal(&e).expect("refused");
+    assert!(why.contains("gravity.tolerance"), "{why}");
+}

@@ -1,4 +1,4 @@
-//! physics.md sec. 10 on the f64 CPU engine: every check of every case must pass.
+//! docs/MODEL.md sec. 10 on the f64 CPU engine: every check of every case must pass.
 mod common;
 
 validation_tests!(rubblepile::engine::EngineChoice::Cpu;

@@ -1,4 +1,4 @@
-//! physics.md sec. 10 on the GPU engine (f64 forces), with the CPU's tolerances.
+//! docs/MODEL.md sec. 10 on the GPU engine (f64 forces), with the CPU's tolerances.
 mod common;
 
 validation_tests!(rubblepile::engine::EngineChoice::Gpu;

@@ -1,4 +1,4 @@
-//! physics.md sec. 10 on the GPU engine's scene-loop design (one workgroup per scene, many steps
+//! docs/MODEL.md sec. 10 on the GPU engine's scene-loop design (one workgroup per scene, many steps
 //! per dispatch), with the CPU's tolerances.
 mod common;
 validation_tests!(rubblepile::engine::EngineChoice::GpuSceneLoop;

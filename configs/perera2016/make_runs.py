@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Write run01.json ... run12.json and campaign.json of Perera et al. 2016 (physics.md sec. 9).
+"""Write run01.json ... run12.json and campaign.json of Perera et al. 2016 (docs/MODEL.md sec. 9).
 
 The shake amplitudes are the paper's ladder of fractions of the escape speed of the aggregate
 actually formed (aggregate.csv); the escape speed comes from `rubblepile params`, so there is one

@@ -1,4 +1,4 @@
-//! Two-sample Kolmogorov-Smirnov test (physics.md sec. 9): D = sup |F1 - F2| and its asymptotic
+//! Two-sample Kolmogorov-Smirnov test (docs/MODEL.md sec. 9): D = sup |F1 - F2| and its asymptotic
 //! p-value p = Q(lambda), lambda = (sqrt(Ne) + 0.12 + 0.11 / sqrt(Ne)) D, Ne = n1 n2 / (n1 + n2).
 
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -73,7 +73,7 @@ mod tests {
         assert!(r.p < 1e-20);
     }
 
-    /// physics.md: for 500 vs 500 the critical D at alpha = 0.05 is 0.0859 (1.358 / sqrt(Ne));
+    /// docs/MODEL.md: for 500 vs 500 the critical D at alpha = 0.05 is 0.0859 (1.358 / sqrt(Ne));
     /// with the small-sample correction of lambda that D gives p = 0.047.
     #[test]
     fn critical_d_for_500_vs_500_is_at_p_005() {

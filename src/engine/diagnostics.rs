@@ -35,7 +35,7 @@ impl Diagnostics {
     }
 }
 
-/// Gravitational pair potential, linear inside contact like the force (physics.md sec. 6).
+/// Gravitational pair potential, linear inside contact like the force (docs/MODEL.md sec. 6).
 pub fn pair_potential(g: f64, m1: f64, m2: f64, d: f64, s: f64) -> f64 {
     if d >= s {
         -g * m1 * m2 / d

@@ -1,10 +1,10 @@
-//! The contact model's constants (physics.md sec. 3-5, 8) and the f64 pair law both engines follow.
+//! The contact model's constants (docs/MODEL.md sec. 3-5, 8) and the f64 pair law both engines follow.
 
 pub mod pair;
 
 use std::f64::consts::PI;
 
-/// Rolling and twisting friction model (physics.md sec. 5).
+/// Rolling and twisting friction model (docs/MODEL.md sec. 5).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RollingModel {

@@ -1,4 +1,4 @@
-//! The soft-sphere pair law in f64 (physics.md sec. 2-5): one overlapping pair in canonical
+//! The soft-sphere pair law in f64 (docs/MODEL.md sec. 2-5): one overlapping pair in canonical
 //! orientation (p = lower id), its forces and torques, the updated contact history and the energy
 //! bookkeeping. The GPU's `shaders/contacts.wgsl` is a line-by-line f32 translation of this file.
 
@@ -33,7 +33,7 @@ pub struct PairBody {
     /// Zero for a fixed particle (infinite mass).
     pub inv_mass: f64,
     pub inv_inertia: f64,
-    /// Predicted velocity and spin, v_n + dt a_n (physics.md sec. 7).
+    /// Predicted velocity and spin, v_n + dt a_n (docs/MODEL.md sec. 7).
     pub vel: DVec3,
     pub spin: DVec3,
     /// Half-step spin, used only by the twist rotation of the spring histories.
@@ -214,7 +214,7 @@ pub fn contact_pair(
     }
 }
 
-/// S12 Eqs. 20-21 with the one-step reversal limit of physics.md sec. 5a, plus twisting.
+/// S12 Eqs. 20-21 with the one-step reversal limit of docs/MODEL.md sec. 5a, plus twisting.
 fn constant_torque_rolling(
     c: &PairConstants,
     nhat: DVec3,
@@ -266,7 +266,7 @@ struct SpringRolling {
     theta_t: f64,
 }
 
-/// Spring-dashpot-slider rolling and twisting (physics.md sec. 5b).
+/// Spring-dashpot-slider rolling and twisting (docs/MODEL.md sec. 5b).
 #[allow(clippy::too_many_arguments)]
 fn spring_rolling(
     c: &PairConstants,

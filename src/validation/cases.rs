@@ -1,5 +1,5 @@
-//! The validation cases of physics.md sec. 10. Expected numbers are analytic or the reference
-//! values physics.md gives; each tolerance is stated beside its check and argued in a comment.
+//! The validation cases of docs/MODEL.md sec. 10. Expected numbers are analytic or the reference
+//! values docs/MODEL.md gives; each tolerance is stated beside its check and argued in a comment.
 
 use super::{base_config, engine_for, entry, resolve, Check};
 use crate::config::ProtocolStep;
@@ -78,7 +78,7 @@ fn head_on_run(choice: EngineChoice, a: &str, b: &str, v: f64, dt: f64) -> Resul
     })
 }
 
-/// physics.md 10.1: eps_n recovered (reference values at P16's dt, 0.200 at dt/20), speed
+/// docs/MODEL.md 10.1: eps_n recovered (reference values at P16's dt, 0.200 at dt/20), speed
 /// independent; duration against tau; momentum to round-off.
 pub fn head_on(choice: EngineChoice) -> Result<Vec<Check>> {
     let dt = base_config("pair").dt;
@@ -93,7 +93,7 @@ pub fn head_on(choice: EngineChoice) -> Result<Vec<Check>> {
         let fine = head_on_run(choice, a, b, 0.5, dt / 20.0)?;
         let mu = physics::reduced_mass(mass_of(a), mass_of(b));
         let tau = contact_duration(4.856e9, mu, 0.2);
-        // Reference values from physics.md, +-0.003 at P16's dt and +-0.002 at dt/20 (issue 2).
+        // Reference values from docs/MODEL.md, +-0.003 at P16's dt and +-0.002 at dt/20 (issue 2).
         out.push(Check::new(
             "head_on",
             &format!("{label} eps_n at dt"),
@@ -185,7 +185,7 @@ fn oblique_run(choice: EngineChoice, dt: f64, ratio: f64) -> Result<(f64, bool)>
     bail!("the oblique pair did not separate")
 }
 
-/// physics.md 10.2: tangential restitution of the sticking spring-dashpot (S12 Eq. 35). Near
+/// docs/MODEL.md 10.2: tangential restitution of the sticking spring-dashpot (S12 Eq. 35). Near
 /// separation the dashpot drives |F_N| through zero, where any tangential force exceeds the cap;
 /// a small tangential speed keeps that window narrower than a step, so the contact never slips
 /// (checked) and the analytic no-slip value applies.
@@ -193,7 +193,7 @@ pub fn oblique(choice: EngineChoice) -> Result<Vec<Check>> {
     let dt = base_config("pair").dt;
     let (fine, fine_slip) = oblique_run(choice, dt / 20.0, 1e-3)?;
     let (coarse, coarse_slip) = oblique_run(choice, dt, 1e-3)?;
-    // Reference values from physics.md; +-0.01 covers the step phase of contact start and end.
+    // Reference values from docs/MODEL.md; +-0.01 covers the step phase of contact start and end.
     Ok(vec![
         Check::at_most(
             "oblique",
@@ -244,7 +244,7 @@ fn settled_ball(
     Ok(eng)
 }
 
-/// physics.md 10.2: a sphere hitting a wall conserves m R v_t + I w about the contact point.
+/// docs/MODEL.md 10.2: a sphere hitting a wall conserves m R v_t + I w about the contact point.
 pub fn wall_angular_momentum(choice: EngineChoice) -> Result<Vec<Check>> {
     let mut cfg = base_config("floor");
     cfg.external_acceleration = None;
@@ -289,7 +289,7 @@ fn ball_series(eng: &mut dyn Engine, seconds: f64, every: u64) -> Result<Vec<(f6
     Ok(out)
 }
 
-/// physics.md 10.3: sliding turns into rolling at 5/7 (v0 + 0.4 R w0) (mu_s = 0.7).
+/// docs/MODEL.md 10.3: sliding turns into rolling at 5/7 (v0 + 0.4 R w0) (mu_s = 0.7).
 pub fn slide_to_roll(choice: EngineChoice) -> Result<Vec<Check>> {
     let cfg = floor_config(DVec3::new(0.0, 0.0, -G_FLOOR));
     let v0 = 0.5;
@@ -340,7 +340,7 @@ fn rolling_floor(mu_r: f64, g: DVec3) -> crate::config::SceneConfig {
     cfg
 }
 
-/// physics.md 10.4: constant-torque rolling friction decelerates a rolling ball at (5/7) mu_r g.
+/// docs/MODEL.md 10.4: constant-torque rolling friction decelerates a rolling ball at (5/7) mu_r g.
 pub fn rolling_friction(choice: EngineChoice) -> Result<Vec<Check>> {
     let (mu_r, v0) = (0.1, 0.1);
     let cfg = rolling_floor(mu_r, DVec3::new(0.0, 0.0, -G_FLOOR));
@@ -363,7 +363,7 @@ pub fn rolling_friction(choice: EngineChoice) -> Result<Vec<Check>> {
     )])
 }
 
-/// physics.md 10.4: on an incline the ball stays put while tan(theta) <= mu_r, and rolls down
+/// docs/MODEL.md 10.4: on an incline the ball stays put while tan(theta) <= mu_r, and rolls down
 /// at (5/7) g (sin - mu_r cos) beyond. The field is tilted, the floor stays put.
 pub fn incline(choice: EngineChoice) -> Result<Vec<Check>> {
     let mu_r = 0.1;
@@ -410,7 +410,7 @@ pub fn incline(choice: EngineChoice) -> Result<Vec<Check>> {
     Ok(out)
 }
 
-/// physics.md 10.5: a rigidly co-rotating touching pair of equal spheres, held in contact by
+/// docs/MODEL.md 10.5: a rigidly co-rotating touching pair of equal spheres, held in contact by
 /// gravity at its exact equilibrium overlap, feels no tangential, rolling or twisting response.
 pub fn objectivity(choice: EngineChoice) -> Result<Vec<Check>> {
     let mut out = Vec::new();
@@ -499,8 +499,8 @@ pub fn objectivity(choice: EngineChoice) -> Result<Vec<Check>> {
     Ok(out)
 }
 
-/// physics.md 10.6: a two-body Kepler orbit (a = 2000 m, e = 0.5) under leapfrog.
-/// The two-body orbit of physics.md 10.6 (a = 2 km, e = 0.5, released at apocentre) and its period.
+/// docs/MODEL.md 10.6: a two-body Kepler orbit (a = 2000 m, e = 0.5) under leapfrog.
+/// The two-body orbit of docs/MODEL.md 10.6 (a = 2 km, e = 0.5, released at apocentre) and its period.
 pub(crate) fn kepler_orbit() -> (crate::config::SceneConfig, f64) {
     let mut cfg = base_config("kepler");
     let (m, g) = (M_LARGE, cfg.gravity.g);
@@ -590,7 +590,7 @@ pub fn kepler(choice: EngineChoice) -> Result<Vec<Check>> {
     ])
 }
 
-/// physics.md 10.7: a cold uniform sphere collapses in the free-fall time; the median radius
+/// docs/MODEL.md 10.7: a cold uniform sphere collapses in the free-fall time; the median radius
 /// halves at 0.8183 t_ff (the cycloid with cos^2(beta) = 1/2).
 pub fn cold_collapse(choice: EngineChoice) -> Result<Vec<Check>> {
     let cfg = base_config("cold_collapse");
@@ -628,7 +628,7 @@ pub fn cold_collapse(choice: EngineChoice) -> Result<Vec<Check>> {
     )])
 }
 
-/// physics.md 10.8: kinetic + gravitational + spring + dissipated energy stays constant through
+/// docs/MODEL.md 10.8: kinetic + gravitational + spring + dissipated energy stays constant through
 /// a violent 1000-particle collapse with friction (G x 100 so it happens in 6000 steps).
 pub fn energy_audit(choice: EngineChoice) -> Result<Vec<Check>> {
     energy_audit_of("energy_audit", base_config("energy_audit"), choice)

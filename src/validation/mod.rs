@@ -1,4 +1,4 @@
-//! Validation cases with known answers (physics.md sec. 10), run on either engine. Each case
+//! Validation cases with known answers (docs/MODEL.md sec. 10), run on either engine. Each case
 //! starts from a config in configs/validation/ (compiled in, so the binary runs anywhere) and
 //! reports checks: expected, measured, tolerance, pass.
 

@@ -1,5 +1,5 @@
 //! Direct-sum self-gravity within each scene, the CPU twin of `shaders/gravity.wgsl`.
-//! a_i = G sum_j m_j (r_j - r_i) / max(d, s_i + s_j)^3, summed in j order (physics.md sec. 6).
+//! a_i = G sum_j m_j (r_j - r_i) / max(d, s_i + s_j)^3, summed in j order (docs/MODEL.md sec. 6).
 //!
 //! Speed without giving up the order: LANES particles i share one pass over j, each lane keeping
 //! its own sum in j order, so the compiler can vectorize across lanes (not across j, which would

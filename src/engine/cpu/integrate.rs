@@ -1,4 +1,4 @@
-//! Leapfrog kick-drift-kick with predicted velocities (physics.md sec. 7), the CPU twin of
+//! Leapfrog kick-drift-kick with predicted velocities (docs/MODEL.md sec. 7), the CPU twin of
 //! `shaders/integrate.wgsl`. Fixed particles never move.
 
 use crate::engine::{EngineState, Ensemble};

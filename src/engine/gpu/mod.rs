@@ -19,7 +19,7 @@ pub use context::AdapterPolicy;
 /// Precision of forces, torques and contact histories on the GPU. Positions, velocities, spins,
 /// accelerations and accumulated dissipation are always f64: at 800 m an f32 position has a
 /// 6e-5 m ulp, and `x += v dt` in f32 drifts by a contact overlap within one P16 run
-/// (../shared/performance.md). f64 is exact for add/mul/div/sqrt on every adapter we target;
+/// (docs/PERFORMANCE.md, "Precision of positions"). f64 is exact for add/mul/div/sqrt on every adapter we target;
 /// transcendentals (only the twist rotation's cos/sin) run in f32.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Precision {

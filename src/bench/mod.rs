@@ -1,6 +1,8 @@
 //! `rubblepile bench`: throughput per engine and adapter, and speed against error for each
 //! accuracy lever, measured in one run so ratios compare like with like.
 
+mod cycles;
+
 use crate::config::parse_scene;
 use crate::engine::cpu::CpuEngine;
 use crate::engine::gpu::{AdapterPolicy, Design, GpuEngine, Precision};
@@ -62,6 +64,10 @@ pub struct Report {
     pub speed_vs_error: Vec<LeverRow>,
     /// Projected wall time for the 12 P16 runs as one 12-scene ensemble, per engine (hours).
     pub p16_projection_hours: Vec<(String, f64)>,
+    /// P16 cycles with a gravity tolerance at a low and a high amplitude, and the projection for
+    /// the twelve runs they give per engine: (engine, hours with the tolerance, hours exact).
+    pub p16_cycles: Vec<cycles::CycleRow>,
+    pub p16_cycle_projection_hours: Vec<(String, f64, f64)>,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -95,12 +101,12 @@ fn gravity_cloud(n: usize) -> Result<Scene> {
 /// collapse; its final snapshot is pile1000.csv), with the friction the caller asks for.
 pub fn p16_pile(mu_s: f64, mu_r: f64) -> Result<Scene> {
     let mut v: serde_json::Value =
-        serde_json::from_str(include_str!("../configs/bench/pile1000.json"))?;
+        serde_json::from_str(include_str!("../../configs/bench/pile1000.json"))?;
     v["contact"]["mu_s"] = mu_s.into();
     v["contact"]["mu_r"] = mu_r.into();
     let mut s = scene_from(&v.to_string())?;
     s.particles =
-        crate::io::snapshot::parse_particles(include_str!("../configs/bench/pile1000.csv"), &s)
+        crate::io::snapshot::parse_particles(include_str!("../../configs/bench/pile1000.csv"), &s)
             .map_err(|e| anyhow!(e))?;
     Ok(s)
 }
@@ -643,12 +649,16 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
         });
     }
 
+    let p16_cycles = cycles::measure(quick, &engines, &mut log)?;
+    let p16_cycle_projection_hours = cycles::projection(&p16_cycles);
     Ok(Report {
         machine: machine(),
         adapters,
         throughput: rows,
         speed_vs_error: levers,
         p16_projection_hours,
+        p16_cycles,
+        p16_cycle_projection_hours,
     })
 }
 
@@ -716,6 +726,27 @@ pub fn markdown(r: &Report) -> String {
     s += "\nProjected wall time for the 12 P16 runs (1.032e8 steps of a 12-scene ensemble):\n\n";
     for (e, h) in &r.p16_projection_hours {
         s += &format!("- {e}: {h:.1} h\n");
+    }
+    s += &format!("\nP16 cycles with gravity.tolerance {GRAVITY_TOLERANCE:e} (frictionless aggregate, one shake):\n\n| engine | amplitude (% v_esc) | steps | gravity evaluations per step | ms/step | exact ms/step | speed-up | how |\n|---|---|---|---|---|---|---|---|\n");
+    for c in &r.p16_cycles {
+        s += &format!(
+            "| {} | {:.2} | {} | {:.4} | {:.3} | {:.3} | {:.1}x | {} |\n",
+            c.engine,
+            c.amplitude_percent,
+            c.steps,
+            c.gravity_evaluations_per_step,
+            1e3 * c.seconds_per_step,
+            1e3 * c.exact_seconds_per_step,
+            c.exact_seconds_per_step / c.seconds_per_step,
+            c.method
+        );
+    }
+    s += "\nProjected wall time for the 12 P16 runs from these cycles (each run at the mean of the two amplitudes' step cost):\n\n";
+    for (e, tol, exact) in &r.p16_cycle_projection_hours {
+        s += &format!(
+            "- {e}: {tol:.1} h with the tolerance, {exact:.1} h exact ({:.1}x)\n",
+            exact / tol
+        );
     }
     s += "\n| lever | engine | steps/s | max position error (m) | energy audit error | shell count change | steps per list rebuild | gravity evaluations per step | realised gravity error / tolerance |\n|---|---|---|---|---|---|---|---|---|\n";
     let opt =

@@ -1,0 +1,149 @@
+//! Whole P16 cycles with a gravity tolerance: the cost of a step now depends on how agitated the
+//! pile is, so the projection for P16's twelve runs comes from full shake-and-settle cycles (one
+//! shake, 200,000 steps) at a low and a high amplitude, beside the exact sum measured in the same
+//! bench run. `--quick` uses the first 20,000 steps of each cycle as a proxy and says so.
+
+use super::{build, name, p16_pile, Which, GRAVITY_TOLERANCE, P16_STEPS};
+use crate::driver::{shake_velocities, Shake};
+use crate::engine::{Engine, Ensemble};
+use crate::scene::GravityBudget;
+use anyhow::{anyhow, Result};
+use std::time::Instant;
+
+/// One engine's cycle at one amplitude.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct CycleRow {
+    pub engine: String,
+    /// Shake amplitude, % of the aggregate's escape speed.
+    pub amplitude_percent: f64,
+    /// Steps after the shake: 200,000 (a whole cycle) or the quick proxy's 20,000.
+    pub steps: u64,
+    pub gravity_evaluations_per_step: f64,
+    /// Seconds per step with the tolerance, and with the exact sum every step.
+    pub seconds_per_step: f64,
+    pub exact_seconds_per_step: f64,
+    /// How the tolerance row was obtained.
+    pub method: String,
+}
+
+/// P16's two ends of the ladder: runs 1 and 6 (frictionless), 0.92 % and 46.21 %.
+const AMPLITUDES: [f64; 2] = [0.9200, 46.21];
+
+/// Steps after the shake that the exact sum (and a GPU's holding) is timed over; the exact cost
+/// hardly depends on agitation. Fewer with `--quick`.
+fn window(quick: bool) -> u64 {
+    if quick {
+        200
+    } else {
+        1000
+    }
+}
+
+fn shaken(w: Which, tolerance: f64, amplitude: f64) -> Result<Box<dyn Engine>> {
+    let mut s = p16_pile(0.0, 0.0)?;
+    if tolerance > 0.0 {
+        s.gravity_budget = Some(GravityBudget {
+            tolerance,
+            max_interval: 1000,
+        });
+    }
+    let b = crate::params::scene_bulk(&s, s.gravity.unwrap_or(0.0));
+    let shake = Shake {
+        cycle: 0,
+        v_max: amplitude / 100.0 * b.escape_speed,
+        seed: 1,
+    };
+    let mut eng = build(w, Ensemble::new(vec![s.clone()]).map_err(|m| anyhow!(m))?)?;
+    eng.set_velocities(&shake_velocities(&s.particles, &shake))?;
+    Ok(eng)
+}
+
+fn seconds_per_step(eng: &mut dyn Engine, steps: u64) -> Result<f64> {
+    let t0 = Instant::now();
+    eng.advance(steps)?;
+    eng.state()?;
+    Ok(t0.elapsed().as_secs_f64() / steps as f64)
+}
+
+/// The CPU runs every cycle in full (the schedule of evaluations is measured there); a GPU engine,
+/// which makes the same decisions bit for bit, is timed at both ends (holding, and evaluating
+/// every step) and its cycle cost taken at the CPU's evaluation rate.
+pub fn measure(quick: bool, engines: &[Which], mut log: impl FnMut(&str)) -> Result<Vec<CycleRow>> {
+    let steps = if quick { 20_000 } else { 200_000 };
+    let window = window(quick);
+    let mut rows = Vec::new();
+    for amplitude in AMPLITUDES {
+        let mut cpu = shaken(Which::Cpu, GRAVITY_TOLERANCE, amplitude)?;
+        let held = seconds_per_step(cpu.as_mut(), steps)?;
+        let f = cpu.gravity_evaluations()?[0].unwrap_or(0) as f64 / steps as f64;
+        let exact = seconds_per_step(shaken(Which::Cpu, 0.0, amplitude)?.as_mut(), window)?;
+        let method = if quick {
+            "first 20,000 steps after the shake (a proxy for the whole cycle)".to_string()
+        } else {
+            "a whole cycle of 200,000 steps".to_string()
+        };
+        rows.push(CycleRow {
+            engine: "cpu".into(),
+            amplitude_percent: amplitude,
+            steps,
+            gravity_evaluations_per_step: f,
+            seconds_per_step: held,
+            exact_seconds_per_step: exact,
+            method,
+        });
+        for &w in engines.iter().filter(|&&w| w == super::GPU) {
+            // Settled (evaluations rare) and exact, each timed on the shaken pile.
+            let mut g = shaken(w, GRAVITY_TOLERANCE, amplitude)?;
+            g.advance(2 * window)?;
+            let hold = seconds_per_step(g.as_mut(), window)?;
+            let hold_f = g.gravity_evaluations()?[0].unwrap_or(0) as f64 / (3 * window) as f64;
+            let exact = seconds_per_step(shaken(w, 0.0, amplitude)?.as_mut(), window)?;
+            // Per step: the holding cost plus, per extra evaluation, one exact step's gravity.
+            let t = hold + (f - hold_f).max(0.0) * (exact - hold).max(0.0);
+            rows.push(CycleRow {
+                engine: name(w).into(),
+                amplitude_percent: amplitude,
+                steps,
+                gravity_evaluations_per_step: f,
+                seconds_per_step: t,
+                exact_seconds_per_step: exact,
+                method: format!(
+                    "timed holding ({hold_f:.3} evaluations/step) and exact; at the CPU's evaluation rate (same decisions)"
+                ),
+            });
+        }
+    }
+    for r in &rows {
+        log(&format!(
+            "cycle {:<5} {:>6.2} %  {:.4} evaluations/step  {:.3} ms/step (exact {:.3} ms/step, {:.1}x)",
+            r.engine,
+            r.amplitude_percent,
+            r.gravity_evaluations_per_step,
+            1e3 * r.seconds_per_step,
+            1e3 * r.exact_seconds_per_step,
+            r.exact_seconds_per_step / r.seconds_per_step
+        ));
+    }
+    Ok(rows)
+}
+
+/// Hours for P16's twelve runs per engine, (with the tolerance, exact): each run's step costs the
+/// mean of the two amplitudes' (the ladder lies between them).
+pub fn projection(rows: &[CycleRow]) -> Vec<(String, f64, f64)> {
+    let mut out: Vec<(String, f64, f64)> = Vec::new();
+    for r in rows {
+        if out.iter().any(|(e, _, _)| *e == r.engine) {
+            continue;
+        }
+        let mine: Vec<&CycleRow> = rows.iter().filter(|x| x.engine == r.engine).collect();
+        let mean =
+            |f: fn(&CycleRow) -> f64| mine.iter().map(|x| f(x)).sum::<f64>() / mine.len() as f64;
+        let hours = |s: f64| 12.0 * P16_STEPS * s / 3600.0;
+        out.push((
+            r.engine.clone(),
+            hours(mean(|x| x.seconds_per_step)),
+            hours(mean(|x| x.exact_seconds_per_step)),
+        ));
+    }
+    out
+}

@@ -524,3 +524,21 @@ fn replicas_run_with_other_seeds_and_report_a_spread() {
         "{md}"
     );
 }
+
+/// Without a usable XDG_RUNTIME_DIR (servers, batch jobs) adapter queries print no Mesa "error".
+#[test]
+fn info_without_a_runtime_dir_prints_no_error() {
+    for dir in [None, Some("/nonexistent-runtime-dir")] {
+        let mut cmd = Command::new(env!("CARGO_BIN_EXE_rubblepile"));
+        cmd.arg("info");
+        match dir {
+            None => cmd.env_remove("XDG_RUNTIME_DIR"),
+            Some(d) => cmd.env("XDG_RUNTIME_DIR", d),
+        };
+        let out = cmd.output().unwrap();
+        assert!(out.status.success());
+        let text = String::from_utf8_lossy(&out.stderr).to_lowercase()
+            + &String::from_utf8_lossy(&out.stdout).to_lowercase();
+        assert!(!text.contains("xdg_runtime_dir"), "{text}");
+    }
+}

@@ -18,6 +18,7 @@ pub const REQUIRED_FEATURES: wgpu::Features =
     wgpu::Features::SHADER_F64.union(wgpu::Features::IMMEDIATES);
 
 pub fn instance() -> wgpu::Instance {
+    ensure_runtime_dir();
     wgpu::Instance::new(wgpu::InstanceDescriptor::new_without_display_handle_from_env())
 }
 
@@ -34,6 +35,34 @@ pub fn describe(info: &wgpu::AdapterInfo) -> String {
 }
 
 /// All adapters wgpu can see.
+/// Mesa prints "error: XDG_RUNTIME_DIR is invalid or not set" on every adapter query where that
+/// variable does not name a private directory, as on servers and in batch jobs: a user reads
+/// "error" where nothing is wrong. Point it at a private 0700 directory then (once per process,
+/// before the first instance), so that only real errors say "error".
+#[cfg(unix)]
+fn ensure_runtime_dir() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| {
+        use std::os::unix::fs::PermissionsExt;
+        let usable = std::env::var_os("XDG_RUNTIME_DIR").is_some_and(|d| {
+            std::fs::metadata(&d).is_ok_and(|m| m.is_dir() && m.permissions().mode() & 0o077 == 0)
+        });
+        if usable {
+            return;
+        }
+        let user = std::env::var("USER").unwrap_or_default();
+        let dir = std::env::temp_dir().join(format!("rubblepile-runtime-{user}"));
+        if std::fs::create_dir_all(&dir).is_ok()
+            && std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o700)).is_ok()
+        {
+            std::env::set_var("XDG_RUNTIME_DIR", &dir);
+        }
+    });
+}
+
+#[cfg(not(unix))]
+fn ensure_runtime_dir() {}
+
 pub fn adapters() -> Vec<wgpu::Adapter> {
     pollster::block_on(instance().enumerate_adapters(wgpu::Backends::all()))
 }

@@ -30,11 +30,8 @@ pub struct CpuEngine {
     columns: gravity::Columns,
     blocks: Vec<usize>,
     grav_blocks: Vec<([DVec3; gravity::LANES], [f64; gravity::LANES])>,
-    /// Each particle's tidal coefficient from its scene's last evaluation (gravity budget).
-    tidal: Vec<f64>,
-    /// Per particle at its scene's last evaluation: |a_new - a_held|^2 and the squared
-    /// displacement since the held evaluation (what the budget measures).
-    change: Vec<[f64; 2]>,
+    /// Per scene, what its evaluation in progress measures for the budget.
+    measured: Vec<Measured>,
     /// Per scene: the budget's constants (None: the exact sum on the fixed schedule) and
     /// whether gravity is evaluated at the coming force evaluation.
     budget: Vec<Option<BudgetConstants>>,
@@ -67,8 +64,7 @@ impl CpuEngine {
         CpuEngine {
             columns: gravity::Columns::default(),
             grav_blocks: vec![([DVec3::ZERO; gravity::LANES], [0.0; gravity::LANES]); blocks.len()],
-            tidal: vec![0.0; n],
-            change: vec![[0.0; 2]; n],
+            measured: vec![Measured::default(); e.scenes.len()],
             budget: (0..e.scenes.len())
                 .map(|k| BudgetConstants::of(&e, k))
                 .collect(),
@@ -214,16 +210,16 @@ impl CpuEngine {
                 let i = i0 + l;
                 let (new, tidal) = (self.grav_blocks[b].0[l], self.grav_blocks[b].1[l]);
                 if self.budget[k].is_some() {
-                    // How far the held acceleration had drifted, and the particle with it.
+                    // How far the held acceleration had drifted, and the particle with it
+                    // (maxima: the order of particles does not matter).
                     let (da, dx) = (
                         new - self.grav[i],
                         self.st.pos[i] - self.st.gravity_origin[i],
                     );
-                    self.change[i] = [
-                        da.x * da.x + da.y * da.y + da.z * da.z,
-                        dx.x * dx.x + dx.y * dx.y + dx.z * dx.z,
-                    ];
-                    self.tidal[i] = tidal;
+                    let m = &mut self.measured[k];
+                    m.c_max = m.c_max.max(tidal);
+                    m.e2_max = m.e2_max.max(da.x * da.x + da.y * da.y + da.z * da.z);
+                    m.d2_max = m.d2_max.max(dx.x * dx.x + dx.y * dx.y + dx.z * dx.z);
                 }
                 self.grav[i] = new;
             }
@@ -240,13 +236,10 @@ impl CpuEngine {
     /// move before the next (the twin of `budget` in shaders/gravity.wgsl).
     fn gravity_budget(&mut self, k: usize, c: &BudgetConstants) {
         let r = self.e.scene_range(k);
-        let mut m = Measured::default();
+        let mut m = std::mem::take(&mut self.measured[k]);
         for i in r.clone() {
             let g = self.grav[i];
             m.a2 += g.x * g.x + g.y * g.y + g.z * g.z;
-            m.c_max = m.c_max.max(self.tidal[i]);
-            m.e2_max = m.e2_max.max(self.change[i][0]);
-            m.d2_max = m.d2_max.max(self.change[i][1]);
             self.st.gravity_origin[i] = self.st.pos[i];
         }
         let b = &mut self.st.gravity_budget[k];

@@ -171,7 +171,11 @@ fn real_main() -> Result<()> {
             cases,
         } => validate(engine, json, cases),
         Cmd::Bench { quick, json } => {
-            let report = rubblepile::bench::run(quick, |line| eprintln!("{line}"))?;
+            // Each line with the seconds since the start: where a long bench spends its time.
+            let t0 = std::time::Instant::now();
+            let report = rubblepile::bench::run(quick, |line| {
+                eprintln!("[{:>6.1} s] {line}", t0.elapsed().as_secs_f64())
+            })?;
             print!("{}", rubblepile::bench::markdown(&report));
             if let Some(path) = json {
                 std::fs::write(&path, serde_json::to_string_pretty(&report)?)

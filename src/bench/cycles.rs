@@ -1,7 +1,7 @@
 //! Whole P16 cycles with a gravity tolerance: the cost of a step now depends on how agitated the
 //! pile is, so the projection for P16's twelve runs comes from full shake-and-settle cycles (one
 //! shake, 200,000 steps) at a low and a high amplitude, beside the exact sum measured in the same
-//! bench run. `--quick` uses the first 20,000 steps of each cycle as a proxy and says so.
+//! bench run. `--quick` uses the first 15,000 steps of each cycle as a proxy and says so.
 
 use super::{build, name, p16_pile, Which, GRAVITY_TOLERANCE, P16_STEPS};
 use crate::driver::{shake_velocities, Shake};
@@ -16,7 +16,7 @@ pub struct CycleRow {
     pub engine: String,
     /// Shake amplitude, % of the aggregate's escape speed.
     pub amplitude_percent: f64,
-    /// Steps after the shake: 200,000 (a whole cycle) or the quick proxy's 20,000.
+    /// Steps after the shake: 200,000 (a whole cycle) or the quick proxy's 15,000.
     pub steps: u64,
     pub gravity_evaluations_per_step: f64,
     /// Seconds per step with the tolerance, and with the exact sum every step.
@@ -29,9 +29,10 @@ pub struct CycleRow {
 /// P16's two ends of the ladder: runs 1 and 6 (frictionless), 0.92 % and 46.21 %.
 const AMPLITUDES: [f64; 2] = [0.9200, 46.21];
 
-/// Steps after the shake that the exact sum (and a GPU's holding) is timed over; the exact cost
-/// hardly depends on agitation. Fewer with `--quick`.
-fn window(quick: bool) -> u64 {
+/// Steps after the shake that the exact sum is timed over on the CPU (its cost hardly depends on
+/// agitation), and a GPU engine's holding and exact steps (fewer with `--quick`: lavapipe is slow).
+const CPU_EXACT_STEPS: u64 = 1000;
+fn gpu_window(quick: bool) -> u64 {
     if quick {
         200
     } else {
@@ -69,16 +70,19 @@ fn seconds_per_step(eng: &mut dyn Engine, steps: u64) -> Result<f64> {
 /// which makes the same decisions bit for bit, is timed at both ends (holding, and evaluating
 /// every step) and its cycle cost taken at the CPU's evaluation rate.
 pub fn measure(quick: bool, engines: &[Which], mut log: impl FnMut(&str)) -> Result<Vec<CycleRow>> {
-    let steps = if quick { 20_000 } else { 200_000 };
-    let window = window(quick);
+    let steps = if quick { 15_000 } else { 200_000 };
+    let window = gpu_window(quick);
     let mut rows = Vec::new();
     for amplitude in AMPLITUDES {
         let mut cpu = shaken(Which::Cpu, GRAVITY_TOLERANCE, amplitude)?;
         let held = seconds_per_step(cpu.as_mut(), steps)?;
         let f = cpu.gravity_evaluations()?[0].unwrap_or(0) as f64 / steps as f64;
-        let exact = seconds_per_step(shaken(Which::Cpu, 0.0, amplitude)?.as_mut(), window)?;
+        let exact = seconds_per_step(
+            shaken(Which::Cpu, 0.0, amplitude)?.as_mut(),
+            CPU_EXACT_STEPS,
+        )?;
         let method = if quick {
-            "first 20,000 steps after the shake (a proxy for the whole cycle)".to_string()
+            "first 15,000 steps after the shake (a proxy for the whole cycle)".to_string()
         } else {
             "a whole cycle of 200,000 steps".to_string()
         };

@@ -465,6 +465,8 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
     }
 
     let ensembles: &[usize] = if quick { &[1, 12] } else { &[1, 12, 96] };
+    // --quick keeps within 3 minutes on 2 CPU cores: the grid-every-step rows (the lever table
+    // compares lists with the grid too) and the scene-loop design at x 1 (x 12 remains) go.
     let cases = ensembles.iter().flat_map(|&copies| {
         let plain = PileCase {
             copies,
@@ -487,6 +489,8 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
                 ..plain
             },
         ]
+        .into_iter()
+        .filter(move |c| !quick || c.lists)
     });
     for case in cases {
         let copies = case.copies;
@@ -498,7 +502,8 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
         }
         let e = Ensemble::new(vec![pile; copies]).map_err(|m| anyhow!(m))?;
         let mut which = engines.clone();
-        if engines.len() > 1 && case.interval == 1 && case.split == 1 && case.lists {
+        let plain = case.interval == 1 && case.split == 1 && case.lists;
+        if engines.len() > 1 && plain && !(quick && copies == 1) {
             which.push(GPU_SCENE_LOOP);
         }
         for w in which {

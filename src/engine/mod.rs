@@ -252,8 +252,9 @@ fn build(
         EngineChoice::Auto => {
             match gpu::GpuEngine::new(ensemble.clone(), gpu::AdapterPolicy::HardwareOnly) {
                 Ok(e) => {
+                    let (e, why) = gpu::auto_precision::choose(&ensemble, e)?;
                     if verbose {
-                        eprintln!("engine: auto chose the GPU engine on {}", e.label());
+                        eprintln!("engine: auto chose the GPU engine on {} ({why})", e.label());
                     }
                     Ok(Box::new(e))
                 }

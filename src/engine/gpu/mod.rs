@@ -3,6 +3,7 @@
 //! fault words the kernels raise (slot overflow, coincident or deeply overlapping particles,
 //! non-finite state) after every advance.
 
+pub mod auto_precision;
 pub mod buffers;
 pub mod context;
 pub mod kernels;

@@ -260,3 +260,19 @@ fn the_scene_loop_design_refuses_a_tolerance() {
     let why = rubblepile::engine::gpu::GpuEngine::scene_loop_refusal(&e).expect("refused");
     assert!(why.contains("gravity.tolerance"), "{why}");
 }
+
+/// f32 forces keep the budget as well (their own error, about 1e-6 of |a|, is far inside it).
+#[test]
+fn gpu_f32_forces_stay_within_the_tolerance() {
+    let e = Ensemble::new(vec![p16_aggregate(TOL)]).unwrap();
+    let Some(mut g) = common::gpu(e, Precision::F32) else {
+        return;
+    };
+    let (max, _, evals) = shaken_error(&mut g, 0.343461, 300, 20);
+    eprintln!("gpu-f32, 46 %: max {max:.3e}, {evals} evaluations in 300 steps");
+    assert!(
+        max <= TOL,
+        "max error {max:e} exceeds the tolerance {TOL:e}"
+    );
+    assert!(evals < 300);
+}

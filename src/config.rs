@@ -1,5 +1,5 @@
 //! Scene JSON: serde types that mirror the file (unknown fields are refused), and the checks that
-//! turn a parsed file into a [`crate::scene::Scene`] or one clear sentence naming the JSON path.
+//! turn a parsed file into a `Scene` (src/scene/) or one clear sentence naming the JSON path.
 
 use serde::Deserialize;
 use std::path::{Path, PathBuf};

@@ -481,7 +481,7 @@ fn write_snapshots(eng: &mut dyn Engine, e: &Ensemble, dir: &RunDir) -> Result<(
             fixed: s.particles.fixed.clone(),
         };
         let path = dir.snapshot_path(&s.name, st.step);
-        std::fs::write(&path, snapshot::to_csv(s, &p))
+        std::fs::write(&path, snapshot::to_csv(&s.species, &p))
             .with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())

@@ -105,9 +105,11 @@ pub fn p16_pile(mu_s: f64, mu_r: f64) -> Result<Scene> {
     v["contact"]["mu_s"] = mu_s.into();
     v["contact"]["mu_r"] = mu_r.into();
     let mut s = scene_from(&v.to_string())?;
-    s.particles =
-        crate::io::snapshot::parse_particles(include_str!("../../configs/bench/pile1000.csv"), &s)
-            .map_err(|e| anyhow!(e))?;
+    s.particles = crate::io::snapshot::parse_particles(
+        include_str!("../../configs/bench/pile1000.csv"),
+        &s.species,
+    )
+    .map_err(|e| anyhow!(e))?;
     Ok(s)
 }
 

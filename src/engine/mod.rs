@@ -3,12 +3,12 @@
 
 pub mod cpu;
 pub mod diagnostics;
+pub mod ensemble;
 pub mod gpu;
 pub mod gravity_budget;
-pub mod layout;
 
 pub use diagnostics::Diagnostics;
-pub use layout::Ensemble;
+pub use ensemble::Ensemble;
 
 use crate::physics::pair::History;
 use glam::DVec3;

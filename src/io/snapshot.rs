@@ -1,20 +1,20 @@
 //! Snapshot CSV: `id,species,radius,mass,x,y,z,vx,vy,vz,wx,wy,wz`, one row per particle.
 //! Numbers are written in Rust's shortest round-trip form, so reading a snapshot back is exact.
 
-use crate::scene::{Particles, Scene};
+use crate::scene::particles::{species_index, Particles, Species};
 use glam::DVec3;
 use std::fmt::Write as _;
 use std::path::Path;
 
 pub const HEADER: &str = "id,species,radius,mass,x,y,z,vx,vy,vz,wx,wy,wz";
 
-/// Render one scene's particles as snapshot CSV.
-pub fn to_csv(scene: &Scene, p: &Particles) -> String {
+/// Render one scene's particles (of these species) as snapshot CSV.
+pub fn to_csv(species: &[Species], p: &Particles) -> String {
     let mut out = String::with_capacity(160 * p.len() + 64);
     out.push_str(HEADER);
     out.push('\n');
     for i in 0..p.len() {
-        let sp = &scene.species[p.species[i] as usize];
+        let sp = &species[p.species[i] as usize];
         let (x, v, w) = (p.pos[i], p.vel[i], p.spin[i]);
         let _ = writeln!(
             out,
@@ -84,18 +84,18 @@ pub fn parse_rows(text: &str) -> Result<Vec<Row>, String> {
     Ok(out)
 }
 
-/// Parse snapshot CSV against the scene's species; radii must agree with the species table.
-pub fn parse_particles(text: &str, scene: &Scene) -> Result<Particles, String> {
+/// Parse snapshot CSV against a scene's species; radii must agree with the species table.
+pub fn parse_particles(text: &str, species: &[Species]) -> Result<Particles, String> {
     let mut out = Particles::default();
     for r in parse_rows(text)? {
         let line = r.line;
-        let sp = scene.species_index(&r.species).ok_or_else(|| {
+        let sp = species_index(species, &r.species).ok_or_else(|| {
             format!(
                 "line {line}: no species named \"{}\" in the scene's species list",
                 r.species
             )
         })?;
-        let want = scene.species[sp as usize].radius;
+        let want = species[sp as usize].radius;
         if (r.radius - want).abs() > 1e-9 * want {
             return Err(format!(
                 "line {line}: radius {} does not match species \"{}\" (radius {want})",
@@ -107,8 +107,8 @@ pub fn parse_particles(text: &str, scene: &Scene) -> Result<Particles, String> {
     Ok(out)
 }
 
-pub fn read_particles(path: &Path, scene: &Scene) -> Result<Particles, String> {
+pub fn read_particles(path: &Path, species: &[Species]) -> Result<Particles, String> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| format!("cannot read the particle file ({e})"))?;
-    parse_particles(&text, scene)
+    parse_particles(&text, species)
 }

@@ -5,12 +5,11 @@
 
 use super::grid::{neighbour_cells, Grid};
 use super::neighbours::NeighbourLists;
+use crate::engine::ensemble::DEEP_OVERLAP;
 use crate::engine::{EngineError, Ensemble, Slot, NO_PARTNER};
 use crate::physics::pair::{contact_pair, history_energy, PairBody};
 use glam::DVec3;
 
-/// Overlaps deeper than this fraction of the smaller radius stop the run.
-pub const DEEP_OVERLAP: f64 = 0.5;
 /// Candidates kept before declaring overflow; the slot count is at most this.
 pub const MAX_CANDIDATES: usize = 64;
 
@@ -54,12 +53,6 @@ fn body(c: &ContactInputs, i: usize) -> PairBody {
     }
 }
 
-/// Whether j can touch i at all: not itself, and not both fixed (the GPU twin is `may_touch` in
-/// shaders/contacts.wgsl).
-pub fn may_touch(e: &Ensemble, i: usize, j: usize) -> bool {
-    j != i && e.inv_mass[i] + e.inv_mass[j] != 0.0
-}
-
 /// Partners of i that overlap it, sorted by id, kept up to the slot count; and how many there were.
 /// Candidates come from i's Verlet list where its scene keeps one, else from the 27 grid cells.
 fn find_partners(
@@ -72,7 +65,7 @@ fn find_partners(
     let mut kept = 0;
     let mut total = 0;
     let mut consider = |j: usize| -> Result<(), EngineError> {
-        if !may_touch(e, i, j) {
+        if !e.may_touch(i, j) {
             return Ok(());
         }
         let rho = c.pos[j] - c.pos[i];

@@ -1,7 +1,7 @@
 //! Uniform-grid binning, the CPU twin of `shaders/grid.wgsl`: cell ids, counts per cell, an
 //! exclusive prefix sum, and a scatter into cell order (in id order within a cell).
 
-use crate::engine::layout::CELLS_PER_SCENE;
+use crate::engine::ensemble::CELLS_PER_SCENE;
 use crate::engine::Ensemble;
 use glam::DVec3;
 
@@ -73,7 +73,7 @@ pub fn bin(e: &Ensemble, pos: &[DVec3], grid: &mut Grid) {
 
 /// The 27 cells around (and including) a particle's cell, in a fixed order.
 pub fn neighbour_cells(e: &Ensemble, k: usize, x: DVec3) -> [u32; 27] {
-    use crate::engine::layout::GRID_DIM;
+    use crate::engine::ensemble::GRID_DIM;
     let c = e.cell_coords(k, x);
     let mut out = [0u32; 27];
     let mut n = 0;

@@ -280,18 +280,6 @@ impl CpuEngine {
     }
 }
 
-/// With gravity impulses a state can only be taken up between two of them.
-pub(crate) fn check_block_boundary(e: &Ensemble, step: u64) -> Result<(), EngineError> {
-    if e.is_gravity_step(step) {
-        Ok(())
-    } else {
-        Err(EngineError::StateMismatch(format!(
-            "the state is at step {step}, inside a block of gravity.interval = {} steps",
-            e.gravity_interval
-        )))
-    }
-}
-
 /// Run `f(i, a_i)` over items split into contiguous per-thread blocks; `a` holds `per` entries
 /// per item.
 fn par_items<A: Send>(threads: usize, a: &mut [A], per: usize, f: impl Fn(usize, &mut [A]) + Sync) {
@@ -368,7 +356,7 @@ impl Engine for CpuEngine {
     }
     fn set_state(&mut self, state: &EngineState) -> Result<(), EngineError> {
         state.check_shape(&self.e)?;
-        check_block_boundary(&self.e, state.step)?;
+        self.e.check_block_boundary(state.step)?;
         let mut fresh = Self::with_state(self.e.clone(), state.clone());
         if fresh.e.gravity_impulses() {
             // Gravity at a block boundary is a function of the positions alone.

@@ -5,15 +5,10 @@
 //! contact test and the sort by partner id are unchanged, so the lists change no bit of a result;
 //! they only spare the grid rebuild and the 27-cell search on most steps.
 
-use super::contacts::may_touch;
 use super::grid::{neighbour_cells, Grid};
+use crate::engine::ensemble::{MAX_LISTED, REBUILD_FRACTION};
 use crate::engine::{EngineError, Ensemble};
 use glam::DVec3;
-
-/// Candidates a particle may list; more is an error that names `contact.skin`.
-pub const MAX_LISTED: usize = 64;
-/// Rebuild a little before half a skin, so rounding in the distance tests cannot lose a pair.
-pub const REBUILD_FRACTION: f64 = 0.499;
 
 #[derive(Debug, Clone)]
 pub struct NeighbourLists {
@@ -117,7 +112,7 @@ fn list_of(e: &Ensemble, pos: &[DVec3], grid: &Grid, i: usize, out: &mut [u32]) 
     for cell in neighbour_cells(e, k, pos[i]) {
         for &j in grid.cell(cell) {
             let j = j as usize;
-            if !may_touch(e, i, j) {
+            if !e.may_touch(i, j) {
                 continue;
             }
             let reach = e.radius[i] + e.radius[j] + e.skin[k];

@@ -64,7 +64,7 @@ pub const D_PEAK: usize = 12;
 pub const D_OVERFLOW: usize = 13;
 pub const CONTACT_VEC4: usize = 3;
 pub const MAX_CANDIDATES: usize = 64;
-pub const MAX_LISTED: usize = crate::engine::cpu::neighbours::MAX_LISTED;
+pub const MAX_LISTED: usize = crate::engine::ensemble::MAX_LISTED;
 pub const STATUS_WORDS: usize = 20;
 pub const FAULT_COINCIDENT: usize = 0;
 pub const FAULT_OVERFLOW: usize = 1;
@@ -156,7 +156,7 @@ pub fn scene_f(e: &Ensemble, pos: &[glam::DVec3]) -> Vec<f64> {
         w[SF_REBUILD_DIST] = if e.pair[k].is_none() {
             1e300
         } else if e.keeps_lists(k) {
-            crate::engine::cpu::neighbours::REBUILD_FRACTION * e.skin[k]
+            crate::engine::ensemble::REBUILD_FRACTION * e.skin[k]
         } else {
             -1.0
         };
@@ -256,8 +256,8 @@ mod tests {
             ("FAULT_DEEP_OVERLAP", FAULT_DEEP_OVERLAP as u32),
             ("FAULT_NON_FINITE", FAULT_NON_FINITE as u32),
             ("FAULT_LIST_OVERFLOW", FAULT_LIST_OVERFLOW as u32),
-            ("GRID_DIM", crate::engine::layout::GRID_DIM),
-            ("CELLS_PER_SCENE", crate::engine::layout::CELLS_PER_SCENE),
+            ("GRID_DIM", crate::engine::ensemble::GRID_DIM),
+            ("CELLS_PER_SCENE", crate::engine::ensemble::CELLS_PER_SCENE),
         ];
         for (name, v) in expect {
             let line = format!("const {name}: u32 = {v}u;");
@@ -265,11 +265,11 @@ mod tests {
         }
         assert!(wgsl.contains(&format!(
             "const CELL_OFFSET: f64 = {:.1};",
-            crate::engine::layout::CELL_OFFSET
+            crate::engine::ensemble::CELL_OFFSET
         )));
         assert!(wgsl.contains(&format!(
             "const DEEP_OVERLAP: f64 = {};",
-            crate::engine::cpu::contacts::DEEP_OVERLAP
+            crate::engine::ensemble::DEEP_OVERLAP
         )));
     }
 }

@@ -724,7 +724,7 @@ impl Engine for GpuEngine {
 
     fn set_state(&mut self, state: &EngineState) -> Result<(), EngineError> {
         state.check_shape(&self.e)?;
-        crate::engine::cpu::check_block_boundary(&self.e, state.step)?;
+        self.e.check_block_boundary(state.step)?;
         self.start_from(state, false)
     }
 

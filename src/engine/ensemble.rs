@@ -1,4 +1,6 @@
-//! How an ensemble of scenes is laid out in flat arrays, and the uniform grid both engines bin into.
+//! How an ensemble of scenes is laid out in flat arrays, the uniform grid both engines bin into,
+//! and the contact rules both engines share (which pairs may touch, how deep an overlap stops a
+//! run, how long Verlet lists may be and when they are rebuilt).
 
 use super::{EngineState, Slot};
 use crate::physics::pair::PairConstants;
@@ -16,6 +18,13 @@ pub const CELL_OFFSET: f64 = 1_048_576.0;
 /// Cells are this much wider than the largest contact distance: binning then never misses a
 /// contact because of rounding.
 pub const CELL_MARGIN: f64 = 1.01;
+
+/// Overlaps deeper than this fraction of the smaller radius stop the run.
+pub const DEEP_OVERLAP: f64 = 0.5;
+/// Candidates a particle may list; more is an error that names `contact.skin`.
+pub const MAX_LISTED: usize = 64;
+/// Rebuild a little before half a skin, so rounding in the distance tests cannot lose a pair.
+pub const REBUILD_FRACTION: f64 = 0.499;
 
 /// Several independent scenes advanced together with one dt.
 #[derive(Debug, Clone)]
@@ -152,6 +161,22 @@ impl Ensemble {
         self.scenes
             .iter()
             .any(|s| s.gravity.is_some() && s.gravity_budget.is_some())
+    }
+    /// Whether j can touch i at all: not itself, and not both fixed (the GPU twin is `may_touch`
+    /// in shaders/contacts.wgsl).
+    pub fn may_touch(&self, i: usize, j: usize) -> bool {
+        j != i && self.inv_mass[i] + self.inv_mass[j] != 0.0
+    }
+    /// With gravity impulses a state can only be taken up between two of them.
+    pub fn check_block_boundary(&self, step: u64) -> Result<(), super::EngineError> {
+        if self.is_gravity_step(step) {
+            Ok(())
+        } else {
+            Err(super::EngineError::StateMismatch(format!(
+                "the state is at step {step}, inside a block of gravity.interval = {} steps",
+                self.gravity_interval
+            )))
+        }
     }
     /// Whether scene k keeps Verlet lists (contacts on and a skin).
     pub fn keeps_lists(&self, k: usize) -> bool {

@@ -1,0 +1,174 @@
+//! What a scene's contacts allow its stepping: dt against the shortest contact, and how far
+//! gravity may be spread in time (`gravity.interval` impulses, `gravity.tolerance`).
+
+use super::{
+    Checker, GravityBudget, Scene, MAX_GRAVITY_TOLERANCE, MIN_STEPS_PER_CONTACT,
+    WARN_STEPS_PER_CONTACT,
+};
+use crate::config::{ConfigError, ProtocolStep, SceneConfig};
+use crate::physics::{self, Material};
+
+/// The shortest contact: between the two lightest bodies of the scene.
+fn shortest_contact(scene: &Scene, m: &Material) -> f64 {
+    let lightest = scene
+        .species
+        .iter()
+        .map(|s| s.mass)
+        .fold(f64::INFINITY, f64::min);
+    physics::contact_duration(m.k_n, lightest / 2.0, m.eps_n)
+}
+
+/// The longest time between gravity impulses a scene allows: a third of its shortest contact's
+/// oscillation period (twice the contact duration); None without contacts.
+fn impulse_time_limit(scene: &Scene) -> Option<f64> {
+    scene
+        .material
+        .as_ref()
+        .map(|m| 2.0 * shortest_contact(scene, m) / 3.0)
+}
+
+/// A tolerance asks for held gravity; it excludes impulses and needs gravity on.
+pub(super) fn resolve_gravity_budget(
+    ck: &Checker,
+    cfg: &SceneConfig,
+) -> Result<Option<GravityBudget>, ConfigError> {
+    let g = &cfg.gravity;
+    if !(g.tolerance.is_finite() && (0.0..=MAX_GRAVITY_TOLERANCE).contains(&g.tolerance)) {
+        return Err(ck.err(
+            "gravity.tolerance",
+            format!(
+                "must be a number between 0 and {MAX_GRAVITY_TOLERANCE}, got {}; 0 (the default) sums gravity exactly every step, 1e-3 is a tree code's typical force error",
+                g.tolerance
+            ),
+        ));
+    }
+    if g.max_interval == 0 {
+        return Err(ck.err(
+            "gravity.max_interval",
+            "must be at least 1 step (it caps the steps between two full gravity evaluations)",
+        ));
+    }
+    if g.tolerance == 0.0 {
+        return Ok(None);
+    }
+    if !g.enabled {
+        return Err(ck.err(
+            "gravity.tolerance",
+            "is set but gravity is off; remove \"tolerance\" or enable gravity",
+        ));
+    }
+    if g.interval > 1 {
+        return Err(ck.err(
+            "gravity.tolerance",
+            format!(
+                "and gravity.interval = {} are two ways to evaluate gravity less often; use one (the tolerance bounds the error, the interval does not)",
+                g.interval
+            ),
+        ));
+    }
+    Ok(Some(GravityBudget {
+        tolerance: g.tolerance,
+        max_interval: g.max_interval,
+    }))
+}
+
+/// The largest `gravity.interval` the scene's contacts allow (None: no contacts, no limit).
+pub fn max_gravity_interval(scene: &Scene) -> Option<u64> {
+    impulse_time_limit(scene).map(|t| ((t / scene.dt).floor() as u64).max(1))
+}
+
+/// Gravity impulses every `interval` steps (r-RESPA) need every place where the driver stops
+/// the engine (protocol phases, samples, snapshots, checkpoints) on a multiple of the interval,
+/// where velocities are synchronous; and the impulse period well below the contact oscillation
+/// (docs/MODEL.md sec. 6.1: under a third of its period, 2 x the contact duration).
+pub(super) fn check_gravity_interval(
+    ck: &Checker,
+    cfg: &SceneConfig,
+    scene: &Scene,
+) -> Result<(), ConfigError> {
+    let k = cfg.gravity.interval;
+    if k == 0 {
+        return Err(ck.err(
+            "gravity.interval",
+            "must be at least 1 (1 evaluates gravity every step)",
+        ));
+    }
+    if k == 1 {
+        return Ok(());
+    }
+    if !cfg.gravity.enabled {
+        return Err(ck.err(
+            "gravity.interval",
+            format!("is {k} but gravity is off; remove \"interval\" or enable gravity"),
+        ));
+    }
+    if let Some(most) = max_gravity_interval(scene) {
+        if k > most {
+            return Err(ck.err(
+                "gravity.interval",
+                format!(
+                    "{k} steps ({:.4} s) exceed a third of the shortest contact's oscillation period \
+                     ({:.4} s), where impulse stepping can resonate; use at most {most}",
+                    k as f64 * cfg.dt,
+                    impulse_time_limit(scene).unwrap_or(0.0),
+                ),
+            ));
+        }
+    }
+    let mut cadences: Vec<(String, u64)> = vec![
+        ("output.sample_every".into(), cfg.output.sample_every),
+        ("output.snapshot_every".into(), cfg.output.snapshot_every),
+        (
+            "output.checkpoint_every".into(),
+            cfg.output.checkpoint_every,
+        ),
+    ];
+    for (i, p) in cfg.protocol.iter().enumerate() {
+        match p {
+            ProtocolStep::Settle(s) => {
+                cadences.push((format!("protocol[{i}].settle.steps"), s.steps))
+            }
+            ProtocolStep::Shake(s) => {
+                cadences.push((format!("protocol[{i}].shake.settle_steps"), s.settle_steps))
+            }
+        }
+    }
+    if let Some((path, n)) = cadences.into_iter().find(|(_, n)| n % k != 0) {
+        return Err(ck.err(
+            path,
+            format!(
+                "{n} is not a multiple of gravity.interval = {k}; the run can only stop between \
+                 gravity impulses, so make it a multiple of {k} (or set gravity.interval to 1)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The shortest contact is between the two lightest free bodies; dt must resolve it.
+pub(super) fn check_dt(
+    ck: &Checker,
+    cfg: &SceneConfig,
+    m: &Material,
+    scene: &mut Scene,
+) -> Result<(), ConfigError> {
+    let tau = shortest_contact(scene, m);
+    let steps = tau / cfg.dt;
+    if steps < MIN_STEPS_PER_CONTACT && !cfg.allow_coarse_dt {
+        return Err(ck.err(
+            "dt",
+            format!(
+                "dt = {} s resolves the shortest contact ({tau:.4} s) with only {steps:.1} steps (need >= {MIN_STEPS_PER_CONTACT}); \
+                 use dt <= {:.4e} s or set \"allow_coarse_dt\": true",
+                cfg.dt,
+                tau / MIN_STEPS_PER_CONTACT
+            ),
+        ));
+    }
+    if steps < WARN_STEPS_PER_CONTACT {
+        scene.warnings.push(format!(
+            "dt resolves the shortest contact with {steps:.1} steps; S12 advises at least {WARN_STEPS_PER_CONTACT}"
+        ));
+    }
+    Ok(())
+}

@@ -215,7 +215,7 @@ fn shaken_interval(s: &Scene, floor: f64) -> String {
     });
     match v_max {
         Some(v) if v > 0.0 => format!(
-            "(v_max {v} m/s) at least one per {:.0} step(s) at the floor; the measured limit is typically 10-30 x the floor (docs/PERFORMANCE.md)",
+            "(v_max {v} m/s) one per {:.0} step(s) while the limit is at its floor, fewer as the measured errors let it grow (docs/MODEL.md sec. 6.3)",
             (floor / (v * s.dt)).floor().max(1.0)
         ),
         _ => "- (the protocol has no shake)".into(),

@@ -7,7 +7,7 @@ use super::{base_config, engine_for, resolve, Check};
 use crate::engine::EngineChoice;
 use anyhow::Result;
 
-/// Steps per gravity evaluation in both cases: the largest P16's dt allows (scene.rs refuses
+/// Steps per gravity evaluation in both cases: the largest P16's dt allows (src/scene/stepping.rs refuses
 /// more than a third of the shortest contact's oscillation period, 7.9 steps there).
 const INTERVAL: u64 = 4;
 

@@ -327,28 +327,24 @@ pub fn decode_slots(p: Precision, bytes: &[u8]) -> Vec<Slot> {
 }
 
 pub fn decode_vec4s(bytes: &[u8]) -> Vec<DVec3> {
-    bytes
-        .chunks_exact(32)
-        .map(|c| {
-            let f = |k: usize| f64::from_le_bytes(c[8 * k..8 * k + 8].try_into().expect("8 bytes"));
-            DVec3::new(f(0), f(1), f(2))
-        })
+    let words: Vec<f64> = bytemuck::pod_collect_to_vec(bytes);
+    words
+        .chunks_exact(4)
+        .map(|w| DVec3::new(w[0], w[1], w[2]))
         .collect()
 }
 
 /// Budget state words (BUDGET_STRIDE f64 per scene) back into per-scene budgets.
 pub fn decode_gravity_budget(bytes: &[u8]) -> Vec<SceneBudget> {
-    bytes
-        .chunks_exact(layout::BUDGET_STRIDE * 8)
-        .map(|w| {
-            let f = |j: usize| f64::from_le_bytes(w[8 * j..8 * j + 8].try_into().expect("8 bytes"));
-            SceneBudget {
-                limit2: f(layout::B_LIMIT2),
-                floor2: f(layout::B_FLOOR2),
-                worst2: f(layout::B_WORST2),
-                last: f(layout::B_LAST) as u64,
-                evaluations: f(layout::B_EVALUATIONS) as u64,
-            }
+    let words: Vec<f64> = bytemuck::pod_collect_to_vec(bytes);
+    words
+        .chunks_exact(layout::BUDGET_STRIDE)
+        .map(|w| SceneBudget {
+            limit2: w[layout::B_LIMIT2],
+            floor2: w[layout::B_FLOOR2],
+            worst2: w[layout::B_WORST2],
+            last: w[layout::B_LAST] as u64,
+            evaluations: w[layout::B_EVALUATIONS] as u64,
         })
         .collect()
 }

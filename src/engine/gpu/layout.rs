@@ -89,14 +89,11 @@ impl Precision {
     /// Decode a buffer of `real`s.
     pub fn decode(self, bytes: &[u8]) -> Vec<f64> {
         match self {
-            Precision::F32 => bytes
-                .chunks_exact(4)
-                .map(|c| f32::from_le_bytes(c.try_into().expect("4 bytes")) as f64)
+            Precision::F32 => bytemuck::pod_collect_to_vec::<u8, f32>(bytes)
+                .into_iter()
+                .map(f64::from)
                 .collect(),
-            Precision::F64 => bytes
-                .chunks_exact(8)
-                .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
-                .collect(),
+            Precision::F64 => bytemuck::pod_collect_to_vec(bytes),
         }
     }
 }

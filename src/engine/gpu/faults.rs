@@ -1,0 +1,81 @@
+//! The fault words the kernels raise, turned into the engine's typed errors.
+
+use super::{buffers, layout, GpuEngine};
+use crate::engine::{Engine, EngineError};
+
+impl GpuEngine {
+    /// Turn raised fault words into the error for the lowest particle id of the first kind found.
+    pub(super) fn check_faults(&mut self) -> Result<(), EngineError> {
+        use layout::*;
+        let words = self
+            .read(&[(&self.b.status, (STATUS_WORDS * 4) as u64)])?
+            .remove(0);
+        let w: Vec<u32> = bytemuck::pod_collect_to_vec(&words);
+        let raised = |code: usize| w[4 * code] > 0;
+        let at = |code: usize| {
+            (
+                w[4 * code + 1] as usize,
+                w[4 * code + 2] as u64,
+                w[4 * code + 3] as usize,
+            )
+        };
+        for code in [
+            FAULT_NON_FINITE,
+            FAULT_COINCIDENT,
+            FAULT_DEEP_OVERLAP,
+            FAULT_OVERFLOW,
+            FAULT_LIST_OVERFLOW,
+        ] {
+            if !raised(code) {
+                continue;
+            }
+            let (i, step, other) = at(code);
+            let (k, local) = self.e.locate(i);
+            let scene = self.e.scenes[k].name.clone();
+            self.queue
+                .write_buffer(&self.b.status, 0, &buffers::status_reset());
+            return Err(match code {
+                FAULT_NON_FINITE => EngineError::NonFinite {
+                    scene,
+                    step,
+                    particle: local,
+                },
+                FAULT_COINCIDENT => EngineError::Coincident {
+                    scene,
+                    step,
+                    i: local,
+                    j: local + other - i,
+                },
+                FAULT_DEEP_OVERLAP => {
+                    let st = self.state()?;
+                    let d = st.pos[i].distance(st.pos[other]);
+                    let fraction = (self.e.radius[i] + self.e.radius[other] - d)
+                        / self.e.radius[i].min(self.e.radius[other]);
+                    EngineError::DeepOverlap {
+                        scene,
+                        step,
+                        i: local,
+                        j: local + other - i,
+                        fraction,
+                    }
+                }
+                FAULT_LIST_OVERFLOW => EngineError::ListOverflow {
+                    scene,
+                    step,
+                    particle: local,
+                    candidates: other,
+                    listed: MAX_LISTED,
+                    skin: self.e.skin[k],
+                },
+                _ => EngineError::SlotOverflow {
+                    scene,
+                    step,
+                    particle: local,
+                    contacts: other,
+                    slots: self.e.max_slots,
+                },
+            });
+        }
+        Ok(())
+    }
+}

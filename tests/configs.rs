@@ -23,6 +23,7 @@ fn every_shipped_scene_resolves() {
         "configs/perera2016/high",
         "configs/perera2016/high/replicas",
         "configs/perera2016/threshold",
+        "configs/perera2016/tolerance",
         "configs/quick",
         "configs/validation",
         "configs/bench",

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """REBOUND's direct-sum gravity-only leapfrog step at N = 1000 (gravity="basic"), the comparison
-point of issue 5. Run beside `rubblepile bench` on the same machine: pip install rebound, then
+point for the CPU engine's direct sum. Run beside `rubblepile bench` on the same machine: pip install rebound, then
 python3 benches/rebound_gravity.py. Prints the median ms per step of 5 repeats of 50 steps."""
 import random, statistics, time
 import rebound

@@ -32,7 +32,7 @@ pub const KAPPA: f64 =
     2.0 / ((1.0 - D_CAP_FRACTION) * (1.0 - D_CAP_FRACTION) * (1.0 - D_CAP_FRACTION));
 
 /// The measured limit aims at this fraction of the tolerance.
-pub const SAFETY: f64 = 0.5;
+pub const SAFETY: f64 = 0.25;
 
 /// Per-scene constants of the budget.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

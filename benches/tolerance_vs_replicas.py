@@ -5,8 +5,11 @@ Reads the series.csv of two campaign run directories made from configs/perera201
 (campaign-exact.json and campaign-tol.json: the same scenes and shake seeds, exact gravity and
 gravity.tolerance 1e-3) and prints, per amplitude, the final small-particle count of each shell
 and the three K-S p values (log10) for every replica, the spread (max - min) of the exact
-replicas, and the change tolerance - exact of each replica pair. A change is "inside" when it is
-no larger than the exact replicas' spread.
+replicas, and the change: the tolerance replicas' mean minus the exact replicas' mean. A change is
+"inside" when it is no larger than the exact replicas' spread (or than the observable's
+resolution, one particle or 0.01 in log10 p, where the replicas agree exactly). Granular piles are
+chaotic, so a tolerance run is another realisation, not a perturbed copy: its replicas are
+compared with the exact replicas as a group.
 
 usage: benches/tolerance_vs_replicas.py EXACT_RUN_DIR TOLERANCE_RUN_DIR
 """
@@ -19,12 +22,13 @@ SHELLS = [f"small_shell_{k}" for k in range(1, 11)]
 KS = ["ks_ls_p", "ks_l0_p", "ks_s0_p"]
 
 
-def final_rows(run_dir):
-    last = {}
+def rows_by_step(run_dir):
+    """{scene name: {step: row}} from a run directory's series.csv."""
+    out = defaultdict(dict)
     with open(f"{run_dir}/series.csv") as f:
         for row in csv.DictReader(f):
-            last[row["name"]] = row
-    return last
+            out[row["name"]][int(row["step"])] = row
+    return out
 
 
 def observables(row):
@@ -35,30 +39,37 @@ def observables(row):
 
 
 def main(exact_dir, tol_dir):
-    exact, tol = final_rows(exact_dir), final_rows(tol_dir)
+    exact, tol = rows_by_step(exact_dir), rows_by_step(tol_dir)
+    # Compare at the latest sample both campaigns have (the whole cycle once both are complete).
+    steps = set.intersection(*(set(r) for r in list(exact.values()) + list(tol.values())))
+    step = max(steps)
     groups = defaultdict(list)  # amplitude id -> [(replica, exact obs, tol obs)]
-    for name, row in sorted(exact.items()):
+    for name, rows in sorted(exact.items()):
         base, rep = name.rsplit("-r", 1)
         run = base.replace("exact", "")
         twin = tol.get(f"tol{run}-r{rep}")
         if twin is None:
             continue
-        groups[run].append((rep, observables(row), observables(twin), row["step"], twin["step"]))
+        groups[run].append((rep, observables(rows[step]), observables(twin[step]), step, step))
     verdict = True
     for run, reps in sorted(groups.items()):
-        print(f"\nrun {run} (step {reps[0][3]} exact, {reps[0][4]} tolerance), {len(reps)} replicas")
-        print(f"{'observable':<14}{'exact replicas':>26}{'spread':>9}{'tolerance - exact':>26}  inside")
+        print(f"\nrun {run} at step {reps[0][3]}, {len(reps)} replicas")
+        print(f"{'observable':<14}{'exact replicas':>22}{'tolerance replicas':>22}"
+              f"{'spread':>8}{'change':>8}  inside")
         for key in SHELLS + KS:
             ex = [r[1][key] for r in reps]
-            ch = [r[2][key] - r[1][key] for r in reps]
+            to = [r[2][key] for r in reps]
             spread = max(ex) - min(ex)
-            inside = all(abs(c) <= spread for c in ch)
+            change = sum(to) / len(to) - sum(ex) / len(ex)
+            resolution = 1.0 if key in SHELLS else 0.01
+            inside = abs(change) <= max(spread, resolution)
             verdict &= inside
             fmt = (lambda v: f"{v:6.0f}") if key in SHELLS else (lambda v: f"{v:6.2f}")
             name = key if key in SHELLS else f"log10 {key}"
-            print(f"{name:<14}{' '.join(fmt(v) for v in ex):>26}{fmt(spread):>9}"
-                  f"{' '.join(fmt(c) for c in ch):>26}  {'yes' if inside else 'NO'}")
+            print(f"{name:<14}{' '.join(fmt(v) for v in ex):>22}{' '.join(fmt(v) for v in to):>22}"
+                  f"{spread:>8.2f}{change:>8.2f}  {'yes' if inside else 'NO'}")
     print(f"\nevery change inside the exact replicas' spread: {'yes' if verdict else 'no'}")
+    return verdict
 
 
 if __name__ == "__main__":

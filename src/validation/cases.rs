@@ -93,7 +93,7 @@ pub fn head_on(choice: EngineChoice) -> Result<Vec<Check>> {
         let fine = head_on_run(choice, a, b, 0.5, dt / 20.0)?;
         let mu = physics::reduced_mass(mass_of(a), mass_of(b));
         let tau = contact_duration(4.856e9, mu, 0.2);
-        // Reference values from docs/MODEL.md, +-0.003 at P16's dt and +-0.002 at dt/20 (issue 2).
+        // Reference values from docs/MODEL.md, +-0.003 at P16's dt and +-0.002 at dt/20.
         out.push(Check::new(
             "head_on",
             &format!("{label} eps_n at dt"),
@@ -618,7 +618,7 @@ pub fn cold_collapse(choice: EngineChoice) -> Result<Vec<Check>> {
         }
         (t_prev, r_prev) = (t, r);
     }
-    // 5% (issue 2): 500 discrete bodies are not a smooth fluid.
+    // 5%: 500 discrete bodies are not a smooth fluid.
     Ok(vec![Check::new(
         "cold_collapse",
         "time to halve the median radius / t_ff",

@@ -1,28 +1,36 @@
 #!/usr/bin/env python3
-"""REBOUND's direct-sum gravity-only leapfrog step at N = 1000 (gravity="basic"), the comparison
-point for the CPU engine's direct sum. Run beside `rubblepile bench` on the same machine: pip install rebound, then
-python3 benches/rebound_gravity.py. Prints the median ms per step of 5 repeats of 50 steps."""
-import random, statistics, time
+"""REBOUND's direct-sum gravity on the P16 aggregate, beside `rubblepile bench`'s "full P16 step" row.
+
+The 1000 spheres of configs/perera2016/aggregate.csv (masses and positions as rubblepile reads them),
+G = 6.674e-11, dt = 0.08523 s, REBOUND's leapfrog with gravity="basic" (the plain O(N^2) sum, one
+thread): a gravity-only step, no contacts. Prints the median milliseconds per step and the CPU time
+per step of five repeats of 200 steps.
+    pip install rebound
+    python3 benches/rebound_gravity.py [steps]
+"""
+import csv, os, statistics, sys, time
 import rebound
 
-def scene(n=1000, side=4000.0, seed=5):
-    random.seed(seed)
-    sim = rebound.Simulation()
-    sim.G = 6.674e-11
-    sim.gravity = "basic"
-    sim.integrator = "leapfrog"
-    sim.dt = 0.08523
-    for i in range(n):
-        r = 40.0 if i < n // 2 else 80.0
-        m = 4.0 / 3.0 * 3.141592653589793 * r**3 * 3000.0
-        sim.add(m=m, x=random.uniform(-side / 2, side / 2), y=random.uniform(-side / 2, side / 2), z=random.uniform(-side / 2, side / 2))
-    return sim
+here = os.path.dirname(os.path.abspath(__file__))
+rows = list(csv.DictReader(open(os.path.join(here, "..", "configs", "perera2016", "aggregate.csv"))))
+steps = int(sys.argv[1]) if len(sys.argv) > 1 else 200
 
-sim = scene()
+sim = rebound.Simulation()
+sim.G = 6.674e-11
+sim.gravity = "basic"
+sim.integrator = "leapfrog"
+sim.dt = 0.08523
+for r in rows:
+    sim.add(m=float(r["mass"]), r=float(r["radius"]),
+            x=float(r["x"]), y=float(r["y"]), z=float(r["z"]),
+            vx=float(r["vx"]), vy=float(r["vy"]), vz=float(r["vz"]))
 sim.steps(5)
-times = []
+wall, cpu = [], []
 for _ in range(5):
-    t0 = time.perf_counter()
-    sim.steps(50)
-    times.append((time.perf_counter() - t0) / 50)
-print(f"REBOUND {rebound.__version__} gravity='basic' leapfrog, N = 1000: {1e3 * statistics.median(times):.3f} ms/step (median of 5 x 50 steps)")
+    t0, c0 = time.perf_counter(), time.process_time()
+    sim.steps(steps)
+    wall.append((time.perf_counter() - t0) / steps)
+    cpu.append((time.process_time() - c0) / steps)
+print(f"REBOUND {rebound.__version__} gravity='basic' leapfrog, P16 aggregate (N = {sim.N}): "
+      f"{1e3 * statistics.median(wall):.3f} ms/step wall, {1e3 * statistics.median(cpu):.3f} ms/step CPU "
+      f"(median of 5 x {steps} steps)")

@@ -182,7 +182,7 @@ fn gravity_budget_lines(o: &mut String, s: &Scene, b: crate::scene::GravityBudge
     cols.fill(&e, &s.particles.pos);
     let mut m = Measured::default();
     for i0 in (0..e.len()).step_by(LANES) {
-        let (a, tidal) = acceleration_block::<true>(&e, &cols, i0);
+        let (a, tidal) = acceleration_block(&e, &cols, i0, true);
         for l in 0..LANES.min(e.len() - i0) {
             m.a2 += a[l].length_squared();
             m.c_max = m.c_max.max(tidal[l]);

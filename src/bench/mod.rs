@@ -2,6 +2,7 @@
 //! accuracy lever, measured in one run so ratios compare like with like.
 
 mod cycles;
+pub mod per_core;
 
 use crate::config::parse_scene;
 use crate::engine::cpu::CpuEngine;
@@ -68,6 +69,8 @@ pub struct Report {
     /// the twelve runs they give per engine: (engine, hours with the tolerance, hours exact).
     pub p16_cycles: Vec<cycles::CycleRow>,
     pub p16_cycle_projection_hours: Vec<(String, f64, f64)>,
+    /// The CPU engine on one thread and on all, wall and CPU time per step.
+    pub cpu_per_core: Vec<per_core::PerCoreRow>,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -656,6 +659,7 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
         });
     }
 
+    let cpu_per_core = per_core::measure(quick, None, &mut log)?;
     let p16_cycles = cycles::measure(quick, &engines, &mut log)?;
     let p16_cycle_projection_hours = cycles::projection(&p16_cycles);
     Ok(Report {
@@ -666,6 +670,7 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
         p16_projection_hours,
         p16_cycles,
         p16_cycle_projection_hours,
+        cpu_per_core,
     })
 }
 
@@ -755,6 +760,7 @@ pub fn markdown(r: &Report) -> String {
             exact / tol
         );
     }
+    s += &per_core_markdown(&r.cpu_per_core);
     s += "\n| lever | engine | steps/s | max position error (m) | energy audit error | shell count change | steps per list rebuild | gravity evaluations per step | realised gravity error / tolerance |\n|---|---|---|---|---|---|---|---|---|\n";
     let opt =
         |v: Option<f64>, digits: usize| v.map(|x| format!("{x:.digits$}")).unwrap_or("-".into());
@@ -770,6 +776,27 @@ pub fn markdown(r: &Report) -> String {
             opt(l.steps_per_list_rebuild, 0),
             opt(l.gravity_evaluations_per_step, 3),
             opt(l.gravity_error_over_tolerance, 2)
+        );
+    }
+    s
+}
+
+/// The per-core table; the peers' figures come from the scripts in benches/, run beside it.
+pub fn per_core_markdown(rows: &[per_core::PerCoreRow]) -> String {
+    let mut s = String::from(
+        "\nCPU engine on one thread and on all (P16 aggregate; compare with benches/lammps_contacts.sh and benches/rebound_gravity.py run beside it):\n\n| case | threads | steps | us/step wall | us/step CPU | pair interactions per CPU second |\n|---|---|---|---|---|---|\n",
+    );
+    for x in rows {
+        s += &format!(
+            "| {} | {} | {} | {:.1} | {:.1} | {} |\n",
+            x.case,
+            x.threads,
+            x.steps,
+            1e6 * x.wall_seconds_per_step,
+            1e6 * x.cpu_seconds_per_step,
+            x.pair_interactions_per_cpu_second
+                .map(|p| format!("{p:.3e}"))
+                .unwrap_or("-".into())
         );
     }
     s

@@ -1,17 +1,18 @@
-//! Contact search, history matching and the pair law for one particle: the CPU twin of
-//! `shaders/contacts.wgsl`. Each particle gathers its own contacts, sorted by partner id, so the
-//! force sum has a fixed order; both sides of a pair evaluate it in canonical orientation
-//! (p = lower id) and the higher id negates, so Newton's third law holds bit for bit.
+//! Contacts: the CPU twin of `shaders/contacts.wgsl`, in two passes over sorted candidate lists.
+//!
+//! The GPU evaluates every pair twice, once from each side, in canonical orientation (p = lower
+//! id) so both sides get the same bits and the higher id negates. The CPU evaluates each pair once:
+//! `pair_pass` runs the pair law for every overlapping pair from its lower id and keeps the result
+//! there, `link_lower` tells each particle which lower partners hold a contact with it, and
+//! `gather_pass` sums each particle's contacts in partner-id order. The sums, slots and errors are
+//! those of the per-particle gather, bit for bit; past the candidate test in `pair_pass`, the work
+//! is proportional to the contacts that exist.
 
-use super::grid::{neighbour_cells, Grid};
 use super::neighbours::NeighbourLists;
 use crate::engine::ensemble::DEEP_OVERLAP;
 use crate::engine::{EngineError, Ensemble, Slot, NO_PARTNER};
-use crate::physics::pair::{contact_pair, history_energy, PairBody};
+use crate::physics::pair::{contact_pair, history_energy, PairBody, PairResult};
 use glam::DVec3;
-
-/// Candidates kept before declaring overflow; the slot count is at most this.
-pub const MAX_CANDIDATES: usize = 64;
 
 /// Inputs to the contact stage, all at the new positions.
 pub struct ContactInputs<'a> {
@@ -21,10 +22,45 @@ pub struct ContactInputs<'a> {
     pub vel_pred: &'a [DVec3],
     pub spin_pred: &'a [DVec3],
     pub spin_half: &'a [DVec3],
-    pub grid: &'a Grid,
-    /// Verlet lists, valid at `pos`, for the scenes that keep them.
+    /// Candidate lists, sorted by id, valid at `pos`.
     pub lists: &'a NeighbourLists,
     pub old_slots: &'a [Slot],
+    /// Slots in use per particle in `old_slots` (they are packed from the front).
+    pub old_len: &'a [u32],
+}
+
+/// A pair evaluated by its lower id p, kept with p for the partner's gather.
+#[derive(Debug, Clone, Copy)]
+pub struct HalfContact {
+    pub partner: u32,
+    pub r: PairResult,
+}
+
+impl HalfContact {
+    pub const EMPTY: HalfContact = HalfContact {
+        partner: NO_PARTNER,
+        r: PairResult {
+            force_p: DVec3::ZERO,
+            torque_p: DVec3::ZERO,
+            torque_n: DVec3::ZERO,
+            history: crate::physics::pair::History {
+                s: DVec3::ZERO,
+                n_old: DVec3::ZERO,
+                theta_r: DVec3::ZERO,
+                theta_t: 0.0,
+            },
+            spring_force_p: DVec3::ZERO,
+            released: 0.0,
+            overlap: 0.0,
+        },
+    };
+}
+
+/// How many contacts with higher partners a particle has, and how many of them it kept.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct HalfCount {
+    pub kept: u32,
+    pub total: u32,
 }
 
 /// What one particle's contact stage produces.
@@ -40,6 +76,8 @@ pub struct ParticleContacts {
     pub peak_overlap: f64,
     /// Contacts found beyond the slot count (0 normally).
     pub overflow: usize,
+    /// Slots written (the contacts kept).
+    pub slots_used: u32,
 }
 
 fn body(c: &ContactInputs, i: usize) -> PairBody {
@@ -53,96 +91,149 @@ fn body(c: &ContactInputs, i: usize) -> PairBody {
     }
 }
 
-/// Partners of i that overlap it, sorted by id, kept up to the slot count; and how many there were.
-/// Candidates come from i's Verlet list where its scene keeps one, else from the 27 grid cells.
-fn find_partners(
+/// The slots particle i used last step.
+fn old_of<'a>(c: &ContactInputs<'a>, i: usize) -> &'a [Slot] {
+    let ms = c.e.max_slots;
+    &c.old_slots[i * ms..i * ms + c.old_len[i] as usize]
+}
+
+/// Pass 1 for particle p: the pair law for each overlapping partner n > p, in id order, into
+/// `half` (up to the slot count); returns the counts.
+pub fn pair_pass(
     c: &ContactInputs,
-    i: usize,
-    found: &mut [u32; MAX_CANDIDATES],
-) -> Result<(usize, usize), EngineError> {
+    p: usize,
+    half: &mut [HalfContact],
+) -> Result<HalfCount, EngineError> {
     let e = c.e;
-    let k = e.scene_of[i] as usize;
-    let mut kept = 0;
-    let mut total = 0;
-    let mut consider = |j: usize| -> Result<(), EngineError> {
-        if !e.may_touch(i, j) {
-            return Ok(());
-        }
-        let rho = c.pos[j] - c.pos[i];
+    let k = e.scene_of[p] as usize;
+    let mut count = HalfCount::default();
+    let Some(pc) = &e.pair[k] else {
+        return Ok(count);
+    };
+    let higher = c.lists.higher(p);
+    if higher.is_empty() {
+        return Ok(count);
+    }
+    let (xp, rp) = (c.pos[p], e.radius[p]);
+    for &n in higher {
+        let n = n as usize;
+        let rho = c.pos[n] - xp;
         let d2 = rho.length_squared();
-        let s = e.radius[i] + e.radius[j];
+        let s = rp + e.radius[n];
         if d2 == 0.0 {
-            let (a, b) = (i.min(j), i.max(j));
-            let (_, la) = e.locate(a);
+            let (_, lp) = e.locate(p);
             return Err(EngineError::Coincident {
                 scene: e.scenes[k].name.clone(),
                 step: c.step,
-                i: la,
-                j: la + b - a,
+                i: lp,
+                j: lp + n - p,
             });
         }
-        if d2 < s * s {
-            total += 1;
-            if kept < e.max_slots {
-                found[kept] = j as u32;
-                kept += 1;
-            }
+        if d2 >= s * s {
+            continue;
         }
-        Ok(())
-    };
-    if c.lists.covers(e, i) {
-        for &j in c.lists.of(i) {
-            consider(j as usize)?;
-        }
-    } else {
-        for cell in neighbour_cells(e, k, c.pos[i]) {
-            for &j in c.grid.cell(cell) {
-                consider(j as usize)?;
-            }
+        count.total += 1;
+        if (count.kept as usize) < half.len() {
+            let prev = old_of(c, p)
+                .iter()
+                .find(|s| s.partner == n as u32)
+                .map(|s| &s.history);
+            half[count.kept as usize] = HalfContact {
+                partner: n as u32,
+                r: contact_pair(pc, rho, &body(c, p), &body(c, n), prev),
+            };
+            count.kept += 1;
         }
     }
-    found[..kept].sort_unstable();
-    Ok((kept, total))
+    Ok(count)
 }
 
-/// Contacts of particle i: returns its force and torque sums and writes its new slots.
-pub fn particle_contacts(
+/// Contacts each particle has with lower partners: where their results lie in `half`.
+#[derive(Debug, Clone, Default)]
+pub struct LowerLinks {
+    /// `max_slots` entries per particle: indices into `half`, in partner order.
+    at: Vec<u32>,
+    /// How many there are (more than `max_slots` means overflow; those are not stored).
+    total: Vec<u32>,
+}
+
+impl LowerLinks {
+    pub fn new(n: usize, ms: usize) -> Self {
+        LowerLinks {
+            at: vec![0; n * ms],
+            total: vec![0; n],
+        }
+    }
+}
+
+/// Between the passes: link every kept pair to its higher particle. Scanning p in order makes
+/// each particle's links sorted by partner id.
+pub fn link_lower(ms: usize, half: &[HalfContact], counts: &[HalfCount], links: &mut LowerLinks) {
+    links.total.fill(0);
+    for (p, count) in counts.iter().enumerate() {
+        for s in p * ms..p * ms + count.kept as usize {
+            let n = half[s].partner as usize;
+            let t = links.total[n] as usize;
+            if t < ms {
+                links.at[n * ms + t] = s as u32;
+            }
+            links.total[n] += 1;
+        }
+    }
+}
+
+/// Pass 2 for particle i: its contacts in partner-id order (lower partners' results through
+/// `links`, then its own), summed into forces and torques and written to its new slots. Slots
+/// from the new count up to `stale_len` (what the buffer held before) are cleared.
+pub fn gather_pass(
     c: &ContactInputs,
+    half: &[HalfContact],
+    counts: &[HalfCount],
+    links: &LowerLinks,
     i: usize,
     slots: &mut [Slot],
+    stale_len: u32,
 ) -> Result<ParticleContacts, EngineError> {
     let e = c.e;
-    let k = e.scene_of[i] as usize;
     let ms = e.max_slots;
-    slots.fill(Slot::EMPTY);
-    let mut out = ParticleContacts {
-        force: DVec3::ZERO,
-        torque: DVec3::ZERO,
-        spring_force: DVec3::ZERO,
-        released: 0.0,
-        peak_overlap: 0.0,
-        overflow: 0,
-    };
-    let Some(pc) = &e.pair[k] else { return Ok(out) };
-    let mut found = [0u32; MAX_CANDIDATES];
-    let (kept, total) = find_partners(c, i, &mut found)?;
-    out.overflow = total - kept;
-    let partners = &found[..kept];
-    // Slots are packed from the front, so the old contacts end at the first empty slot.
-    let all_old = &c.old_slots[i * ms..(i + 1) * ms];
-    let old = &all_old[..all_old
-        .iter()
-        .position(|s| s.partner == NO_PARTNER)
-        .unwrap_or(ms)];
-    for (slot, &j) in partners.iter().enumerate() {
-        let j = j as usize;
-        let (p, n) = if i < j { (i, j) } else { (j, i) };
-        let prev = old
+    let mut out = ParticleContacts::default();
+    let (lower_total, own_total) = (links.total[i] as usize, counts[i].total as usize);
+    let old = old_of(c, i);
+    let mut used = 0;
+    let mut result = Ok(());
+    if lower_total + own_total + old.len() > 0 {
+        let lower = &links.at[i * ms..i * ms + lower_total.min(ms)];
+        let own = &half[i * ms..i * ms + counts[i].kept as usize];
+        // A lower partner is the particle whose block of `half` holds the pair.
+        let contacts = lower
             .iter()
-            .find(|s| s.partner == j as u32)
-            .map(|s| &s.history);
-        let r = contact_pair(pc, c.pos[n] - c.pos[p], &body(c, p), &body(c, n), prev);
-        if i == p {
+            .map(|&s| (false, s as usize / ms, &half[s as usize].r))
+            .chain(own.iter().map(|h| (true, h.partner as usize, &h.r)));
+        result = sum_contacts(c, i, contacts, slots, &mut used, &mut out);
+        out.overflow = (lower_total + own_total).saturating_sub(ms);
+    }
+    if (used as u32) < stale_len {
+        slots[used..stale_len as usize].fill(Slot::EMPTY);
+    }
+    out.slots_used = used as u32;
+    result.map(|()| out)
+}
+
+/// The sums over particle i's contacts (`(i is p, partner, pair)`, in partner order), its new
+/// slots, and the energy of the history springs of contacts that ended.
+fn sum_contacts<'h>(
+    c: &ContactInputs,
+    i: usize,
+    contacts: impl Iterator<Item = (bool, usize, &'h PairResult)>,
+    slots: &mut [Slot],
+    used: &mut usize,
+    out: &mut ParticleContacts,
+) -> Result<(), EngineError> {
+    let e = c.e;
+    let k = e.scene_of[i] as usize;
+    let Some(pc) = &e.pair[k] else { return Ok(()) };
+    for (i_is_p, j, r) in contacts.take(e.max_slots) {
+        if i_is_p {
             out.force += r.force_p;
             out.torque += r.torque_p;
             out.spring_force += r.spring_force_p;
@@ -151,14 +242,16 @@ pub fn particle_contacts(
             out.torque += r.torque_n;
             out.spring_force -= r.spring_force_p;
         }
-        slots[slot] = Slot {
+        slots[*used] = Slot {
             partner: j as u32,
             history: r.history,
         };
+        *used += 1;
         out.released += 0.5 * r.released;
         let frac = r.overlap / e.radius[i].min(e.radius[j]);
         out.peak_overlap = out.peak_overlap.max(frac);
         if frac > DEEP_OVERLAP {
+            let (p, n) = (i.min(j), i.max(j));
             let (_, lp) = e.locate(p);
             return Err(EngineError::DeepOverlap {
                 scene: e.scenes[k].name.clone(),
@@ -170,9 +263,20 @@ pub fn particle_contacts(
         }
     }
     // Contacts that ended take their history springs' energy with them.
-    for s in old.iter().filter(|s| !partners.contains(&s.partner)) {
-        out.released +=
-            0.5 * history_energy(&pc.m, e.radius[i], e.radius[s.partner as usize], &s.history);
+    let new = &slots[..*used];
+    for s in old_of(c, i) {
+        if !new.iter().any(|n| n.partner == s.partner) {
+            out.released +=
+                0.5 * history_energy(&pc.m, e.radius[i], e.radius[s.partner as usize], &s.history);
+        }
     }
-    Ok(out)
+    Ok(())
+}
+
+/// Slots in use in each particle's block of `slots` (they are packed from the front).
+pub fn slots_in_use(slots: &[Slot], ms: usize) -> Vec<u32> {
+    slots
+        .chunks(ms)
+        .map(|b| b.iter().position(|s| s.partner == NO_PARTNER).unwrap_or(ms) as u32)
+        .collect()
 }

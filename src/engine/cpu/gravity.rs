@@ -3,7 +3,10 @@
 //!
 //! Speed without giving up the order: LANES particles i share one pass over j, each lane keeping
 //! its own sum in j order, so the compiler can vectorize across lanes (not across j, which would
-//! reassociate the sum) and every lane gets the bits the scalar loop would give.
+//! reassociate the sum) and every lane gets the bits the scalar loop would give. The same loop is
+//! compiled for the widest vector unit the processor has (AVX-512, AVX2, else SSE2) and chosen at
+//! run time: IEEE square roots and divisions give the same bits at every width, and no operation
+//! is fused, so the bits do not depend on the processor.
 //!
 //! With `gravity.split` = S each body's sum runs over S contiguous chunks of its scene, and the
 //! chunk sums are added in chunk order: what S GPU threads per body compute (`partial_sums` and
@@ -12,7 +15,7 @@
 use crate::engine::Ensemble;
 use glam::DVec3;
 
-pub const LANES: usize = 4;
+pub const LANES: usize = 8;
 
 /// Positions, radii and masses split into plain arrays, the layout the lanes stream through.
 #[derive(Debug, Clone, Default)]
@@ -65,14 +68,135 @@ pub fn acceleration(e: &Ensemble, pos: &[DVec3], i: usize) -> DVec3 {
 
 /// Accelerations of the LANES particles starting at `i0` (all in one scene; lanes past the scene
 /// end repeat its last particle and are ignored by the caller). Bit-identical to `acceleration`:
-/// for j == i the difference is +0 and adds nothing. With `TIDAL` each lane also sums its tidal
+/// for j == i the difference is +0 and adds nothing. With `tidal` each lane also sums its tidal
 /// coefficient G sum_j m_j / max(d, s)^3 (the gravity budget's, src/engine/gravity_budget.rs)
 /// beside the acceleration, which keeps its bits.
-pub fn acceleration_block<const TIDAL: bool>(
+pub fn acceleration_block(
     e: &Ensemble,
     c: &Columns,
     i0: usize,
+    tidal: bool,
 ) -> ([DVec3; LANES], [f64; LANES]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx512f") {
+            // SAFETY: the processor has the feature the function is compiled for.
+            return unsafe { wide::avx512(e, c, i0, tidal) };
+        }
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: as above.
+            return unsafe { wide::avx2(e, c, i0, tidal) };
+        }
+    }
+    if tidal {
+        lanes::<true>(e, c, i0)
+    } else {
+        lanes::<false>(e, c, i0)
+    }
+}
+
+/// The lane loop for wider vector units: AVX-512 written out (the compiler's own vectorization
+/// of `lanes` shuffles between register widths), AVX2 compiled from `lanes`.
+#[cfg(target_arch = "x86_64")]
+mod wide {
+    use super::*;
+    use std::arch::x86_64::*;
+
+    /// `lanes` with one 8-wide register per quantity: the same operations in the same order
+    /// (no fused multiply-add), so the same bits.
+    #[target_feature(enable = "avx512f")]
+    pub fn avx512(
+        e: &Ensemble,
+        c: &Columns,
+        i0: usize,
+        tidal: bool,
+    ) -> ([DVec3; LANES], [f64; LANES]) {
+        let k = e.scene_of[i0] as usize;
+        let Some(g) = e.scenes[k].gravity else {
+            return ([DVec3::ZERO; LANES], [0.0; LANES]);
+        };
+        let end = e.scene_range(k).end;
+        let lane: [usize; LANES] = std::array::from_fn(|l| (i0 + l).min(end - 1));
+        let gather = |v: &[f64]| {
+            let a: [f64; LANES] = std::array::from_fn(|l| v[lane[l]]);
+            // SAFETY: `a` holds LANES = 8 f64.
+            unsafe { _mm512_loadu_pd(a.as_ptr()) }
+        };
+        let (xi, yi, zi, si) = (gather(&c.x), gather(&c.y), gather(&c.z), gather(&c.r));
+        let ids: [i64; LANES] = std::array::from_fn(|l| (i0 + l) as i64);
+        // SAFETY: `ids` holds 8 i64.
+        let ids = unsafe { _mm512_loadu_si512(ids.as_ptr().cast()) };
+        let zero = _mm512_setzero_pd();
+        let (mut ax, mut ay, mut az, mut at) = (zero, zero, zero, zero);
+        for part in 0..e.gravity_split as usize {
+            let (mut px, mut py, mut pz, mut pt) = (zero, zero, zero, zero);
+            let r = e.gravity_chunk(k, part);
+            let (x, y, z) = (&c.x[r.clone()], &c.y[r.clone()], &c.z[r.clone()]);
+            let (rad, m) = (&c.r[r.clone()], &c.m[r.clone()]);
+            for (o, j) in r.enumerate() {
+                let dx = _mm512_sub_pd(_mm512_set1_pd(x[o]), xi);
+                let dy = _mm512_sub_pd(_mm512_set1_pd(y[o]), yi);
+                let dz = _mm512_sub_pd(_mm512_set1_pd(z[o]), zi);
+                let r2 = _mm512_add_pd(
+                    _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy)),
+                    _mm512_mul_pd(dz, dz),
+                );
+                // max returns its second operand where the first is NaN, as f64::max does.
+                let d = _mm512_max_pd(
+                    _mm512_sqrt_pd(r2),
+                    _mm512_add_pd(si, _mm512_set1_pd(rad[o])),
+                );
+                let w = _mm512_div_pd(
+                    _mm512_set1_pd(m[o]),
+                    _mm512_mul_pd(_mm512_mul_pd(d, d), d),
+                );
+                px = _mm512_add_pd(px, _mm512_mul_pd(dx, w));
+                py = _mm512_add_pd(py, _mm512_mul_pd(dy, w));
+                pz = _mm512_add_pd(pz, _mm512_mul_pd(dz, w));
+                if tidal {
+                    let others = _mm512_cmpneq_epi64_mask(ids, _mm512_set1_epi64(j as i64));
+                    pt = _mm512_mask_add_pd(pt, others, pt, w);
+                }
+            }
+            if part == 0 {
+                (ax, ay, az, at) = (px, py, pz, pt);
+            } else {
+                ax = _mm512_add_pd(ax, px);
+                ay = _mm512_add_pd(ay, py);
+                az = _mm512_add_pd(az, pz);
+                at = _mm512_add_pd(at, pt);
+            }
+        }
+        let out = |v: __m512d| {
+            let mut a = [0.0; LANES];
+            // SAFETY: `a` holds 8 f64.
+            unsafe { _mm512_storeu_pd(a.as_mut_ptr(), v) };
+            a
+        };
+        let (ax, ay, az, at) = (out(ax), out(ay), out(az), out(at));
+        (
+            std::array::from_fn(|l| DVec3::new(ax[l], ay[l], az[l]) * g),
+            std::array::from_fn(|l| at[l] * g),
+        )
+    }
+
+    #[target_feature(enable = "avx2")]
+    pub fn avx2(
+        e: &Ensemble,
+        c: &Columns,
+        i0: usize,
+        tidal: bool,
+    ) -> ([DVec3; LANES], [f64; LANES]) {
+        if tidal {
+            lanes::<true>(e, c, i0)
+        } else {
+            lanes::<false>(e, c, i0)
+        }
+    }
+}
+
+#[inline(always)]
+fn lanes<const TIDAL: bool>(e: &Ensemble, c: &Columns, i0: usize) -> ([DVec3; LANES], [f64; LANES]) {
     let k = e.scene_of[i0] as usize;
     let Some(g) = e.scenes[k].gravity else {
         return ([DVec3::ZERO; LANES], [0.0; LANES]);
@@ -152,8 +276,9 @@ mod tests {
         for k in 0..2 {
             let r = e.scene_range(k);
             for i0 in r.clone().step_by(LANES) {
-                let (block, _) = acceleration_block::<false>(&e, &c, i0);
-                let (with_tidal, tidal) = acceleration_block::<true>(&e, &c, i0);
+                let (block, _) = acceleration_block(&e, &c, i0, false);
+                let (with_tidal, tidal) = acceleration_block(&e, &c, i0, true);
+                assert_eq!(block, lanes::<false>(&e, &c, i0).0, "SSE2 and the widest unit agree");
                 assert_eq!(block, with_tidal, "the tidal sum changes no acceleration");
                 for (l, lane) in block.iter().enumerate().take(r.end - i0) {
                     assert_eq!(*lane, acceleration(&e, &pos, i0 + l), "particle {}", i0 + l);

@@ -76,12 +76,10 @@ pub fn gravity_impulse(e: &Ensemble, st: &mut EngineState, grav: &[DVec3]) {
 pub fn charge_dissipation(
     e: &Ensemble,
     st: &mut EngineState,
-    sums: &[Result<super::contacts::ParticleContacts, crate::engine::EngineError>],
+    sums: &[super::contacts::ParticleContacts],
 ) {
-    for (i, r) in sums.iter().enumerate() {
-        if let Ok(c) = r {
-            let work = (c.force - c.spring_force).dot(st.vel[i]) + c.torque.dot(st.spin[i]);
-            st.dissipated[i] += c.released - e.dt * work;
-        }
+    for (i, c) in sums.iter().enumerate() {
+        let work = (c.force - c.spring_force).dot(st.vel[i]) + c.torque.dot(st.spin[i]);
+        st.dissipated[i] += c.released - e.dt * work;
     }
 }

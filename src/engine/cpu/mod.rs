@@ -1,23 +1,29 @@
-//! The f64 CPU reference engine: plain, readable, deterministic. One module per GPU kernel with
-//! the same name and loop shape. Threads split particles into fixed contiguous blocks and every
-//! per-particle sum runs in a fixed order, so results are bit-identical for any thread count.
+//! The f64 CPU reference engine: readable, deterministic and fast per core. One module per GPU
+//! kernel with the same name; every per-particle sum runs in the GPU's fixed order, so results are
+//! the GPU's f64 bits for any thread count (src/engine/cpu/workers.rs splits the work).
 
 pub mod contacts;
 pub mod gravity;
 pub mod grid;
 pub mod integrate;
 pub mod neighbours;
+pub mod workers;
 
 use super::gravity_budget::{BudgetConstants, Measured};
 use super::{Engine, EngineError, EngineState, Ensemble, Slot};
-use contacts::{particle_contacts, ContactInputs, ParticleContacts};
+use contacts::{gather_pass, link_lower, pair_pass, slots_in_use, ContactInputs};
+use contacts::{HalfContact, HalfCount, LowerLinks, ParticleContacts};
 use glam::DVec3;
 use grid::Grid;
 use integrate::Predicted;
 use neighbours::NeighbourLists;
+use workers::Workers;
 
 /// Below this many particles threads cost more than they save.
 const PARALLEL_MIN: usize = 256;
+/// The contact passes use all threads from this many listed candidates (measured with the
+/// contact-floor bench: below it, the hand-over costs more than the passes).
+const PARALLEL_CANDIDATES: usize = 4096;
 
 pub struct CpuEngine {
     e: Ensemble,
@@ -36,28 +42,46 @@ pub struct CpuEngine {
     /// whether gravity is evaluated at the coming force evaluation.
     budget: Vec<Option<BudgetConstants>>,
     refresh: Vec<bool>,
+    /// The other slot buffer (the contacts of two steps ago, overwritten each step), and the
+    /// slots in use per particle in it and in `st.slots`.
     new_slots: Vec<Slot>,
-    sums: Vec<Result<ParticleContacts, EngineError>>,
-    threads: usize,
+    new_len: Vec<u32>,
+    slot_len: Vec<u32>,
+    /// Pairs evaluated by their lower id (`max_slots` per particle) and their counts.
+    half: Vec<HalfContact>,
+    half_counts: Vec<HalfCount>,
+    links: LowerLinks,
+    sums: Vec<ParticleContacts>,
+    workers: Workers,
 }
 
 impl CpuEngine {
-    /// Build the engine and evaluate the initial forces (a dry run: histories are not kept).
+    /// Build the engine on the threads the process may use (its CPU affinity, as a batch
+    /// scheduler sets it) and evaluate the initial forces (a dry run: histories are not kept).
     pub fn new(e: Ensemble) -> Result<Self, EngineError> {
-        let st = e.initial_state();
-        let mut eng = Self::with_state(e, st);
-        eng.pred.at_rest_of(&eng.st);
-        eng.evaluate()?;
-        eng.st.slots.fill(Slot::EMPTY);
-        Ok(eng)
-    }
-
-    fn with_state(e: Ensemble, st: EngineState) -> Self {
-        let n = e.len();
         let threads = std::thread::available_parallelism()
             .map(|t| t.get())
             .unwrap_or(1)
             .min(16);
+        let threads = if e.len() >= PARALLEL_MIN { threads } else { 1 };
+        Self::with_threads(e, threads)
+    }
+
+    /// Like `new`, on `threads` threads (the bench compares one with all; the bits are the same).
+    pub fn with_threads(e: Ensemble, threads: usize) -> Result<Self, EngineError> {
+        let st = e.initial_state();
+        let mut eng = Self::with_state(e, st, Workers::new(threads.max(1)));
+        eng.pred.at_rest_of(&eng.st);
+        let workers = eng.workers.clone();
+        workers.install(|| eng.evaluate())?;
+        eng.st.slots.fill(Slot::EMPTY);
+        eng.slot_len.fill(0);
+        Ok(eng)
+    }
+
+    fn with_state(e: Ensemble, st: EngineState, workers: Workers) -> Self {
+        let n = e.len();
+        let slot_len = slots_in_use(&st.slots, e.max_slots);
         let blocks: Vec<usize> = (0..e.scenes.len())
             .flat_map(|k| e.scene_range(k).step_by(gravity::LANES))
             .collect();
@@ -75,8 +99,13 @@ impl CpuEngine {
             pred: Predicted::new(n),
             grav: vec![DVec3::ZERO; n],
             new_slots: st.slots.clone(),
-            sums: Vec::new(),
-            threads: if n >= PARALLEL_MIN { threads } else { 1 },
+            new_len: slot_len.clone(),
+            slot_len,
+            half: vec![HalfContact::EMPTY; n * e.max_slots],
+            half_counts: vec![HalfCount::default(); n],
+            links: LowerLinks::new(n, e.max_slots),
+            sums: vec![ParticleContacts::default(); n],
+            workers,
             e,
             st,
         }
@@ -104,12 +133,9 @@ impl CpuEngine {
         let e = &self.e;
         let pos = &self.st.pos;
         self.lists.mark_stale(e, pos);
-        // The grid is binned every step unless every scene with contacts searches valid lists.
-        let all_listed =
-            (0..e.scenes.len()).all(|k| self.lists.searches_lists(e, k) || e.pair[k].is_none());
-        if !all_listed {
+        if (0..e.scenes.len()).any(|k| self.lists.needs_grid(e, k)) {
             grid::bin(e, pos, &mut self.grid);
-            self.lists.rebuild(e, step, pos, &self.grid)?;
+            self.lists.rebuild(e, step, pos, &self.grid, &self.workers)?;
         }
 
         let inputs = ContactInputs {
@@ -119,62 +145,68 @@ impl CpuEngine {
             vel_pred: &self.pred.vel_pred,
             spin_pred: &self.pred.spin_pred,
             spin_half: &self.pred.spin_half,
-            grid: &self.grid,
             lists: &self.lists,
             old_slots: &self.st.slots,
+            old_len: &self.slot_len,
         };
         let ms = e.max_slots;
-        let mut sums: Vec<Result<ParticleContacts, EngineError>> = std::mem::take(&mut self.sums);
-        sums.clear();
-        sums.resize_with(e.len(), || Ok(ParticleContacts::default()));
-        par_pairs(
-            self.threads,
+        let parallel = self.lists.candidates() >= PARALLEL_CANDIDATES;
+        let pairs = self.workers.for_each(
+            parallel,
+            &mut self.half,
+            ms,
+            &mut self.half_counts,
+            |p, half, count| {
+                *count = pair_pass(&inputs, p, half)?;
+                Ok(())
+            },
+        );
+        link_lower(ms, &self.half, &self.half_counts, &mut self.links);
+        let (half, counts, links) = (&self.half, &self.half_counts, &self.links);
+        let stale_len = &self.new_len;
+        let gathered = self.workers.for_each(
+            parallel,
             &mut self.new_slots,
             ms,
-            &mut sums,
+            &mut self.sums,
             |i, slots, out| {
-                *out = particle_contacts(&inputs, i, slots);
+                *out = gather_pass(&inputs, half, counts, links, i, slots, stale_len[i])?;
+                Ok(())
             },
         );
 
-        let mut first_error = None;
-        for (i, r) in sums.iter().enumerate() {
-            match r {
-                Ok(c) => {
-                    let free = e.inv_mass[i] > 0.0;
-                    let ext = e.scenes[e.scene_of[i] as usize].external_acceleration;
-                    // With gravity impulses, acc holds the fast forces only; gravity is kicked
-                    // separately every gravity_interval steps.
-                    self.st.acc[i] = if free && impulses {
-                        c.force * e.inv_mass[i] + ext
-                    } else if free {
-                        c.force * e.inv_mass[i] + self.grav[i] + ext
-                    } else {
-                        DVec3::ZERO
-                    };
-                    self.st.spin_acc[i] = c.torque * e.inv_inertia[i];
-                    self.st.peak_overlap[i] = self.st.peak_overlap[i].max(c.peak_overlap);
-                    if c.overflow > 0 {
-                        self.st.overflow[i] += 1;
-                        if first_error.is_none() {
-                            let (k, local) = e.locate(i);
-                            first_error = Some(EngineError::SlotOverflow {
-                                scene: e.scenes[k].name.clone(),
-                                step,
-                                particle: local,
-                                contacts: ms + c.overflow,
-                                slots: ms,
-                            });
-                        }
-                    }
-                }
-                Err(err) => {
-                    first_error.get_or_insert_with(|| err.clone());
+        let mut first_error = pairs.err().or(gathered.err());
+        for (i, c) in self.sums.iter().enumerate() {
+            self.new_len[i] = c.slots_used;
+            let free = e.inv_mass[i] > 0.0;
+            let ext = e.scenes[e.scene_of[i] as usize].external_acceleration;
+            // With gravity impulses, acc holds the fast forces only; gravity is kicked
+            // separately every gravity_interval steps.
+            self.st.acc[i] = if free && impulses {
+                c.force * e.inv_mass[i] + ext
+            } else if free {
+                c.force * e.inv_mass[i] + self.grav[i] + ext
+            } else {
+                DVec3::ZERO
+            };
+            self.st.spin_acc[i] = c.torque * e.inv_inertia[i];
+            self.st.peak_overlap[i] = self.st.peak_overlap[i].max(c.peak_overlap);
+            if c.overflow > 0 {
+                self.st.overflow[i] += 1;
+                if first_error.is_none() {
+                    let (k, local) = e.locate(i);
+                    first_error = Some(EngineError::SlotOverflow {
+                        scene: e.scenes[k].name.clone(),
+                        step,
+                        particle: local,
+                        contacts: ms + c.overflow,
+                        slots: ms,
+                    });
                 }
             }
         }
-        self.sums = sums;
         std::mem::swap(&mut self.st.slots, &mut self.new_slots);
+        std::mem::swap(&mut self.slot_len, &mut self.new_len);
         first_error.map_or(Ok(()), Err)
     }
 
@@ -190,16 +222,15 @@ impl CpuEngine {
         let cols = &self.columns;
         let starts = &self.blocks;
         let (refresh, budget) = (&self.refresh, &self.budget);
-        par_items(self.threads, &mut self.grav_blocks, 1, |b, out| {
+        let mut none = vec![(); self.grav_blocks.len()];
+        let summed = self.workers.for_each(true, &mut self.grav_blocks, 1, &mut none, |b, out, _| {
             let k = e.scene_of[starts[b]] as usize;
             if refresh[k] {
-                out[0] = if budget[k].is_some() {
-                    gravity::acceleration_block::<true>(e, cols, starts[b])
-                } else {
-                    gravity::acceleration_block::<false>(e, cols, starts[b])
-                };
+                out[0] = gravity::acceleration_block(e, cols, starts[b], budget[k].is_some());
             }
+            Ok(())
         });
+        debug_assert!(summed.is_ok(), "gravity blocks cannot fail");
         for (b, &i0) in self.blocks.iter().enumerate() {
             let k = e.scene_of[i0] as usize;
             if !self.refresh[k] {
@@ -260,76 +291,8 @@ impl CpuEngine {
         }
     }
 
-    fn check_finite(&self) -> Result<(), EngineError> {
-        let bad = (0..self.e.len()).find(|&i| {
-            !(self.st.pos[i].is_finite()
-                && self.st.vel[i].is_finite()
-                && self.st.spin[i].is_finite())
-        });
-        match bad {
-            None => Ok(()),
-            Some(i) => {
-                let (k, local) = self.e.locate(i);
-                Err(EngineError::NonFinite {
-                    scene: self.e.scenes[k].name.clone(),
-                    step: self.st.step,
-                    particle: local,
-                })
-            }
-        }
-    }
-}
-
-/// Run `f(i, a_i)` over items split into contiguous per-thread blocks; `a` holds `per` entries
-/// per item.
-fn par_items<A: Send>(threads: usize, a: &mut [A], per: usize, f: impl Fn(usize, &mut [A]) + Sync) {
-    let mut none: Vec<()> = vec![(); a.len() / per];
-    par_pairs(threads, a, per, &mut none, |i, ai, _| f(i, ai));
-}
-
-/// Like `par_items`, with one result slot per item as well.
-fn par_pairs<A: Send, R: Send>(
-    threads: usize,
-    a: &mut [A],
-    per: usize,
-    r: &mut [R],
-    f: impl Fn(usize, &mut [A], &mut R) + Sync,
-) {
-    let n = r.len();
-    if threads <= 1 || n < 2 {
-        for (i, (ai, ri)) in a.chunks_mut(per).zip(r.iter_mut()).enumerate() {
-            f(i, ai, ri);
-        }
-        return;
-    }
-    let block = n.div_ceil(threads);
-    std::thread::scope(|s| {
-        for (b, (ab, rb)) in a
-            .chunks_mut(block * per)
-            .zip(r.chunks_mut(block))
-            .enumerate()
-        {
-            let f = &f;
-            s.spawn(move || {
-                for (k, (ai, ri)) in ab.chunks_mut(per).zip(rb.iter_mut()).enumerate() {
-                    f(b * block + k, ai, ri);
-                }
-            });
-        }
-    });
-}
-
-impl Engine for CpuEngine {
-    fn label(&self) -> String {
-        format!("cpu (f64 reference, {} threads)", self.threads)
-    }
-    fn ensemble(&self) -> &Ensemble {
-        &self.e
-    }
-    fn step_count(&self) -> u64 {
-        self.st.step
-    }
-    fn advance(&mut self, steps: u64) -> Result<(), EngineError> {
+    /// `steps` steps; called on a worker of the pool (see `Workers::install`).
+    fn advance_in_pool(&mut self, steps: u64) -> Result<(), EngineError> {
         let impulses = self.e.gravity_impulses();
         for _ in 0..steps {
             // r-RESPA: a gravity half-impulse opens and closes each block of gravity_interval
@@ -351,25 +314,63 @@ impl Engine for CpuEngine {
         }
         Ok(())
     }
+
+    fn check_finite(&self) -> Result<(), EngineError> {
+        let bad = (0..self.e.len()).find(|&i| {
+            !(self.st.pos[i].is_finite()
+                && self.st.vel[i].is_finite()
+                && self.st.spin[i].is_finite())
+        });
+        match bad {
+            None => Ok(()),
+            Some(i) => {
+                let (k, local) = self.e.locate(i);
+                Err(EngineError::NonFinite {
+                    scene: self.e.scenes[k].name.clone(),
+                    step: self.st.step,
+                    particle: local,
+                })
+            }
+        }
+    }
+}
+
+impl Engine for CpuEngine {
+    fn label(&self) -> String {
+        format!("cpu (f64 reference, {} threads)", self.workers.threads())
+    }
+    fn ensemble(&self) -> &Ensemble {
+        &self.e
+    }
+    fn step_count(&self) -> u64 {
+        self.st.step
+    }
+    fn advance(&mut self, steps: u64) -> Result<(), EngineError> {
+        let workers = self.workers.clone();
+        workers.install(|| self.advance_in_pool(steps))
+    }
     fn state(&mut self) -> Result<EngineState, EngineError> {
         Ok(self.st.clone())
     }
     fn set_state(&mut self, state: &EngineState) -> Result<(), EngineError> {
         state.check_shape(&self.e)?;
         self.e.check_block_boundary(state.step)?;
-        let mut fresh = Self::with_state(self.e.clone(), state.clone());
-        if fresh.e.gravity_impulses() {
-            // Gravity at a block boundary is a function of the positions alone.
-            fresh.compute_gravity();
-        }
-        if fresh.e.uses_gravity_budget() {
-            // Held gravity is a function of where the last evaluation saw the particles: take
-            // it there again, then restore the state's own positions and budget.
-            fresh.refresh = fresh.budget.iter().map(Option::is_some).collect();
-            fresh.st.pos.clone_from(&state.gravity_origin);
-            fresh.compute_gravity();
-            fresh.st = state.clone();
-        }
+        let mut fresh = Self::with_state(self.e.clone(), state.clone(), self.workers.clone());
+        let workers = self.workers.clone();
+        workers.install(|| {
+            if fresh.e.gravity_impulses() {
+                // Gravity at a block boundary is a function of the positions alone.
+                fresh.compute_gravity();
+            }
+            if fresh.e.uses_gravity_budget() {
+                // Held gravity is a function of where the last evaluation saw the particles:
+                // take it there again, then restore the state's own positions and budget.
+                fresh.refresh = fresh.budget.iter().map(Option::is_some).collect();
+                fresh.st.pos.clone_from(&state.gravity_origin);
+                fresh.compute_gravity();
+                fresh.st = state.clone();
+            }
+        });
         *self = fresh;
         Ok(())
     }

@@ -2,19 +2,27 @@
 //! particle lists the partners within contact distance + skin, found in the grid. The lists stay
 //! valid until a particle of the scene has moved half a skin since they were built: until then no
 //! pair can have closed by more than a whole skin, so every contact is among the candidates. The
-//! contact test and the sort by partner id are unchanged, so the lists change no bit of a result;
-//! they only spare the grid rebuild and the 27-cell search on most steps.
+//! contact test is unchanged, so the lists change no bit of a result; they only spare the grid
+//! rebuild and the 27-cell search on most steps. A scene without a skin lists its contacts the
+//! same way every step (reach = contact distance). Lists are sorted by id, the order in which the
+//! contact passes sum a particle's contacts.
 
 use super::grid::{neighbour_cells, Grid};
+use super::workers::Workers;
 use crate::engine::ensemble::{MAX_LISTED, REBUILD_FRACTION};
 use crate::engine::{EngineError, Ensemble};
 use glam::DVec3;
+
+/// Scenes of at least this many particles build their lists on all threads.
+const PARALLEL_LIST_MIN: usize = 256;
 
 #[derive(Debug, Clone)]
 pub struct NeighbourLists {
     /// `MAX_LISTED` entries per particle, the first `len[i]` in use.
     ids: Vec<u32>,
     len: Vec<u32>,
+    /// How many of a particle's candidates have a lower id (the list is sorted).
+    lower: Vec<u32>,
     /// Positions the lists were built at.
     built_at: Vec<DVec3>,
     /// Per scene: lists exist and are valid for the positions they were last checked at.
@@ -30,6 +38,7 @@ impl NeighbourLists {
         NeighbourLists {
             ids: vec![0; e.len() * MAX_LISTED],
             len: vec![0; e.len()],
+            lower: vec![0; e.len()],
             built_at: vec![DVec3::ZERO; e.len()],
             built: vec![false; e.scenes.len()],
             stale: vec![false; e.scenes.len()],
@@ -37,13 +46,18 @@ impl NeighbourLists {
         }
     }
 
-    /// Whether particle i's contacts are searched in its list rather than the grid.
-    pub fn covers(&self, e: &Ensemble, i: usize) -> bool {
-        e.keeps_lists(e.scene_of[i] as usize)
-    }
-
     pub fn of(&self, i: usize) -> &[u32] {
         &self.ids[i * MAX_LISTED..i * MAX_LISTED + self.len[i] as usize]
+    }
+
+    /// Particle i's candidates with a higher id, in id order.
+    pub fn higher(&self, i: usize) -> &[u32] {
+        &self.ids[i * MAX_LISTED + self.lower[i] as usize..i * MAX_LISTED + self.len[i] as usize]
+    }
+
+    /// Candidates listed over all particles (how much work the contact passes have).
+    pub fn candidates(&self) -> usize {
+        self.len.iter().map(|&n| n as usize).sum()
     }
 
     /// Mark the scenes whose lists must be rebuilt before contacts are searched at `pos`.
@@ -57,49 +71,75 @@ impl NeighbourLists {
         }
     }
 
-    /// Whether scene k searches valid lists at the positions last marked (no grid needed).
-    pub fn searches_lists(&self, e: &Ensemble, k: usize) -> bool {
-        e.keeps_lists(k) && !self.stale[k]
+    /// Whether scene k needs the grid before its contacts are searched: its lists are stale, or
+    /// it has no skin and lists its contacts afresh every step.
+    pub fn needs_grid(&self, e: &Ensemble, k: usize) -> bool {
+        e.pair[k].is_some() && (self.stale[k] || !e.keeps_lists(k))
     }
 
-    /// Rebuild the lists of the scenes `mark_stale` marked, from a grid binned at `pos`.
+    /// Rebuild, from a grid binned at `pos`, the lists of the scenes `mark_stale` marked, and the
+    /// contact lists of the scenes without a skin (these are not counted as rebuilds).
     pub fn rebuild(
         &mut self,
         e: &Ensemble,
         step: u64,
         pos: &[DVec3],
         grid: &Grid,
+        workers: &Workers,
     ) -> Result<(), EngineError> {
         for k in 0..e.scenes.len() {
-            if !self.stale[k] {
+            if !self.needs_grid(e, k) {
                 continue;
             }
-            for i in e.scene_range(k) {
-                let n = list_of(
-                    e,
-                    pos,
-                    grid,
-                    i,
-                    &mut self.ids[i * MAX_LISTED..][..MAX_LISTED],
-                );
-                if n > MAX_LISTED {
-                    self.built[k] = false;
-                    let (_, local) = e.locate(i);
-                    return Err(EngineError::ListOverflow {
-                        scene: e.scenes[k].name.clone(),
-                        step,
-                        particle: local,
-                        candidates: n,
-                        listed: MAX_LISTED,
-                        skin: e.skin[k],
-                    });
-                }
-                self.len[i] = n as u32;
-                self.built_at[i] = pos[i];
+            let r = e.scene_range(k);
+            let listed = e.keeps_lists(k);
+            let ids = &mut self.ids[r.start * MAX_LISTED..r.end * MAX_LISTED];
+            let built = workers.for_each(
+                r.len() >= PARALLEL_LIST_MIN,
+                ids,
+                MAX_LISTED,
+                &mut self.len[r.clone()],
+                |l, out, len| {
+                    let i = r.start + l;
+                    let n = list_of(e, pos, grid, i, out);
+                    if n > MAX_LISTED {
+                        let (_, local) = e.locate(i);
+                        return Err(if listed {
+                            EngineError::ListOverflow {
+                                scene: e.scenes[k].name.clone(),
+                                step,
+                                particle: local,
+                                candidates: n,
+                                listed: MAX_LISTED,
+                                skin: e.skin[k],
+                            }
+                        } else {
+                            EngineError::SlotOverflow {
+                                scene: e.scenes[k].name.clone(),
+                                step,
+                                particle: local,
+                                contacts: n,
+                                slots: e.max_slots,
+                            }
+                        });
+                    }
+                    *len = n as u32;
+                    Ok(())
+                },
+            );
+            if let Err(err) = built {
+                self.built[k] = false;
+                return Err(err);
             }
-            self.built[k] = true;
-            self.stale[k] = false;
-            self.rebuilds += 1;
+            for i in r.clone() {
+                self.lower[i] = self.of(i).partition_point(|&j| (j as usize) < i) as u32;
+            }
+            if listed {
+                self.built_at[r.clone()].copy_from_slice(&pos[r]);
+                self.built[k] = true;
+                self.stale[k] = false;
+                self.rebuilds += 1;
+            }
         }
         Ok(())
     }
@@ -124,5 +164,7 @@ fn list_of(e: &Ensemble, pos: &[DVec3], grid: &Grid, i: usize, out: &mut [u32]) 
             }
         }
     }
+    // In id order: the contact passes take lower and higher partners apart by it.
+    out[..n.min(MAX_LISTED)].sort_unstable();
     n
 }

@@ -1,0 +1,90 @@
+//! The CPU engine's threads: one rayon pool per engine, made once, and the one way work is split
+//! over it. Every item (a particle, a block of gravity lanes) is computed alone and written to its
+//! own place, so results are the same bits for any thread count and any split.
+
+use crate::engine::EngineError;
+use rayon::prelude::*;
+use std::sync::Arc;
+
+/// Items per block are at least this many, so a block's work outweighs handing it to a thread.
+const MIN_BLOCK: usize = 16;
+/// Blocks per thread: a few, so a slow block does not hold the others up.
+const BLOCKS_PER_THREAD: usize = 4;
+
+#[derive(Clone)]
+pub struct Workers {
+    /// None: one thread, the caller's.
+    pool: Option<Arc<rayon::ThreadPool>>,
+    threads: usize,
+}
+
+impl Workers {
+    /// A pool of `threads` workers (one thread or a failed pool: the caller's thread alone).
+    pub fn new(threads: usize) -> Self {
+        let pool = (threads > 1)
+            .then(|| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(threads)
+                    .thread_name(|t| format!("rubblepile-cpu-{t}"))
+                    .build()
+                    .ok()
+            })
+            .flatten()
+            .map(Arc::new);
+        let threads = if pool.is_some() { threads } else { 1 };
+        Workers { pool, threads }
+    }
+
+    pub fn threads(&self) -> usize {
+        self.threads
+    }
+
+    /// Run `f` on a worker, so that the parallel regions inside it are cheap joins within the
+    /// pool rather than hand-overs from an outside thread.
+    pub fn install<R: Send>(&self, f: impl FnOnce() -> R + Send) -> R {
+        match &self.pool {
+            Some(pool) => pool.install(f),
+            None => f(),
+        }
+    }
+
+    /// `f(i, a_i, r_i)` for every item i, where `a` holds `per` entries per item and `r` one;
+    /// in parallel when `parallel` and there is a pool. Returns the error of the lowest item that
+    /// failed, as a serial loop would.
+    pub fn for_each<A: Send, R: Send>(
+        &self,
+        parallel: bool,
+        a: &mut [A],
+        per: usize,
+        r: &mut [R],
+        f: impl Fn(usize, &mut [A], &mut R) -> Result<(), EngineError> + Sync,
+    ) -> Result<(), EngineError> {
+        let n = r.len();
+        debug_assert_eq!(a.len(), n * per);
+        let serial = |first: usize, a: &mut [A], r: &mut [R]| -> Option<(usize, EngineError)> {
+            let mut failed = None;
+            for (k, (ai, ri)) in a.chunks_mut(per).zip(r.iter_mut()).enumerate() {
+                if let Err(err) = f(first + k, ai, ri) {
+                    failed.get_or_insert((first + k, err));
+                }
+            }
+            failed
+        };
+        let failed = match &self.pool {
+            Some(pool) if parallel && n >= 2 * MIN_BLOCK => {
+                let block = n
+                    .div_ceil(self.threads * BLOCKS_PER_THREAD)
+                    .max(MIN_BLOCK);
+                pool.install(|| {
+                    a.par_chunks_mut(block * per)
+                        .zip(r.par_chunks_mut(block))
+                        .enumerate()
+                        .filter_map(|(b, (ab, rb))| serial(b * block, ab, rb))
+                        .min_by_key(|(i, _)| *i)
+                })
+            }
+            _ => serial(0, a, r),
+        };
+        failed.map_or(Ok(()), |(_, err)| Err(err))
+    }
+}

@@ -237,7 +237,7 @@ fn truncate_series(path: &std::path::Path, step: u64) -> Result<()> {
 }
 
 fn is_due(step: u64, every: u64) -> bool {
-    every > 0 && step % every == 0
+    every > 0 && step.is_multiple_of(every)
 }
 
 pub fn run(req: RunRequest) -> Result<RunOutcome> {

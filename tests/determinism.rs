@@ -25,6 +25,38 @@ fn two_cpu_runs_give_identical_bits() {
 }
 
 #[test]
+fn cpu_bits_do_not_depend_on_the_thread_count() {
+    use rubblepile::engine::{cpu::CpuEngine, Engine};
+    // Long enough for the collapse to hold enough contacts that the contact passes, not only
+    // gravity, run on all threads (the engine splits work only above a threshold).
+    let e = common::ensemble(&common::dense_cloud(3, 0.7));
+    let run = |threads: usize| {
+        let mut eng = CpuEngine::with_threads(e.clone(), threads).unwrap();
+        eng.advance(1800).unwrap();
+        eng.state().unwrap()
+    };
+    let one = run(1);
+    let contacts = one
+        .slots
+        .iter()
+        .filter(|s| s.partner != rubblepile::engine::NO_PARTNER)
+        .count()
+        / 2;
+    assert!(
+        contacts > 1000,
+        "only {contacts} contacts: the contact passes would not be split"
+    );
+    for threads in [2, 3] {
+        let many = run(threads);
+        assert_eq!(
+            checkpoint::encode(&one),
+            checkpoint::encode(&many),
+            "1 thread against {threads}"
+        );
+    }
+}
+
+#[test]
 fn generator_is_seeded_and_portable() {
     let s1 = common::scene_from(&common::dense_cloud(5, 0.0)).unwrap();
     let s2 = common::scene_from(&common::dense_cloud(5, 0.0)).unwrap();

@@ -143,7 +143,7 @@ impl Ensemble {
     }
     /// Whether `step` is one where gravity is evaluated and its impulses are applied.
     pub fn is_gravity_step(&self, step: u64) -> bool {
-        step % self.gravity_interval == 0
+        step.is_multiple_of(self.gravity_interval)
     }
     /// Velocity change per unit acceleration of one impulse: half the interval's time.
     pub fn impulse_time(&self) -> f64 {

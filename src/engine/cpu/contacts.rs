@@ -97,55 +97,55 @@ fn old_of<'a>(c: &ContactInputs<'a>, i: usize) -> &'a [Slot] {
     &c.old_slots[i * ms..i * ms + c.old_len[i] as usize]
 }
 
-/// Pass 1 for particle p: the pair law for each overlapping partner n > p, in id order, into
-/// `half` (up to the slot count); returns the counts.
+/// Pass 1 for particles `first..first + counts.len()`: the pair law for each overlapping pair
+/// (p, n > p), in (p, n) order, into p's block of `half` (up to the slot count); `counts` are
+/// per particle. Stops at the first coincident pair and returns its p with the error.
 pub fn pair_pass(
     c: &ContactInputs,
-    p: usize,
+    first: usize,
     half: &mut [HalfContact],
-) -> Result<HalfCount, EngineError> {
+    counts: &mut [HalfCount],
+) -> Option<(usize, EngineError)> {
     let e = c.e;
-    let k = e.scene_of[p] as usize;
-    let mut count = HalfCount::default();
-    let Some(pc) = &e.pair[k] else {
-        return Ok(count);
-    };
-    let higher = c.lists.higher(p);
-    if higher.is_empty() {
-        return Ok(count);
-    }
-    let (xp, rp) = (c.pos[p], e.radius[p]);
-    for &n in higher {
-        let n = n as usize;
-        let rho = c.pos[n] - xp;
+    let ms = e.max_slots;
+    counts.fill(HalfCount::default());
+    // One flat loop over the candidates: no per-particle loop whose exit the processor must guess.
+    for pair in c.lists.pairs_of(first, counts.len()) {
+        let (p, n) = (pair.p as usize, pair.n as usize);
+        let rho = c.pos[n] - c.pos[p];
         let d2 = rho.length_squared();
-        let s = rp + e.radius[n];
+        if d2 >= pair.reach2 {
+            continue;
+        }
         if d2 == 0.0 {
+            let k = e.scene_of[p] as usize;
             let (_, lp) = e.locate(p);
-            return Err(EngineError::Coincident {
+            let err = EngineError::Coincident {
                 scene: e.scenes[k].name.clone(),
                 step: c.step,
                 i: lp,
                 j: lp + n - p,
-            });
+            };
+            return Some((p, err));
         }
-        if d2 >= s * s {
-            continue;
-        }
+        let count = &mut counts[p - first];
         count.total += 1;
-        if (count.kept as usize) < half.len() {
+        if (count.kept as usize) < ms {
+            let Some(pc) = &e.pair[e.scene_of[p] as usize] else {
+                continue;
+            };
             let prev = old_of(c, p)
                 .iter()
                 .find(|s| s.partner == n as u32)
                 .map(|s| &s.history);
-            half[count.kept as usize] = HalfContact {
+            half[(p - first) * ms + count.kept as usize] = HalfContact {
                 partner: n as u32,
                 r: contact_pair(pc, rho, &body(c, p), &body(c, n), prev),
             };
             count.kept += 1;
         }
     }
-    Ok(count)
+    None
 }
 
 /// Contacts each particle has with lower partners: where their results lie in `half`.
@@ -171,8 +171,9 @@ impl LowerLinks {
 pub fn link_lower(ms: usize, half: &[HalfContact], counts: &[HalfCount], links: &mut LowerLinks) {
     links.total.fill(0);
     for (p, count) in counts.iter().enumerate() {
-        for s in p * ms..p * ms + count.kept as usize {
-            let n = half[s].partner as usize;
+        let own = &half[p * ms..p * ms + count.kept as usize];
+        for (s, h) in (p * ms..).zip(own) {
+            let n = h.partner as usize;
             let t = links.total[n] as usize;
             if t < ms {
                 links.at[n * ms + t] = s as u32;
@@ -182,41 +183,57 @@ pub fn link_lower(ms: usize, half: &[HalfContact], counts: &[HalfCount], links: 
     }
 }
 
-/// Pass 2 for particle i: its contacts in partner-id order (lower partners' results through
-/// `links`, then its own), summed into forces and torques and written to its new slots. Slots
-/// from the new count up to `stale_len` (what the buffer held before) are cleared.
+/// What the first pass and the links hold, for the second.
+#[derive(Clone, Copy)]
+pub struct Evaluated<'a> {
+    pub half: &'a [HalfContact],
+    pub counts: &'a [HalfCount],
+    pub links: &'a LowerLinks,
+}
+
+/// Pass 2 for particles `first..first + out.len()`: each one's contacts in partner-id order
+/// (lower partners' results through `links`, then its own), summed into forces and torques and
+/// written to its new slots. Slots from the new count up to `stale_len` (what the buffer held
+/// before) are cleared. Returns the lowest particle that failed, with its error.
 pub fn gather_pass(
     c: &ContactInputs,
-    half: &[HalfContact],
-    counts: &[HalfCount],
-    links: &LowerLinks,
-    i: usize,
+    pairs: &Evaluated,
+    stale_len: &[u32],
+    first: usize,
     slots: &mut [Slot],
-    stale_len: u32,
-) -> Result<ParticleContacts, EngineError> {
-    let e = c.e;
-    let ms = e.max_slots;
-    let mut out = ParticleContacts::default();
-    let (lower_total, own_total) = (links.total[i] as usize, counts[i].total as usize);
-    let old = old_of(c, i);
-    let mut used = 0;
-    let mut result = Ok(());
-    if lower_total + own_total + old.len() > 0 {
-        let lower = &links.at[i * ms..i * ms + lower_total.min(ms)];
-        let own = &half[i * ms..i * ms + counts[i].kept as usize];
-        // A lower partner is the particle whose block of `half` holds the pair.
-        let contacts = lower
-            .iter()
-            .map(|&s| (false, s as usize / ms, &half[s as usize].r))
-            .chain(own.iter().map(|h| (true, h.partner as usize, &h.r)));
-        result = sum_contacts(c, i, contacts, slots, &mut used, &mut out);
-        out.overflow = (lower_total + own_total).saturating_sub(ms);
+    out: &mut [ParticleContacts],
+) -> Option<(usize, EngineError)> {
+    let ms = c.e.max_slots;
+    let Evaluated {
+        half,
+        counts,
+        links,
+    } = *pairs;
+    let mut failed = None;
+    for (l, (out, slots)) in out.iter_mut().zip(slots.chunks_mut(ms)).enumerate() {
+        let i = first + l;
+        *out = ParticleContacts::default();
+        let (lower_total, own_total) = (links.total[i] as usize, counts[i].total as usize);
+        let mut used = 0;
+        if lower_total + own_total + c.old_len[i] as usize > 0 {
+            let lower = &links.at[i * ms..i * ms + lower_total.min(ms)];
+            let own = &half[i * ms..i * ms + counts[i].kept as usize];
+            // A lower partner is the particle whose block of `half` holds the pair.
+            let contacts = lower
+                .iter()
+                .map(|&s| (false, s as usize / ms, &half[s as usize].r))
+                .chain(own.iter().map(|h| (true, h.partner as usize, &h.r)));
+            if let Err(err) = sum_contacts(c, i, contacts, slots, &mut used, out) {
+                failed.get_or_insert((i, err));
+            }
+            out.overflow = (lower_total + own_total).saturating_sub(ms);
+        }
+        if used < stale_len[i] as usize {
+            slots[used..stale_len[i] as usize].fill(Slot::EMPTY);
+        }
+        out.slots_used = used as u32;
     }
-    if (used as u32) < stale_len {
-        slots[used..stale_len as usize].fill(Slot::EMPTY);
-    }
-    out.slots_used = used as u32;
-    result.map(|()| out)
+    failed
 }
 
 /// The sums over particle i's contacts (`(i is p, partner, pair)`, in partner order), its new

@@ -1,6 +1,7 @@
 //! Leapfrog kick-drift-kick with predicted velocities (docs/MODEL.md sec. 7), the CPU twin of
 //! `shaders/integrate.wgsl`. Fixed particles never move.
 
+use super::contacts::ParticleContacts;
 use crate::engine::{EngineState, Ensemble};
 use glam::DVec3;
 
@@ -34,28 +35,120 @@ impl Predicted {
 
 /// v_{n+1/2} = v_n + dt/2 a_n, r_{n+1} = r_n + dt v_{n+1/2}, v_pred = v_n + dt a_n.
 pub fn kick_drift(e: &Ensemble, st: &mut EngineState, p: &mut Predicted) {
-    let h = 0.5 * e.dt;
-    for i in 0..e.len() {
-        if e.inv_mass[i] == 0.0 {
+    let (h, dt, n) = (0.5 * e.dt, e.dt, e.len());
+    let (vel, spin, acc, spin_acc) = (&st.vel[..n], &st.spin[..n], &st.acc[..n], &st.spin_acc[..n]);
+    let (pos, inv_mass) = (&mut st.pos[..n], &e.inv_mass[..n]);
+    let (vel_half, spin_half) = (&mut p.vel_half[..n], &mut p.spin_half[..n]);
+    let (vel_pred, spin_pred) = (&mut p.vel_pred[..n], &mut p.spin_pred[..n]);
+    for i in 0..n {
+        if inv_mass[i] == 0.0 {
             continue;
         }
-        p.vel_half[i] = st.vel[i] + h * st.acc[i];
-        p.spin_half[i] = st.spin[i] + h * st.spin_acc[i];
-        st.pos[i] += e.dt * p.vel_half[i];
-        p.vel_pred[i] = p.vel_half[i] + h * st.acc[i];
-        p.spin_pred[i] = p.spin_half[i] + h * st.spin_acc[i];
+        vel_half[i] = vel[i] + h * acc[i];
+        spin_half[i] = spin[i] + h * spin_acc[i];
+        pos[i] += dt * vel_half[i];
+        vel_pred[i] = vel_half[i] + h * acc[i];
+        spin_pred[i] = spin_half[i] + h * spin_acc[i];
     }
 }
 
-/// v_{n+1} = v_{n+1/2} + dt/2 a_{n+1}.
-pub fn kick(e: &Ensemble, st: &mut EngineState, p: &Predicted) {
-    let h = 0.5 * e.dt;
-    for i in 0..e.len() {
-        if e.inv_mass[i] == 0.0 {
-            continue;
+/// The end of a step for every particle, in one pass: the new accelerations from the contact
+/// sums (and gravity), then `kick`, `charge_dissipation` and, at a block end, the closing gravity
+/// impulse, each the twin of its GPU kernel; per particle the operations and their order are
+/// those of the separate passes, so are the bits. Returns the lowest particle with a slot
+/// overflow and the lowest with a non-finite state.
+pub fn finish_step(
+    e: &Ensemble,
+    st: &mut EngineState,
+    p: &Predicted,
+    sums: &[ParticleContacts],
+    grav: &[DVec3],
+    closing_impulse: bool,
+) -> (Option<usize>, Option<usize>) {
+    let (h, dt, t) = (0.5 * e.dt, e.dt, e.impulse_time());
+    let impulses = e.gravity_impulses();
+    let (mut overflow, mut non_finite) = (None, None);
+    for k in 0..e.scenes.len() {
+        let r = e.scene_range(k);
+        let ext = e.scenes[k].external_acceleration;
+        // Slices of one length: the loop indexes them without bounds checks.
+        let m = r.len();
+        let (c, grav) = (&sums[r.clone()], &grav[r.clone()]);
+        let (inv_mass, inv_inertia) = (&e.inv_mass[r.clone()], &e.inv_inertia[r.clone()]);
+        let (vel_half, spin_half) = (&p.vel_half[r.clone()], &p.spin_half[r.clone()]);
+        let (acc, spin_acc) = (&mut st.acc[r.clone()], &mut st.spin_acc[r.clone()]);
+        let (vel, spin, pos) = (&mut st.vel[r.clone()], &mut st.spin[r.clone()], &st.pos[r.clone()]);
+        let (dissipated, peak) = (&mut st.dissipated[r.clone()], &mut st.peak_overlap[r.clone()]);
+        let overflows = &mut st.overflow[r.clone()];
+        for l in 0..m {
+            let (c, free) = (&c[l], inv_mass[l] != 0.0);
+            // The forces of the evaluation at step n+1 (`take_forces`).
+            acc[l] = forces_acceleration(c, inv_mass[l], grav[l], ext, impulses);
+            spin_acc[l] = c.torque * inv_inertia[l];
+            peak[l] = peak[l].max(c.peak_overlap);
+            if c.overflow > 0 {
+                overflows[l] += 1;
+                overflow.get_or_insert(r.start + l);
+            }
+            // kick: v_{n+1} = v_{n+1/2} + dt/2 a_{n+1}.
+            if free {
+                vel[l] = vel_half[l] + h * acc[l];
+                spin[l] = spin_half[l] + h * spin_acc[l];
+            }
+            // charge_dissipation. The force evaluated at step n+1 acts in the second half-kick
+            // of this step and the first of the next; together they change the kinetic energy by
+            // exactly F . v_{n+1} dt. So the non-conservative forces' work charged on v_{n+1},
+            // less what the history springs stored, closes the energy audit up to the
+            // integrator's bounded error.
+            let work = (c.force - c.spring_force).dot(vel[l]) + c.torque.dot(spin[l]);
+            dissipated[l] += c.released - dt * work;
+            if closing_impulse && free {
+                vel[l] += t * grav[l];
+            }
+            if !(pos[l].is_finite() && vel[l].is_finite() && spin[l].is_finite()) {
+                non_finite.get_or_insert(r.start + l);
+            }
         }
-        st.vel[i] = p.vel_half[i] + h * st.acc[i];
-        st.spin[i] = p.spin_half[i] + h * st.spin_acc[i];
+    }
+    (overflow, non_finite)
+}
+
+/// A particle's acceleration from its contact force, gravity and the scene's external
+/// acceleration. With gravity impulses it holds the fast forces only; gravity is kicked
+/// separately every gravity_interval steps. Fixed particles do not accelerate.
+#[inline]
+fn forces_acceleration(
+    c: &ParticleContacts,
+    inv_mass: f64,
+    grav: DVec3,
+    ext: DVec3,
+    impulses: bool,
+) -> DVec3 {
+    if inv_mass > 0.0 && impulses {
+        c.force * inv_mass + ext
+    } else if inv_mass > 0.0 {
+        c.force * inv_mass + grav + ext
+    } else {
+        DVec3::ZERO
+    }
+}
+
+/// Particle i's accelerations from its contact sums (after the initial force evaluation), its
+/// peak overlap and overflow count.
+pub fn take_forces(
+    e: &Ensemble,
+    st: &mut EngineState,
+    c: &ParticleContacts,
+    grav: &[DVec3],
+    impulses: bool,
+    i: usize,
+) {
+    let ext = e.scenes[e.scene_of[i] as usize].external_acceleration;
+    st.acc[i] = forces_acceleration(c, e.inv_mass[i], grav[i], ext, impulses);
+    st.spin_acc[i] = c.torque * e.inv_inertia[i];
+    st.peak_overlap[i] = st.peak_overlap[i].max(c.peak_overlap);
+    if c.overflow > 0 {
+        st.overflow[i] += 1;
     }
 }
 
@@ -66,20 +159,5 @@ pub fn gravity_impulse(e: &Ensemble, st: &mut EngineState, grav: &[DVec3]) {
         if *inv_mass != 0.0 {
             *v += t * *g;
         }
-    }
-}
-
-/// Dissipation of this step. The force evaluated at step n+1 acts in the second half-kick of
-/// this step and the first of the next; together they change the kinetic energy by exactly
-/// F . v_{n+1} dt. So the non-conservative forces' work charged on v_{n+1}, less what the
-/// history springs stored, closes the energy audit up to the integrator's bounded error.
-pub fn charge_dissipation(
-    e: &Ensemble,
-    st: &mut EngineState,
-    sums: &[super::contacts::ParticleContacts],
-) {
-    for (i, c) in sums.iter().enumerate() {
-        let work = (c.force - c.spring_force).dot(st.vel[i]) + c.torque.dot(st.spin[i]);
-        st.dissipated[i] += c.released - e.dt * work;
     }
 }

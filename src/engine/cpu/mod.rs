@@ -12,7 +12,7 @@ pub mod workers;
 use super::gravity_budget::{BudgetConstants, Measured};
 use super::{Engine, EngineError, EngineState, Ensemble, Slot};
 use contacts::{gather_pass, link_lower, pair_pass, slots_in_use, ContactInputs};
-use contacts::{HalfContact, HalfCount, LowerLinks, ParticleContacts};
+use contacts::{Evaluated, HalfContact, HalfCount, LowerLinks, ParticleContacts};
 use glam::DVec3;
 use grid::Grid;
 use integrate::Predicted;
@@ -21,9 +21,13 @@ use workers::Workers;
 
 /// Below this many particles threads cost more than they save.
 const PARALLEL_MIN: usize = 256;
-/// The contact passes use all threads from this many listed candidates (measured with the
-/// contact-floor bench: below it, the hand-over costs more than the passes).
-const PARALLEL_CANDIDATES: usize = 4096;
+/// The contact passes use all threads from this much work, counted in candidate tests, where a
+/// contact costs as much as `CONTACT_COST` tests (the pair law); below it the hand-over to the
+/// second thread costs more than it saves (measured with the per-core bench: the contact floor's
+/// 3,500 candidates without contacts run faster on one thread, the full P16 step's 3,000
+/// contacts faster on two).
+const PARALLEL_WORK: usize = 16_384;
+const CONTACT_COST: usize = 32;
 
 pub struct CpuEngine {
     e: Ensemble,
@@ -74,6 +78,13 @@ impl CpuEngine {
         eng.pred.at_rest_of(&eng.st);
         let workers = eng.workers.clone();
         workers.install(|| eng.evaluate())?;
+        let impulses = eng.e.gravity_impulses();
+        for i in 0..eng.e.len() {
+            integrate::take_forces(&eng.e, &mut eng.st, &eng.sums[i], &eng.grav, impulses, i);
+        }
+        if let Some(i) = eng.sums.iter().position(|c| c.overflow > 0) {
+            return Err(eng.overflow_error(i));
+        }
         eng.st.slots.fill(Slot::EMPTY);
         eng.slot_len.fill(0);
         Ok(eng)
@@ -150,71 +161,63 @@ impl CpuEngine {
             old_len: &self.slot_len,
         };
         let ms = e.max_slots;
-        let parallel = self.lists.candidates() >= PARALLEL_CANDIDATES;
-        let pairs = self.workers.for_each(
+        // Last step's contacts (each counted from both sides) stand for this step's.
+        let contacts = self.slot_len.iter().map(|&n| n as usize).sum::<usize>() / 2;
+        let parallel = self.lists.candidates() + CONTACT_COST * contacts >= PARALLEL_WORK;
+        let pairs = self.workers.for_blocks(
             parallel,
             &mut self.half,
             ms,
             &mut self.half_counts,
-            |p, half, count| {
-                *count = pair_pass(&inputs, p, half)?;
-                Ok(())
-            },
+            |first, half, counts| pair_pass(&inputs, first, half, counts),
         );
         link_lower(ms, &self.half, &self.half_counts, &mut self.links);
-        let (half, counts, links) = (&self.half, &self.half_counts, &self.links);
+        let pairs_done = Evaluated {
+            half: &self.half,
+            counts: &self.half_counts,
+            links: &self.links,
+        };
         let stale_len = &self.new_len;
-        let gathered = self.workers.for_each(
+        let gathered = self.workers.for_blocks(
             parallel,
             &mut self.new_slots,
             ms,
             &mut self.sums,
-            |i, slots, out| {
-                *out = gather_pass(&inputs, half, counts, links, i, slots, stale_len[i])?;
-                Ok(())
+            |first, slots, out| {
+                gather_pass(&inputs, &pairs_done, stale_len, first, slots, out)
             },
         );
-
-        let mut first_error = pairs.err().or(gathered.err());
-        for (i, c) in self.sums.iter().enumerate() {
-            self.new_len[i] = c.slots_used;
-            let free = e.inv_mass[i] > 0.0;
-            let ext = e.scenes[e.scene_of[i] as usize].external_acceleration;
-            // With gravity impulses, acc holds the fast forces only; gravity is kicked
-            // separately every gravity_interval steps.
-            self.st.acc[i] = if free && impulses {
-                c.force * e.inv_mass[i] + ext
-            } else if free {
-                c.force * e.inv_mass[i] + self.grav[i] + ext
-            } else {
-                DVec3::ZERO
-            };
-            self.st.spin_acc[i] = c.torque * e.inv_inertia[i];
-            self.st.peak_overlap[i] = self.st.peak_overlap[i].max(c.peak_overlap);
-            if c.overflow > 0 {
-                self.st.overflow[i] += 1;
-                if first_error.is_none() {
-                    let (k, local) = e.locate(i);
-                    first_error = Some(EngineError::SlotOverflow {
-                        scene: e.scenes[k].name.clone(),
-                        step,
-                        particle: local,
-                        contacts: ms + c.overflow,
-                        slots: ms,
-                    });
-                }
-            }
+        // The lowest particle's error, the first pass's where both passes failed at one.
+        for (len, c) in self.new_len.iter_mut().zip(&self.sums) {
+            *len = c.slots_used;
         }
         std::mem::swap(&mut self.st.slots, &mut self.new_slots);
         std::mem::swap(&mut self.slot_len, &mut self.new_len);
-        first_error.map_or(Ok(()), Err)
+        // The lowest particle's error, the first pass's where both passes failed at one.
+        match (pairs, gathered) {
+            (Some(a), Some(b)) => Err(if b.0 < a.0 { b.1 } else { a.1 }),
+            (a, b) => a.or(b).map_or(Ok(()), |(_, err)| Err(err)),
+        }
+    }
+
+    /// The error for particle i's contacts beyond the slot count.
+    fn overflow_error(&self, i: usize) -> EngineError {
+        let (k, local) = self.e.locate(i);
+        EngineError::SlotOverflow {
+            scene: self.e.scenes[k].name.clone(),
+            step: self.st.step,
+            particle: local,
+            contacts: self.e.max_slots + self.sums[i].overflow,
+            slots: self.e.max_slots,
+        }
     }
 
     /// Gravitational accelerations at the current positions into `grav`, for the scenes whose
     /// `refresh` flag is set (clearing it); scenes with a budget also take their tidal
     /// coefficients, where the evaluation saw each particle, and their next displacement limit.
     fn compute_gravity(&mut self) {
-        if !self.refresh.iter().any(|&r| r) {
+        let scenes = &self.e.scenes;
+        if !(0..scenes.len()).any(|k| self.refresh[k] && scenes[k].gravity.is_some()) {
             return;
         }
         let e = &self.e;
@@ -304,33 +307,32 @@ impl CpuEngine {
             self.st.step += 1;
             self.flag_gravity_refresh();
             let forces = self.evaluate();
-            integrate::kick(&self.e, &mut self.st, &self.pred);
-            integrate::charge_dissipation(&self.e, &mut self.st, &self.sums);
-            if impulses && self.e.is_gravity_step(self.st.step) {
-                integrate::gravity_impulse(&self.e, &mut self.st, &self.grav);
-            }
+            let closing = impulses && self.e.is_gravity_step(self.st.step);
+            let (overflow, non_finite) = integrate::finish_step(
+                &self.e,
+                &mut self.st,
+                &self.pred,
+                &self.sums,
+                &self.grav,
+                closing,
+            );
             forces?;
-            self.check_finite()?;
+            if let Some(i) = overflow {
+                return Err(self.overflow_error(i));
+            }
+            if let Some(i) = non_finite {
+                return Err(self.non_finite_error(i));
+            }
         }
         Ok(())
     }
 
-    fn check_finite(&self) -> Result<(), EngineError> {
-        let bad = (0..self.e.len()).find(|&i| {
-            !(self.st.pos[i].is_finite()
-                && self.st.vel[i].is_finite()
-                && self.st.spin[i].is_finite())
-        });
-        match bad {
-            None => Ok(()),
-            Some(i) => {
-                let (k, local) = self.e.locate(i);
-                Err(EngineError::NonFinite {
-                    scene: self.e.scenes[k].name.clone(),
-                    step: self.st.step,
-                    particle: local,
-                })
-            }
+    fn non_finite_error(&self, i: usize) -> EngineError {
+        let (k, local) = self.e.locate(i);
+        EngineError::NonFinite {
+            scene: self.e.scenes[k].name.clone(),
+            step: self.st.step,
+            particle: local,
         }
     }
 }

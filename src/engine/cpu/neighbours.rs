@@ -16,13 +16,24 @@ use glam::DVec3;
 /// Scenes of at least this many particles build their lists on all threads.
 const PARALLEL_LIST_MIN: usize = 256;
 
+/// A candidate pair p < n with its contact distance squared, (s_p + s_n)^2 as the contact test
+/// computes it.
+#[derive(Debug, Clone, Copy)]
+pub struct CandidatePair {
+    pub p: u32,
+    pub n: u32,
+    pub reach2: f64,
+}
+
 #[derive(Debug, Clone)]
 pub struct NeighbourLists {
     /// `MAX_LISTED` entries per particle, the first `len[i]` in use.
     ids: Vec<u32>,
     len: Vec<u32>,
-    /// How many of a particle's candidates have a lower id (the list is sorted).
-    lower: Vec<u32>,
+    /// Every candidate pair once, sorted: the contact pass's one flat loop. Particle p's pairs
+    /// are `pairs[pair_start[p]..pair_start[p + 1]]`.
+    pairs: Vec<CandidatePair>,
+    pair_start: Vec<u32>,
     /// Positions the lists were built at.
     built_at: Vec<DVec3>,
     /// Per scene: lists exist and are valid for the positions they were last checked at.
@@ -38,7 +49,8 @@ impl NeighbourLists {
         NeighbourLists {
             ids: vec![0; e.len() * MAX_LISTED],
             len: vec![0; e.len()],
-            lower: vec![0; e.len()],
+            pairs: Vec::new(),
+            pair_start: vec![0; e.len() + 1],
             built_at: vec![DVec3::ZERO; e.len()],
             built: vec![false; e.scenes.len()],
             stale: vec![false; e.scenes.len()],
@@ -50,14 +62,33 @@ impl NeighbourLists {
         &self.ids[i * MAX_LISTED..i * MAX_LISTED + self.len[i] as usize]
     }
 
-    /// Particle i's candidates with a higher id, in id order.
-    pub fn higher(&self, i: usize) -> &[u32] {
-        &self.ids[i * MAX_LISTED + self.lower[i] as usize..i * MAX_LISTED + self.len[i] as usize]
+    /// The candidate pairs (p, n > p) of particles `first..first + count`, sorted.
+    pub fn pairs_of(&self, first: usize, count: usize) -> &[CandidatePair] {
+        &self.pairs[self.pair_start[first] as usize..self.pair_start[first + count] as usize]
     }
 
-    /// Candidates listed over all particles (how much work the contact passes have).
+    /// Lay the lists out as the flat pair array (after any rebuild).
+    fn flatten(&mut self, radius: &[f64]) {
+        self.pairs.clear();
+        for i in 0..self.len.len() {
+            self.pair_start[i] = self.pairs.len() as u32;
+            let list = &self.ids[i * MAX_LISTED..i * MAX_LISTED + self.len[i] as usize];
+            let higher = list.partition_point(|&j| (j as usize) < i);
+            self.pairs.extend(list[higher..].iter().map(|&j| {
+                let s = radius[i] + radius[j as usize];
+                CandidatePair {
+                    p: i as u32,
+                    n: j,
+                    reach2: s * s,
+                }
+            }));
+        }
+        self.pair_start[self.len.len()] = self.pairs.len() as u32;
+    }
+
+    /// Candidate pairs listed (how much work the contact pass has).
     pub fn candidates(&self) -> usize {
-        self.len.iter().map(|&n| n as usize).sum()
+        self.pairs.len()
     }
 
     /// Mark the scenes whose lists must be rebuilt before contacts are searched at `pos`.
@@ -80,6 +111,19 @@ impl NeighbourLists {
     /// Rebuild, from a grid binned at `pos`, the lists of the scenes `mark_stale` marked, and the
     /// contact lists of the scenes without a skin (these are not counted as rebuilds).
     pub fn rebuild(
+        &mut self,
+        e: &Ensemble,
+        step: u64,
+        pos: &[DVec3],
+        grid: &Grid,
+        workers: &Workers,
+    ) -> Result<(), EngineError> {
+        let built = self.rebuild_scenes(e, step, pos, grid, workers);
+        self.flatten(&e.radius);
+        built
+    }
+
+    fn rebuild_scenes(
         &mut self,
         e: &Ensemble,
         step: u64,
@@ -130,9 +174,6 @@ impl NeighbourLists {
             if let Err(err) = built {
                 self.built[k] = false;
                 return Err(err);
-            }
-            for i in r.clone() {
-                self.lower[i] = self.of(i).partition_point(|&j| (j as usize) < i) as u32;
             }
             if listed {
                 self.built_at[r.clone()].copy_from_slice(&pos[r]);

@@ -59,9 +59,7 @@ impl Workers {
         r: &mut [R],
         f: impl Fn(usize, &mut [A], &mut R) -> Result<(), EngineError> + Sync,
     ) -> Result<(), EngineError> {
-        let n = r.len();
-        debug_assert_eq!(a.len(), n * per);
-        let serial = |first: usize, a: &mut [A], r: &mut [R]| -> Option<(usize, EngineError)> {
+        self.for_blocks(parallel, a, per, r, |first, a, r| {
             let mut failed = None;
             for (k, (ai, ri)) in a.chunks_mut(per).zip(r.iter_mut()).enumerate() {
                 if let Err(err) = f(first + k, ai, ri) {
@@ -69,8 +67,24 @@ impl Workers {
                 }
             }
             failed
-        };
-        let failed = match &self.pool {
+        })
+        .map_or(Ok(()), |(_, err)| Err(err))
+    }
+
+    /// `f(first, a_block, r_block)` over contiguous blocks of items that cover them all, where
+    /// `a` holds `per` entries per item and `r` one; each block returns its lowest failed item
+    /// and its error. Returns the lowest of all.
+    pub fn for_blocks<A: Send, R: Send>(
+        &self,
+        parallel: bool,
+        a: &mut [A],
+        per: usize,
+        r: &mut [R],
+        f: impl Fn(usize, &mut [A], &mut [R]) -> Option<(usize, EngineError)> + Sync,
+    ) -> Option<(usize, EngineError)> {
+        let n = r.len();
+        debug_assert_eq!(a.len(), n * per);
+        match &self.pool {
             Some(pool) if parallel && n >= 2 * MIN_BLOCK => {
                 let block = n
                     .div_ceil(self.threads * BLOCKS_PER_THREAD)
@@ -79,12 +93,11 @@ impl Workers {
                     a.par_chunks_mut(block * per)
                         .zip(r.par_chunks_mut(block))
                         .enumerate()
-                        .filter_map(|(b, (ab, rb))| serial(b * block, ab, rb))
+                        .filter_map(|(b, (ab, rb))| f(b * block, ab, rb))
                         .min_by_key(|(i, _)| *i)
                 })
             }
-            _ => serial(0, a, r),
-        };
-        failed.map_or(Ok(()), |(_, err)| Err(err))
+            _ => f(0, a, r),
+        }
     }
 }

@@ -27,12 +27,13 @@ fn two_cpu_runs_give_identical_bits() {
 #[test]
 fn cpu_bits_do_not_depend_on_the_thread_count() {
     use rubblepile::engine::{cpu::CpuEngine, Engine};
-    // Long enough for the collapse to hold enough contacts that the contact passes, not only
-    // gravity, run on all threads (the engine splits work only above a threshold).
-    let e = common::ensemble(&common::dense_cloud(3, 0.7));
+    // A settled frictional pile: enough contacts that the contact passes, not only gravity, run
+    // on all threads (the engine splits work only above a threshold).
+    let pile = rubblepile::bench::p16_pile(0.7, 0.1).unwrap();
+    let e = rubblepile::engine::Ensemble::new(vec![pile]).unwrap();
     let run = |threads: usize| {
         let mut eng = CpuEngine::with_threads(e.clone(), threads).unwrap();
-        eng.advance(1800).unwrap();
+        eng.advance(400).unwrap();
         eng.state().unwrap()
     };
     let one = run(1);

@@ -4,7 +4,7 @@
 # configs/perera2016/aggregate.csv with gravity off (they relax apart, so contacts end within a
 # few hundred steps), pair gran/hooke/history with the aggregate's k_n, k_t, damping and mu_s,
 # Verlet skin 4 m checked every step (as rubblepile's lists), 4000 steps of dt = 0.08523 s on one
-# core. Prints the median microseconds per step of three runs.
+# core. Prints the median microseconds per step of RUNS runs (default 3).
 #   apt-get install -y lammps   # Debian's package provides `lmp`
 #   benches/lammps_contacts.sh [steps]
 set -euo pipefail
@@ -53,7 +53,7 @@ run $steps
 IN
 
 runs=()
-for _ in 1 2 3; do
+for _ in $(seq "${RUNS:-3}"); do
   t=$(OMP_NUM_THREADS=1 lmp -in "$work/in.contacts" -log none -screen none -echo none -log "$work/log" >/dev/null 2>&1 \
       && grep -m1 "^Loop time" "$work/log" | awk '{print $4}')
   runs+=("$t")

@@ -95,6 +95,11 @@ enum Cmd {
         /// Also write the report as JSON.
         #[arg(long)]
         json: Option<PathBuf>,
+        /// Only the CPU engine per core on the P16 aggregate (contact floor, direct sum, full
+        /// step; one thread and all), the cases benches/side_by_side.sh holds against LAMMPS and
+        /// REBOUND. Cases whose name contains the word given, if one is.
+        #[arg(long, value_name = "WORD", num_args = 0..=1, default_missing_value = "")]
+        per_core: Option<String>,
     },
     /// Adapters found, the one chosen and why.
     Info,
@@ -170,7 +175,30 @@ fn real_main() -> Result<()> {
             json,
             cases,
         } => validate(engine, json, cases),
-        Cmd::Bench { quick, json } => {
+        Cmd::Bench {
+            quick,
+            json,
+            per_core: Some(word),
+        } => {
+            let only = (!word.is_empty()).then_some(word.as_str());
+            let rows = rubblepile::bench::per_core::measure(quick, only, |line| eprintln!("{line}"))?;
+            if rows.is_empty() {
+                anyhow::bail!(
+                    "--per-core {word}: no case's name contains it; try floor, direct or full"
+                );
+            }
+            print!("{}", rubblepile::bench::per_core_markdown(&rows));
+            if let Some(path) = json {
+                std::fs::write(&path, serde_json::to_string_pretty(&rows)?)
+                    .with_context(|| format!("cannot write {}", path.display()))?;
+            }
+            Ok(())
+        }
+        Cmd::Bench {
+            quick,
+            json,
+            per_core: None,
+        } => {
             // Each line with the seconds since the start: where a long bench spends its time.
             let t0 = std::time::Instant::now();
             let report = rubblepile::bench::run(quick, |line| {

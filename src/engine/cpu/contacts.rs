@@ -29,15 +29,17 @@ pub struct ContactInputs<'a> {
     pub old_len: &'a [u32],
 }
 
-/// A pair evaluated by its lower id p, kept with p for the partner's gather.
+/// A pair evaluated by its lower id p (`owner`), kept with p for the partner's gather.
 #[derive(Debug, Clone, Copy)]
 pub struct HalfContact {
+    pub owner: u32,
     pub partner: u32,
     pub r: PairResult,
 }
 
 impl HalfContact {
     pub const EMPTY: HalfContact = HalfContact {
+        owner: NO_PARTNER,
         partner: NO_PARTNER,
         r: PairResult {
             force_p: DVec3::ZERO,
@@ -98,8 +100,9 @@ fn old_of<'a>(c: &ContactInputs<'a>, i: usize) -> &'a [Slot] {
 }
 
 /// Pass 1 for particles `first..first + counts.len()`: the pair law for each overlapping pair
-/// (p, n > p), in (p, n) order, into p's block of `half` (up to the slot count); `counts` are
-/// per particle. Stops at the first coincident pair and returns its p with the error.
+/// (p, n > p), in (p, n) order, into p's part of `half` (up to the slot count; p's part is as
+/// long as its list of candidate pairs, so the results lie dense and in order); `counts` are per
+/// particle. Stops at the first coincident pair and returns its p with the error.
 pub fn pair_pass(
     c: &ContactInputs,
     first: usize,
@@ -108,6 +111,7 @@ pub fn pair_pass(
 ) -> Option<(usize, EngineError)> {
     let e = c.e;
     let ms = e.max_slots;
+    let base = c.lists.pair_start(first);
     counts.fill(HalfCount::default());
     // One flat loop over the candidates: no per-particle loop whose exit the processor must guess.
     for pair in c.lists.pairs_of(first, counts.len()) {
@@ -138,7 +142,8 @@ pub fn pair_pass(
                 .iter()
                 .find(|s| s.partner == n as u32)
                 .map(|s| &s.history);
-            half[(p - first) * ms + count.kept as usize] = HalfContact {
+            half[c.lists.pair_start(p) - base + count.kept as usize] = HalfContact {
+                owner: p as u32,
                 partner: n as u32,
                 r: contact_pair(pc, rho, &body(c, p), &body(c, n), prev),
             };
@@ -166,13 +171,20 @@ impl LowerLinks {
     }
 }
 
+/// Particle p's own results in `half`.
+fn own_of<'a>(c: &ContactInputs, half: &'a [HalfContact], counts: &[HalfCount], p: usize) -> &'a [HalfContact] {
+    let start = c.lists.pair_start(p);
+    &half[start..start + counts[p].kept as usize]
+}
+
 /// Between the passes: link every kept pair to its higher particle. Scanning p in order makes
 /// each particle's links sorted by partner id.
-pub fn link_lower(ms: usize, half: &[HalfContact], counts: &[HalfCount], links: &mut LowerLinks) {
+pub fn link_lower(c: &ContactInputs, half: &[HalfContact], counts: &[HalfCount], links: &mut LowerLinks) {
+    let ms = c.e.max_slots;
     links.total.fill(0);
-    for (p, count) in counts.iter().enumerate() {
-        let own = &half[p * ms..p * ms + count.kept as usize];
-        for (s, h) in (p * ms..).zip(own) {
+    for p in 0..counts.len() {
+        let start = c.lists.pair_start(p);
+        for (s, h) in (start..).zip(own_of(c, half, counts, p)) {
             let n = h.partner as usize;
             let t = links.total[n] as usize;
             if t < ms {
@@ -217,11 +229,10 @@ pub fn gather_pass(
         let mut used = 0;
         if lower_total + own_total + c.old_len[i] as usize > 0 {
             let lower = &links.at[i * ms..i * ms + lower_total.min(ms)];
-            let own = &half[i * ms..i * ms + counts[i].kept as usize];
-            // A lower partner is the particle whose block of `half` holds the pair.
+            let own = own_of(c, half, counts, i);
             let contacts = lower
                 .iter()
-                .map(|&s| (false, s as usize / ms, &half[s as usize].r))
+                .map(|&s| (false, half[s as usize].owner as usize, &half[s as usize].r))
                 .chain(own.iter().map(|h| (true, h.partner as usize, &h.r)));
             if let Err(err) = sum_contacts(c, i, contacts, slots, &mut used, out) {
                 failed.get_or_insert((i, err));
@@ -279,10 +290,12 @@ fn sum_contacts<'h>(
             });
         }
     }
-    // Contacts that ended take their history springs' energy with them.
-    let new = &slots[..*used];
+    // Contacts that ended take their history springs' energy with them. Old and new slots are
+    // both sorted by partner (both engines write them so): one walk finds the old ones missing.
+    let mut new = slots[..*used].iter().map(|s| s.partner).peekable();
     for s in old_of(c, i) {
-        if !new.iter().any(|n| n.partner == s.partner) {
+        while new.next_if(|&n| n < s.partner).is_some() {}
+        if new.peek() != Some(&s.partner) {
             out.released +=
                 0.5 * history_energy(&pc.m, e.radius[i], e.radius[s.partner as usize], &s.history);
         }

@@ -51,7 +51,7 @@ pub struct CpuEngine {
     new_slots: Vec<Slot>,
     new_len: Vec<u32>,
     slot_len: Vec<u32>,
-    /// Pairs evaluated by their lower id (`max_slots` per particle) and their counts.
+    /// Pairs evaluated by their lower id (room for each candidate pair) and their counts.
     half: Vec<HalfContact>,
     half_counts: Vec<HalfCount>,
     links: LowerLinks,
@@ -112,7 +112,7 @@ impl CpuEngine {
             new_slots: st.slots.clone(),
             new_len: slot_len.clone(),
             slot_len,
-            half: vec![HalfContact::EMPTY; n * e.max_slots],
+            half: Vec::new(),
             half_counts: vec![HalfCount::default(); n],
             links: LowerLinks::new(n, e.max_slots),
             sums: vec![ParticleContacts::default(); n],
@@ -164,14 +164,16 @@ impl CpuEngine {
         // Last step's contacts (each counted from both sides) stand for this step's.
         let contacts = self.slot_len.iter().map(|&n| n as usize).sum::<usize>() / 2;
         let parallel = self.lists.candidates() + CONTACT_COST * contacts >= PARALLEL_WORK;
-        let pairs = self.workers.for_blocks(
+        self.half
+            .resize(self.lists.candidates(), HalfContact::EMPTY);
+        let pairs = self.workers.for_ragged_blocks(
             parallel,
             &mut self.half,
-            ms,
+            |p| self.lists.pair_start(p),
             &mut self.half_counts,
             |first, half, counts| pair_pass(&inputs, first, half, counts),
         );
-        link_lower(ms, &self.half, &self.half_counts, &mut self.links);
+        link_lower(&inputs, &self.half, &self.half_counts, &mut self.links);
         let pairs_done = Evaluated {
             half: &self.half,
             counts: &self.half_counts,

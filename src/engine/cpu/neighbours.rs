@@ -62,6 +62,11 @@ impl NeighbourLists {
         &self.ids[i * MAX_LISTED..i * MAX_LISTED + self.len[i] as usize]
     }
 
+    /// Where particle p's candidate pairs start in the flat list (p = particles: the end).
+    pub fn pair_start(&self, p: usize) -> usize {
+        self.pair_start[p] as usize
+    }
+
     /// The candidate pairs (p, n > p) of particles `first..first + count`, sorted.
     pub fn pairs_of(&self, first: usize, count: usize) -> &[CandidatePair] {
         &self.pairs[self.pair_start[first] as usize..self.pair_start[first + count] as usize]

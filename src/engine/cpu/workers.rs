@@ -82,18 +82,40 @@ impl Workers {
         r: &mut [R],
         f: impl Fn(usize, &mut [A], &mut [R]) -> Option<(usize, EngineError)> + Sync,
     ) -> Option<(usize, EngineError)> {
+        debug_assert_eq!(a.len(), r.len() * per);
+        self.for_ragged_blocks(parallel, a, |i| i * per, r, f)
+    }
+
+    /// Like `for_blocks`, where item i's entries in `a` start at `start(i)` (increasing, with
+    /// `start(r.len())` the end of the last).
+    pub fn for_ragged_blocks<A: Send, R: Send>(
+        &self,
+        parallel: bool,
+        a: &mut [A],
+        start: impl Fn(usize) -> usize,
+        r: &mut [R],
+        f: impl Fn(usize, &mut [A], &mut [R]) -> Option<(usize, EngineError)> + Sync,
+    ) -> Option<(usize, EngineError)> {
         let n = r.len();
-        debug_assert_eq!(a.len(), n * per);
+        let a = &mut a[start(0)..start(n)];
         match &self.pool {
             Some(pool) if parallel && n >= 2 * MIN_BLOCK => {
                 let block = n
                     .div_ceil(self.threads * BLOCKS_PER_THREAD)
                     .max(MIN_BLOCK);
+                let mut blocks = Vec::with_capacity(n.div_ceil(block));
+                let (mut a, mut r) = (a, r);
+                for first in (0..n).step_by(block) {
+                    let end = (first + block).min(n);
+                    let (ab, a_rest) = a.split_at_mut(start(end) - start(first));
+                    let (rb, r_rest) = r.split_at_mut(end - first);
+                    blocks.push((first, ab, rb));
+                    (a, r) = (a_rest, r_rest);
+                }
                 pool.install(|| {
-                    a.par_chunks_mut(block * per)
-                        .zip(r.par_chunks_mut(block))
-                        .enumerate()
-                        .filter_map(|(b, (ab, rb))| f(b * block, ab, rb))
+                    blocks
+                        .into_par_iter()
+                        .filter_map(|(first, ab, rb)| f(first, ab, rb))
                         .min_by_key(|(i, _)| *i)
                 })
             }

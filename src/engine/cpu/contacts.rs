@@ -224,7 +224,8 @@ pub fn gather_pass(
     let mut failed = None;
     for (l, (out, slots)) in out.iter_mut().zip(slots.chunks_mut(ms)).enumerate() {
         let i = first + l;
-        *out = ParticleContacts::default();
+        // Summed in a local and stored once (reading back a just-stored vector stalls).
+        let mut sum = ParticleContacts::default();
         let (lower_total, own_total) = (links.total[i] as usize, counts[i].total as usize);
         let mut used = 0;
         if lower_total + own_total + c.old_len[i] as usize > 0 {
@@ -234,15 +235,16 @@ pub fn gather_pass(
                 .iter()
                 .map(|&s| (false, half[s as usize].owner as usize, &half[s as usize].r))
                 .chain(own.iter().map(|h| (true, h.partner as usize, &h.r)));
-            if let Err(err) = sum_contacts(c, i, contacts, slots, &mut used, out) {
+            if let Err(err) = sum_contacts(c, i, contacts, slots, &mut used, &mut sum) {
                 failed.get_or_insert((i, err));
             }
-            out.overflow = (lower_total + own_total).saturating_sub(ms);
+            sum.overflow = (lower_total + own_total).saturating_sub(ms);
         }
         if used < stale_len[i] as usize {
             slots[used..stale_len[i] as usize].fill(Slot::EMPTY);
         }
-        out.slots_used = used as u32;
+        sum.slots_used = used as u32;
+        *out = sum;
     }
     failed
 }

@@ -44,11 +44,12 @@ pub fn kick_drift(e: &Ensemble, st: &mut EngineState, p: &mut Predicted) {
         if inv_mass[i] == 0.0 {
             continue;
         }
-        vel_half[i] = vel[i] + h * acc[i];
-        spin_half[i] = spin[i] + h * spin_acc[i];
-        pos[i] += dt * vel_half[i];
-        vel_pred[i] = vel_half[i] + h * acc[i];
-        spin_pred[i] = spin_half[i] + h * spin_acc[i];
+        // Locals, stored once (see `finish_step`).
+        let (a, alpha) = (acc[i], spin_acc[i]);
+        let (vh, wh) = (vel[i] + h * a, spin[i] + h * alpha);
+        (vel_half[i], spin_half[i]) = (vh, wh);
+        pos[i] += dt * vh;
+        (vel_pred[i], spin_pred[i]) = (vh + h * a, wh + h * alpha);
     }
 }
 
@@ -80,32 +81,37 @@ pub fn finish_step(
         let (vel, spin, pos) = (&mut st.vel[r.clone()], &mut st.spin[r.clone()], &st.pos[r.clone()]);
         let (dissipated, peak) = (&mut st.dissipated[r.clone()], &mut st.peak_overlap[r.clone()]);
         let overflows = &mut st.overflow[r.clone()];
+        // Each value is computed into a local and stored once: reading back what was just
+        // stored as three scalars stalls the processor's store forwarding.
         for l in 0..m {
             let (c, free) = (&c[l], inv_mass[l] != 0.0);
             // The forces of the evaluation at step n+1 (`take_forces`).
-            acc[l] = forces_acceleration(c, inv_mass[l], grav[l], ext, impulses);
-            spin_acc[l] = c.torque * inv_inertia[l];
+            let a = forces_acceleration(c, inv_mass[l], grav[l], ext, impulses);
+            let alpha = c.torque * inv_inertia[l];
+            (acc[l], spin_acc[l]) = (a, alpha);
             peak[l] = peak[l].max(c.peak_overlap);
             if c.overflow > 0 {
                 overflows[l] += 1;
                 overflow.get_or_insert(r.start + l);
             }
             // kick: v_{n+1} = v_{n+1/2} + dt/2 a_{n+1}.
-            if free {
-                vel[l] = vel_half[l] + h * acc[l];
-                spin[l] = spin_half[l] + h * spin_acc[l];
-            }
+            let (mut v, w) = if free {
+                (vel_half[l] + h * a, spin_half[l] + h * alpha)
+            } else {
+                (vel[l], spin[l])
+            };
             // charge_dissipation. The force evaluated at step n+1 acts in the second half-kick
             // of this step and the first of the next; together they change the kinetic energy by
             // exactly F . v_{n+1} dt. So the non-conservative forces' work charged on v_{n+1},
             // less what the history springs stored, closes the energy audit up to the
             // integrator's bounded error.
-            let work = (c.force - c.spring_force).dot(vel[l]) + c.torque.dot(spin[l]);
+            let work = (c.force - c.spring_force).dot(v) + c.torque.dot(w);
             dissipated[l] += c.released - dt * work;
             if closing_impulse && free {
-                vel[l] += t * grav[l];
+                v += t * grav[l];
             }
-            if !(pos[l].is_finite() && vel[l].is_finite() && spin[l].is_finite()) {
+            (vel[l], spin[l]) = (v, w);
+            if !(pos[l].is_finite() && v.is_finite() && w.is_finite()) {
                 non_finite.get_or_insert(r.start + l);
             }
         }

@@ -28,6 +28,10 @@ const PARALLEL_MIN: usize = 256;
 /// contacts faster on two).
 const PARALLEL_WORK: usize = 16_384;
 const CONTACT_COST: usize = 32;
+/// The same threshold where the step runs outside the pool (scenes without gravity): handing a
+/// region over to the pool from outside costs tens of microseconds, and the contact floor's
+/// first steps (about 100,000 units of work) still ran faster on one thread.
+const PARALLEL_WORK_HANDED_OVER: usize = 1 << 20;
 
 pub struct CpuEngine {
     e: Ensemble,
@@ -163,7 +167,12 @@ impl CpuEngine {
         let ms = e.max_slots;
         // Last step's contacts (each counted from both sides) stand for this step's.
         let contacts = self.slot_len.iter().map(|&n| n as usize).sum::<usize>() / 2;
-        let parallel = self.lists.candidates() + CONTACT_COST * contacts >= PARALLEL_WORK;
+        let threshold = if rayon::current_thread_index().is_some() {
+            PARALLEL_WORK
+        } else {
+            PARALLEL_WORK_HANDED_OVER
+        };
+        let parallel = self.lists.candidates() + CONTACT_COST * contacts >= threshold;
         self.half
             .resize(self.lists.candidates(), HalfContact::EMPTY);
         let pairs = self.workers.for_ragged_blocks(
@@ -296,8 +305,8 @@ impl CpuEngine {
         }
     }
 
-    /// `steps` steps; called on a worker of the pool (see `Workers::install`).
-    fn advance_in_pool(&mut self, steps: u64) -> Result<(), EngineError> {
+    /// `steps` steps.
+    fn advance_steps(&mut self, steps: u64) -> Result<(), EngineError> {
         let impulses = self.e.gravity_impulses();
         for _ in 0..steps {
             // r-RESPA: a gravity half-impulse opens and closes each block of gravity_interval
@@ -350,8 +359,16 @@ impl Engine for CpuEngine {
         self.st.step
     }
     fn advance(&mut self, steps: u64) -> Result<(), EngineError> {
-        let workers = self.workers.clone();
-        workers.install(|| self.advance_in_pool(steps))
+        // With gravity every step has a long parallel region: run the whole loop on a worker,
+        // so that regions are joins inside the pool. Without, most steps are one thread's work
+        // (the measured contact floor is faster so), and the rare parallel region is handed
+        // over from this thread.
+        if self.e.scenes.iter().any(|s| s.gravity.is_some()) {
+            let workers = self.workers.clone();
+            workers.install(|| self.advance_steps(steps))
+        } else {
+            self.advance_steps(steps)
+        }
     }
     fn state(&mut self) -> Result<EngineState, EngineError> {
         Ok(self.st.clone())

@@ -1,0 +1,116 @@
+//! The bench report as Markdown tables (what docs/PERFORMANCE.md quotes).
+
+use super::{per_core, Report, GRAVITY_TOLERANCE};
+
+/// The report as Markdown tables (what docs/PERFORMANCE.md quotes).
+pub fn markdown(r: &Report) -> String {
+    let mut s = format!(
+        "Machine: {}\n\nAdapters: {}\n\n",
+        r.machine,
+        if r.adapters.is_empty() {
+            "none".into()
+        } else {
+            r.adapters.join("; ")
+        }
+    );
+    s += "| engine | case | particles | ms/step (median) | steps/s | particle-steps/s | pair interactions/s | dispatches/step | host us/step | list rebuilds per scene-step |\n|---|---|---|---|---|---|---|---|---|---|\n";
+    for x in &r.throughput {
+        s += &format!(
+            "| {} | {} | {} | {:.3} | {:.1} | {:.3e} | {:.3e} | {} | {} | {} |\n",
+            x.engine,
+            x.case,
+            x.particles,
+            1e3 * x.seconds_per_step,
+            x.steps_per_second,
+            x.particle_steps_per_second,
+            x.pair_interactions_per_second,
+            x.dispatches_per_step
+                .map(|d| format!("{d:.2}"))
+                .unwrap_or("-".into()),
+            x.host_record_seconds_per_step
+                .map(|h| format!("{:.1}", 1e6 * h))
+                .unwrap_or("-".into()),
+            x.list_rebuilds_per_scene_step
+                .map(|r| format!("{r:.3}"))
+                .unwrap_or("-".into())
+        );
+    }
+    s += "\nGPU time per kernel (us per step, timestamp queries, each kernel in its own pass):\n\n";
+    for x in r
+        .throughput
+        .iter()
+        .filter(|x| x.kernel_seconds_per_step.is_some())
+    {
+        let k = x.kernel_seconds_per_step.as_ref().expect("filtered");
+        let parts: Vec<String> = k
+            .iter()
+            .map(|(n, t)| format!("{n} {:.0}", 1e6 * t))
+            .collect();
+        s += &format!("- {} / {}: {}\n", x.engine, x.case, parts.join(", "));
+    }
+    s += "\nProjected wall time for the 12 P16 runs (1.032e8 steps of a 12-scene ensemble):\n\n";
+    for (e, h) in &r.p16_projection_hours {
+        s += &format!("- {e}: {h:.1} h\n");
+    }
+    s += &format!("\nP16 cycles with gravity.tolerance {GRAVITY_TOLERANCE:e} (frictionless aggregate, one shake):\n\n| engine | amplitude (% v_esc) | steps | gravity evaluations per step | ms/step | exact ms/step | speed-up | how |\n|---|---|---|---|---|---|---|---|\n");
+    for c in &r.p16_cycles {
+        s += &format!(
+            "| {} | {:.2} | {} | {:.4} | {:.3} | {:.3} | {:.1}x | {} |\n",
+            c.engine,
+            c.amplitude_percent,
+            c.steps,
+            c.gravity_evaluations_per_step,
+            1e3 * c.seconds_per_step,
+            1e3 * c.exact_seconds_per_step,
+            c.exact_seconds_per_step / c.seconds_per_step,
+            c.method
+        );
+    }
+    s += "\nProjected wall time for the 12 P16 runs from these cycles (each run at the mean of the two amplitudes' step cost):\n\n";
+    for (e, tol, exact) in &r.p16_cycle_projection_hours {
+        s += &format!(
+            "- {e}: {tol:.1} h with the tolerance, {exact:.1} h exact ({:.1}x)\n",
+            exact / tol
+        );
+    }
+    s += &per_core_markdown(&r.cpu_per_core);
+    s += "\n| lever | engine | steps/s | max position error (m) | energy audit error | shell count change | steps per list rebuild | gravity evaluations per step | realised gravity error / tolerance |\n|---|---|---|---|---|---|---|---|---|\n";
+    let opt =
+        |v: Option<f64>, digits: usize| v.map(|x| format!("{x:.digits$}")).unwrap_or("-".into());
+    for l in &r.speed_vs_error {
+        s += &format!(
+            "| {} | {} | {:.1} | {:.3e} | {:.2e} | {} | {} | {} | {} |\n",
+            l.lever,
+            l.engine,
+            l.steps_per_second,
+            l.max_position_error,
+            l.energy_audit_error,
+            l.shell_count_change,
+            opt(l.steps_per_list_rebuild, 0),
+            opt(l.gravity_evaluations_per_step, 3),
+            opt(l.gravity_error_over_tolerance, 2)
+        );
+    }
+    s
+}
+
+/// The per-core table; the peers' figures come from the scripts in benches/, run beside it.
+pub fn per_core_markdown(rows: &[per_core::PerCoreRow]) -> String {
+    let mut s = String::from(
+        "\nCPU engine on one thread and on all (P16 aggregate; compare with benches/lammps_contacts.sh and benches/rebound_gravity.py run beside it):\n\n| case | threads | steps | us/step wall | us/step CPU | pair interactions per CPU second |\n|---|---|---|---|---|---|\n",
+    );
+    for x in rows {
+        s += &format!(
+            "| {} | {} | {} | {:.1} | {:.1} | {} |\n",
+            x.case,
+            x.threads,
+            x.steps,
+            1e6 * x.wall_seconds_per_step,
+            1e6 * x.cpu_seconds_per_step,
+            x.pair_interactions_per_cpu_second
+                .map(|p| format!("{p:.3e}"))
+                .unwrap_or("-".into())
+        );
+    }
+    s
+}

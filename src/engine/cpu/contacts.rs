@@ -222,11 +222,21 @@ pub fn gather_pass(
         links,
     } = *pairs;
     let mut failed = None;
+    // This block's per-particle counts as slices of its length (no bounds check per particle).
+    let m = out.len();
+    let (lower_totals, own_counts) = (&links.total[first..first + m], &counts[first..first + m]);
+    let (old_lens, stale_lens) = (&c.old_len[first..first + m], &stale_len[first..first + m]);
     for (l, (out, slots)) in out.iter_mut().zip(slots.chunks_mut(ms)).enumerate() {
         let i = first + l;
+        let (lower_total, own_total) = (lower_totals[l] as usize, own_counts[l].total as usize);
+        let stale = stale_lens[l] as usize;
+        if lower_total + own_total + old_lens[l] as usize + stale == 0 {
+            // No contact now, none last step, no stale slots: nothing to sum or clear.
+            *out = ParticleContacts::default();
+            continue;
+        }
         // Summed in a local and stored once (reading back a just-stored vector stalls).
         let mut sum = ParticleContacts::default();
-        let (lower_total, own_total) = (links.total[i] as usize, counts[i].total as usize);
         let mut used = 0;
         if lower_total + own_total + c.old_len[i] as usize > 0 {
             let lower = &links.at[i * ms..i * ms + lower_total.min(ms)];
@@ -240,8 +250,8 @@ pub fn gather_pass(
             }
             sum.overflow = (lower_total + own_total).saturating_sub(ms);
         }
-        if used < stale_len[i] as usize {
-            slots[used..stale_len[i] as usize].fill(Slot::EMPTY);
+        if used < stale {
+            slots[used..stale].fill(Slot::EMPTY);
         }
         sum.slots_used = used as u32;
         *out = sum;

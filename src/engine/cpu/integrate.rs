@@ -111,12 +111,20 @@ pub fn finish_step(
                 v += t * grav[l];
             }
             (vel[l], spin[l]) = (v, w);
-            if !(pos[l].is_finite() && v.is_finite() && w.is_finite()) {
+            if !all_finite([pos[l], v, w]) {
                 non_finite.get_or_insert(r.start + l);
             }
         }
     }
     (overflow, non_finite)
+}
+
+/// Whether every component is finite, without a branch per component: x - x is 0 for a finite x
+/// and NaN for an infinite or NaN one, and a sum holding a NaN is NaN.
+#[inline]
+fn all_finite(v: [DVec3; 3]) -> bool {
+    let z = |a: DVec3| (a.x - a.x) + (a.y - a.y) + (a.z - a.z);
+    z(v[0]) + z(v[1]) + z(v[2]) == 0.0
 }
 
 /// A particle's acceleration from its contact force, gravity and the scene's external

@@ -27,28 +27,21 @@ fn two_cpu_runs_give_identical_bits() {
 #[test]
 fn cpu_bits_do_not_depend_on_the_thread_count() {
     use rubblepile::engine::{cpu::CpuEngine, Engine};
-    // A settled frictional pile: enough contacts that the contact passes, not only gravity, run
-    // on all threads (the engine splits work only above a threshold).
+    // Sixteen settled frictional piles as one ensemble: enough contacts that the contact passes,
+    // not only gravity, run split over the threads (the engine splits them only above a
+    // threshold of work).
     let pile = rubblepile::bench::p16_pile(0.7, 0.1).unwrap();
-    let e = rubblepile::engine::Ensemble::new(vec![pile]).unwrap();
+    let e = rubblepile::engine::Ensemble::new(vec![pile; 16]).unwrap();
     let run = |threads: usize| {
         let mut eng = CpuEngine::with_threads(e.clone(), threads).unwrap();
-        eng.advance(400).unwrap();
-        eng.state().unwrap()
+        eng.advance(60).unwrap();
+        (eng.state().unwrap(), eng.split_contact_steps())
     };
-    let one = run(1);
-    let contacts = one
-        .slots
-        .iter()
-        .filter(|s| s.partner != rubblepile::engine::NO_PARTNER)
-        .count()
-        / 2;
-    assert!(
-        contacts > 1000,
-        "only {contacts} contacts: the contact passes would not be split"
-    );
+    let (one, _) = run(1);
     for threads in [2, 3] {
-        let many = run(threads);
+        let (many, split) = run(threads);
+        // Every step but the first, which has no contacts of a step before to estimate from.
+        assert_eq!(split, 59, "{threads} threads: the contact passes must run split");
         assert_eq!(
             checkpoint::encode(&one),
             checkpoint::encode(&many),

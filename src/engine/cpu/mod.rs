@@ -22,16 +22,12 @@ use workers::Workers;
 /// Below this many particles threads cost more than they save.
 const PARALLEL_MIN: usize = 256;
 /// The contact passes use all threads from this much work, counted in candidate tests, where a
-/// contact costs as much as `CONTACT_COST` tests (the pair law); below it the hand-over to the
-/// second thread costs more than it saves (measured with the per-core bench: the contact floor's
-/// 3,500 candidates without contacts run faster on one thread, the full P16 step's 3,000
-/// contacts faster on two).
-const PARALLEL_WORK: usize = 16_384;
+/// contact costs as much as `CONTACT_COST` tests (the pair law). Measured with the per-core bench:
+/// the full P16 step (about 100,000 units) split saved 85 us of wall time for 160 us more CPU
+/// time (the second thread's hand-over and idle spinning), and the contact floor's first steps
+/// (as much work, run outside the pool) were slower split; ensembles of tens of scenes split.
+const PARALLEL_WORK: usize = 1 << 20;
 const CONTACT_COST: usize = 32;
-/// The same threshold where the step runs outside the pool (scenes without gravity): handing a
-/// region over to the pool from outside costs tens of microseconds, and the contact floor's
-/// first steps (about 100,000 units of work) still ran faster on one thread.
-const PARALLEL_WORK_HANDED_OVER: usize = 1 << 20;
 
 pub struct CpuEngine {
     e: Ensemble,
@@ -61,6 +57,8 @@ pub struct CpuEngine {
     links: LowerLinks,
     sums: Vec<ParticleContacts>,
     workers: Workers,
+    /// Steps whose contact passes were split over the threads (for the thread-count test).
+    split_steps: u64,
 }
 
 impl CpuEngine {
@@ -121,9 +119,15 @@ impl CpuEngine {
             links: LowerLinks::new(n, e.max_slots),
             sums: vec![ParticleContacts::default(); n],
             workers,
+            split_steps: 0,
             e,
             st,
         }
+    }
+
+    /// Steps whose contact passes ran split over the threads.
+    pub fn split_contact_steps(&self) -> u64 {
+        self.split_steps
     }
 
     /// The grid as last binned (for the GPU-versus-CPU integer tests).
@@ -167,12 +171,8 @@ impl CpuEngine {
         let ms = e.max_slots;
         // Last step's contacts (each counted from both sides) stand for this step's.
         let contacts = self.slot_len.iter().map(|&n| n as usize).sum::<usize>() / 2;
-        let threshold = if rayon::current_thread_index().is_some() {
-            PARALLEL_WORK
-        } else {
-            PARALLEL_WORK_HANDED_OVER
-        };
-        let parallel = self.lists.candidates() + CONTACT_COST * contacts >= threshold;
+        let parallel = self.lists.candidates() + CONTACT_COST * contacts >= PARALLEL_WORK;
+        self.split_steps += u64::from(parallel && self.workers.threads() > 1);
         self.half
             .resize(self.lists.candidates(), HalfContact::EMPTY);
         let pairs = self.workers.for_ragged_blocks(

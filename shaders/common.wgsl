@@ -68,15 +68,25 @@ const FLAG_TANGENTIAL: u32 = 4u;
 const FLAG_ROLLING: u32 = 8u;
 const FLAG_ROLLING_SPRING: u32 = 16u;
 
-// Grid: GRID_DIM cells per axis per scene, wrapped; see src/engine/layout.rs.
+// Grid: GRID_DIM cells per axis per scene, wrapped; see src/engine/ensemble.rs.
 const GRID_DIM: u32 = 16u;
 const CELLS_PER_SCENE: u32 = 4096u;
 const CELL_OFFSET: f64 = 1048576.0;
 
 // Contact slots: SLOT_VEC4 vec4<real> per slot, max_slots per particle.
-//   [0] = (S.xyz, bitcast partner id)   [1] = (n_old.xyz, theta_t)   [2] = (theta_r.xyz, 0)
+//   [0] = (S.xyz, partner id as a number, -1 for none)   [1] = (n_old.xyz, theta_t)
+//   [2] = (theta_r.xyz, 0)
 const SLOT_VEC4: u32 = 3u;
 const NO_PARTNER: u32 = 0xffffffffu;
+
+// The partner id a slot stores in its first vec4's w (exact up to 2^24 in f32; the host refuses
+// larger ensembles).
+fn slot_partner_id(w: real) -> u32 {
+    if (w < 0.0) {
+        return NO_PARTNER;
+    }
+    return u32(w);
+}
 // Candidates a particle can hold while searching; slots per particle are at most this.
 const MAX_CANDIDATES: u32 = 64u;
 // Verlet-list entries per particle (candidates within contact distance + skin).

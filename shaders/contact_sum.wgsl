@@ -9,11 +9,7 @@
 var<private> found: array<u32, MAX_CANDIDATES>;
 
 fn slot_partner(base: u32) -> u32 {
-    let v = old_slot(base).w;
-    if (v < 0.0) {
-        return NO_PARTNER;
-    }
-    return u32(v);
+    return slot_partner_id(old_slot(base).w);
 }
 
 fn read_hist(base: u32) -> Hist {

@@ -34,11 +34,7 @@ const DIAG_STRIDE: u32 = 16u;
 var<workgroup> part: array<f64, RWG>;
 
 fn partner_of(i: u32, s: u32) -> u32 {
-    let v = slots[SLOT_VEC4 * (MAX_SLOTS * i + s)].w;
-    if (v < 0.0) {
-        return NO_PARTNER;
-    }
-    return u32(v);
+    return slot_partner_id(slots[SLOT_VEC4 * (MAX_SLOTS * i + s)].w);
 }
 
 // Sum (or, with `is_max`, maximise) one quantity over the workgroup and store it for scene k.

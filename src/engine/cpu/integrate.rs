@@ -56,15 +56,19 @@ pub fn kick_drift(e: &Ensemble, st: &mut EngineState, p: &mut Predicted) {
 /// The end of a step for every particle, in one pass: the new accelerations from the contact
 /// sums (and gravity), then `kick`, `charge_dissipation` and, at a block end, the closing gravity
 /// impulse, each the twin of its GPU kernel; per particle the operations and their order are
-/// those of the separate passes, so are the bits. Returns the lowest particle with a slot
+/// those of the separate passes, so are the bits. With `next_pos`, the next step's `kick_drift`
+/// follows in the same pass (the GPU's `kick_kick_drift`): the predicted velocities are
+/// overwritten and the drifted positions go to `next_pos`, so that the state stays this step's
+/// until the caller, finding no error, takes them. Returns the lowest particle with a slot
 /// overflow and the lowest with a non-finite state.
 pub fn finish_step(
     e: &Ensemble,
     st: &mut EngineState,
-    p: &Predicted,
+    p: &mut Predicted,
     sums: &[ParticleContacts],
     grav: &[DVec3],
     closing_impulse: bool,
+    mut next_pos: Option<&mut [DVec3]>,
 ) -> (Option<usize>, Option<usize>) {
     let (h, dt, t) = (0.5 * e.dt, e.dt, e.impulse_time());
     let impulses = e.gravity_impulses();
@@ -76,7 +80,9 @@ pub fn finish_step(
         let m = r.len();
         let (c, grav) = (&sums[r.clone()], &grav[r.clone()]);
         let (inv_mass, inv_inertia) = (&e.inv_mass[r.clone()], &e.inv_inertia[r.clone()]);
-        let (vel_half, spin_half) = (&p.vel_half[r.clone()], &p.spin_half[r.clone()]);
+        let (vel_half, spin_half) = (&mut p.vel_half[r.clone()], &mut p.spin_half[r.clone()]);
+        let (vel_pred, spin_pred) = (&mut p.vel_pred[r.clone()], &mut p.spin_pred[r.clone()]);
+        let mut next = next_pos.as_deref_mut().map(|n| &mut n[r.clone()]);
         let (acc, spin_acc) = (&mut st.acc[r.clone()], &mut st.spin_acc[r.clone()]);
         let (vel, spin, pos) = (&mut st.vel[r.clone()], &mut st.spin[r.clone()], &st.pos[r.clone()]);
         let (dissipated, peak) = (&mut st.dissipated[r.clone()], &mut st.peak_overlap[r.clone()]);
@@ -114,6 +120,17 @@ pub fn finish_step(
             if !all_finite([pos[l], v, w]) {
                 non_finite.get_or_insert(r.start + l);
             }
+            // The next step's kick_drift, on the values just made.
+            if let Some(next) = next.as_deref_mut() {
+                if free {
+                    let (vh, wh) = (v + h * a, w + h * alpha);
+                    (vel_half[l], spin_half[l]) = (vh, wh);
+                    next[l] = pos[l] + dt * vh;
+                    (vel_pred[l], spin_pred[l]) = (vh + h * a, wh + h * alpha);
+                } else {
+                    next[l] = pos[l];
+                }
+            }
         }
     }
     (overflow, non_finite)
@@ -122,6 +139,7 @@ pub fn finish_step(
 /// Whether every component is finite, without a branch per component: x - x is 0 for a finite x
 /// and NaN for an infinite or NaN one, and a sum holding a NaN is NaN.
 #[inline]
+#[allow(clippy::eq_op)] // x - x is the test
 fn all_finite(v: [DVec3; 3]) -> bool {
     let z = |a: DVec3| (a.x - a.x) + (a.y - a.y) + (a.z - a.z);
     z(v[0]) + z(v[1]) + z(v[2]) == 0.0

@@ -56,6 +56,8 @@ pub struct CpuEngine {
     half_counts: Vec<HalfCount>,
     links: LowerLinks,
     sums: Vec<ParticleContacts>,
+    /// Where the fused end of a step puts the next step's drifted positions.
+    next_pos: Vec<DVec3>,
     workers: Workers,
     /// Steps whose contact passes were split over the threads (for the thread-count test).
     split_steps: u64,
@@ -118,6 +120,7 @@ impl CpuEngine {
             half_counts: vec![HalfCount::default(); n],
             links: LowerLinks::new(n, e.max_slots),
             sums: vec![ParticleContacts::default(); n],
+            next_pos: vec![DVec3::ZERO; n],
             workers,
             split_steps: 0,
             e,
@@ -308,24 +311,34 @@ impl CpuEngine {
     /// `steps` steps.
     fn advance_steps(&mut self, steps: u64) -> Result<(), EngineError> {
         let impulses = self.e.gravity_impulses();
-        for _ in 0..steps {
-            // r-RESPA: a gravity half-impulse opens and closes each block of gravity_interval
-            // steps, so velocities are synchronous at block ends (where the driver stops).
-            if impulses && self.e.is_gravity_step(self.st.step) {
-                integrate::gravity_impulse(&self.e, &mut self.st, &self.grav);
+        // Whether the coming step's kick_drift was done by the last step's end.
+        let mut drifted = false;
+        for s in 0..steps {
+            if !drifted {
+                // r-RESPA: a gravity half-impulse opens and closes each block of
+                // gravity_interval steps, so velocities are synchronous at block ends (where the
+                // driver stops).
+                if impulses && self.e.is_gravity_step(self.st.step) {
+                    integrate::gravity_impulse(&self.e, &mut self.st, &self.grav);
+                }
+                integrate::kick_drift(&self.e, &mut self.st, &mut self.pred);
             }
-            integrate::kick_drift(&self.e, &mut self.st, &mut self.pred);
             self.st.step += 1;
             self.flag_gravity_refresh();
             let forces = self.evaluate();
             let closing = impulses && self.e.is_gravity_step(self.st.step);
+            // The next step's kick_drift joins this step's end unless this is the call's last
+            // step (the state must stop between steps), the forces failed, or an opening
+            // impulse comes between them.
+            drifted = s + 1 < steps && forces.is_ok() && !closing;
             let (overflow, non_finite) = integrate::finish_step(
                 &self.e,
                 &mut self.st,
-                &self.pred,
+                &mut self.pred,
                 &self.sums,
                 &self.grav,
                 closing,
+                drifted.then_some(&mut self.next_pos[..]),
             );
             forces?;
             if let Some(i) = overflow {
@@ -333,6 +346,9 @@ impl CpuEngine {
             }
             if let Some(i) = non_finite {
                 return Err(self.non_finite_error(i));
+            }
+            if drifted {
+                std::mem::swap(&mut self.st.pos, &mut self.next_pos);
             }
         }
         Ok(())

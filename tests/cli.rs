@@ -352,7 +352,7 @@ fn validate_prints_a_table_and_json() {
     assert!(stderr(&r).contains("no validation case named"));
 }
 
-/// Issue 4's end-to-end check: a two-scene campaign through run, kill, resume and report.
+/// End to end: a two-scene campaign through run, kill, resume and report.
 #[test]
 fn campaign_run_kill_resume_report() {
     let d = scratch("campaign");

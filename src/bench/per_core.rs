@@ -63,7 +63,14 @@ fn gravity_only() -> Result<Scene> {
     Ok(s)
 }
 
+/// CPU time of the whole process (all threads) so far, in seconds (NaN where unknown).
+#[cfg(not(unix))]
+fn process_cpu_seconds() -> f64 {
+    f64::NAN
+}
+
 /// CPU time of the whole process (all threads) so far, in seconds.
+#[cfg(unix)]
 fn process_cpu_seconds() -> f64 {
     let mut t = libc::timespec {
         tv_sec: 0,

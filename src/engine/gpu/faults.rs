@@ -8,7 +8,7 @@ impl GpuEngine {
     pub(super) fn check_faults(&mut self) -> Result<(), EngineError> {
         use layout::*;
         let words = self
-            .read(&[(&self.b.status, (STATUS_WORDS * 4) as u64)])?
+            .read(&[(&self.buffers.status, (STATUS_WORDS * 4) as u64)])?
             .remove(0);
         let w: Vec<u32> = bytemuck::pod_collect_to_vec(&words);
         let raised = |code: usize| w[4 * code] > 0;
@@ -30,10 +30,10 @@ impl GpuEngine {
                 continue;
             }
             let (i, step, other) = at(code);
-            let (k, local) = self.e.locate(i);
-            let scene = self.e.scenes[k].name.clone();
+            let (k, local) = self.ensemble.locate(i);
+            let scene = self.ensemble.scenes[k].name.clone();
             self.queue
-                .write_buffer(&self.b.status, 0, &buffers::status_reset());
+                .write_buffer(&self.buffers.status, 0, &buffers::status_reset());
             return Err(match code {
                 FAULT_NON_FINITE => EngineError::NonFinite {
                     scene,
@@ -49,8 +49,8 @@ impl GpuEngine {
                 FAULT_DEEP_OVERLAP => {
                     let st = self.state()?;
                     let d = st.pos[i].distance(st.pos[other]);
-                    let fraction = (self.e.radius[i] + self.e.radius[other] - d)
-                        / self.e.radius[i].min(self.e.radius[other]);
+                    let fraction = (self.ensemble.radius[i] + self.ensemble.radius[other] - d)
+                        / self.ensemble.radius[i].min(self.ensemble.radius[other]);
                     EngineError::DeepOverlap {
                         scene,
                         step,
@@ -65,14 +65,14 @@ impl GpuEngine {
                     particle: local,
                     candidates: other,
                     listed: MAX_LISTED,
-                    skin: self.e.skin[k],
+                    skin: self.ensemble.skin[k],
                 },
                 _ => EngineError::SlotOverflow {
                     scene,
                     step,
                     particle: local,
                     contacts: other,
-                    slots: self.e.max_slots,
+                    slots: self.ensemble.max_slots,
                 },
             });
         }

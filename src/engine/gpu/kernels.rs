@@ -158,10 +158,12 @@ impl<'a> Module<'a> {
         groups: Vec<wgpu::BindGroup>,
         workgroups: u32,
     ) -> Kernel {
+        // Named module::entry: several modules' entry points are called `main`.
+        let label = format!("{}::{entry}", self.name);
         let pipeline = self
             .device
             .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(entry),
+                label: Some(&label),
                 layout: Some(&self.pipeline_layout),
                 module: &self.module,
                 entry_point: Some(entry),

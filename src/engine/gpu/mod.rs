@@ -46,11 +46,11 @@ pub enum Design {
 }
 
 pub struct GpuEngine {
-    e: Ensemble,
+    ensemble: Ensemble,
     device: wgpu::Device,
     queue: wgpu::Queue,
-    b: Buffers,
-    k: Kernels,
+    buffers: Buffers,
+    kernels: Kernels,
     precision: Precision,
     design: Design,
     step: u64,
@@ -174,11 +174,11 @@ impl GpuEngine {
             context::describe(&info)
         );
         let mut eng = GpuEngine {
-            e,
+            ensemble: e,
             device,
             queue,
-            b,
-            k,
+            buffers: b,
+            kernels: k,
             precision,
             design,
             step: 0,
@@ -187,7 +187,7 @@ impl GpuEngine {
             uses_contacts,
             uses_lists,
         };
-        let st = eng.e.initial_state();
+        let st = eng.ensemble.initial_state();
         eng.start_from(&st, true)?;
         Ok(eng)
     }
@@ -198,52 +198,52 @@ impl GpuEngine {
 
     /// Upload a state; with `evaluate`, compute its forces first (a dry run: histories dropped).
     fn start_from(&mut self, st: &EngineState, evaluate: bool) -> Result<(), EngineError> {
-        self.b.upload(&self.queue, &self.e, self.precision, st);
+        self.buffers.upload(&self.queue, &self.ensemble, self.precision, st);
         self.step = st.step;
         // The lists are rebuilt by the first contact search from this state.
         let first_search = if evaluate { st.step } else { st.step + 1 };
-        self.b
-            .request_list_rebuild(&self.queue, &self.e, first_search);
+        self.buffers
+            .request_list_rebuild(&self.queue, &self.ensemble, first_search);
         if evaluate {
-            self.b
-                .request_gravity_refresh(&self.queue, &self.e, st.step);
-            self.b
+            self.buffers
+                .request_gravity_refresh(&self.queue, &self.ensemble, st.step);
+            self.buffers
                 .upload_prediction_at_rest(&self.queue, self.precision, st);
             let mut enc = self.device.create_command_encoder(&Default::default());
             {
                 let mut pass = enc.begin_compute_pass(&Default::default());
                 self.record_forces(&mut pass);
-                self.k
+                self.kernels
                     .initial_accelerations
                     .dispatch(&mut pass, 0, self.step);
             }
             self.queue.submit([enc.finish()]);
             self.check_faults()?;
-        } else if self.e.gravity_impulses() {
+        } else if self.ensemble.gravity_impulses() {
             // Gravity at a block boundary is a function of the positions alone.
             let mut enc = self.device.create_command_encoder(&Default::default());
             {
                 let mut pass = enc.begin_compute_pass(&Default::default());
-                self.k.record_gravity(&mut pass, self.step);
+                self.kernels.record_gravity(&mut pass, self.step);
             }
             self.queue.submit([enc.finish()]);
         }
-        if !evaluate && self.e.uses_gravity_budget() {
+        if !evaluate && self.ensemble.uses_gravity_budget() {
             // Held gravity is a function of where the last evaluation saw the particles: take
             // it there again, then restore the state's own positions and budget.
             self.queue
-                .write_buffer(&self.b.pos, 0, &buffers::vec4s(&st.gravity_origin));
-            self.b
-                .request_gravity_refresh(&self.queue, &self.e, st.step);
+                .write_buffer(&self.buffers.pos, 0, &buffers::vec4s(&st.gravity_origin));
+            self.buffers
+                .request_gravity_refresh(&self.queue, &self.ensemble, st.step);
             let mut enc = self.device.create_command_encoder(&Default::default());
             {
                 let mut pass = enc.begin_compute_pass(&Default::default());
-                self.k.record_gravity(&mut pass, self.step);
+                self.kernels.record_gravity(&mut pass, self.step);
             }
             self.queue.submit([enc.finish()]);
             self.queue
-                .write_buffer(&self.b.pos, 0, &buffers::vec4s(&st.pos));
-            self.b.upload_gravity_budget(&self.queue, &self.e, st);
+                .write_buffer(&self.buffers.pos, 0, &buffers::vec4s(&st.pos));
+            self.buffers.upload_gravity_budget(&self.queue, &self.ensemble, st);
         }
         Ok(())
     }
@@ -254,7 +254,7 @@ impl Engine for GpuEngine {
         self.label.clone()
     }
     fn ensemble(&self) -> &Ensemble {
-        &self.e
+        &self.ensemble
     }
     fn step_count(&self) -> u64 {
         self.step
@@ -277,8 +277,8 @@ impl Engine for GpuEngine {
     }
 
     fn state(&mut self) -> Result<EngineState, EngineError> {
-        let n = self.e.len() as u64;
-        let b = &self.b;
+        let n = self.ensemble.len() as u64;
+        let b = &self.buffers;
         let slots_bytes = b.slots[0].size();
         let r = self.read(&[
             (&b.pos, n * 32),
@@ -290,7 +290,7 @@ impl Engine for GpuEngine {
             (&b.peak, n * 4),
             (&b.overflow, n * 4),
         ])?;
-        let (gravity_origin, gravity_budget) = if self.e.uses_gravity_budget() {
+        let (gravity_origin, gravity_budget) = if self.ensemble.uses_gravity_budget() {
             let g = self.read(&[
                 (&b.grav_origin, n * 32),
                 (&b.grav_budget, b.grav_budget.size()),
@@ -304,7 +304,7 @@ impl Engine for GpuEngine {
         };
         let acc = buffers::decode_vec4s(&r[3]);
         let mut slots = buffers::decode_slots(self.precision, &r[4]);
-        slots.truncate(self.e.len() * self.e.max_slots);
+        slots.truncate(self.ensemble.len() * self.ensemble.max_slots);
         Ok(EngineState {
             step: self.step,
             pos: buffers::decode_vec4s(&r[0]),
@@ -325,8 +325,8 @@ impl Engine for GpuEngine {
     }
 
     fn set_state(&mut self, state: &EngineState) -> Result<(), EngineError> {
-        state.check_shape(&self.e)?;
-        self.e.check_block_boundary(state.step)?;
+        state.check_shape(&self.ensemble)?;
+        self.ensemble.check_block_boundary(state.step)?;
         self.start_from(state, false)
     }
 
@@ -335,15 +335,15 @@ impl Engine for GpuEngine {
             .iter()
             .enumerate()
             .map(|(i, v)| {
-                if self.e.inv_mass[i] > 0.0 {
+                if self.ensemble.inv_mass[i] > 0.0 {
                     *v
                 } else {
                     DVec3::ZERO
                 }
             })
             .collect();
-        self.queue.write_buffer(&self.b.vel, 0, &buffers::vec4s(&v));
-        if let Some(reset) = &self.k.gravity_budget_reset {
+        self.queue.write_buffer(&self.buffers.vel, 0, &buffers::vec4s(&v));
+        if let Some(reset) = &self.kernels.gravity_budget_reset {
             let mut enc = self.device.create_command_encoder(&Default::default());
             {
                 let mut pass = enc.begin_compute_pass(&Default::default());
@@ -356,7 +356,7 @@ impl Engine for GpuEngine {
 
     fn reset_peaks(&mut self) -> Result<(), EngineError> {
         self.queue
-            .write_buffer(&self.b.peak, 0, &vec![0u8; self.e.len() * 4]);
+            .write_buffer(&self.buffers.peak, 0, &vec![0u8; self.ensemble.len() * 4]);
         Ok(())
     }
 
@@ -365,7 +365,7 @@ impl Engine for GpuEngine {
         if !self.uses_lists || self.design == Design::SceneLoop {
             return None;
         }
-        let words = self.read(&[(&self.b.rebuilds, 4)]).ok()?;
+        let words = self.read(&[(&self.buffers.rebuilds, 4)]).ok()?;
         let w: Vec<u32> = bytemuck::pod_collect_to_vec(&words[0]);
         Some(w[0] as u64)
     }

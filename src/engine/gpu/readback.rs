@@ -8,8 +8,8 @@ impl GpuEngine {
     pub(super) fn read(&self, what: &[(&wgpu::Buffer, u64)]) -> Result<Vec<Vec<u8>>, EngineError> {
         let total: u64 = what.iter().map(|(_, n)| n).sum();
         let temp;
-        let staging = if total <= self.b.staging.size() {
-            &self.b.staging
+        let staging = if total <= self.buffers.staging.size() {
+            &self.buffers.staging
         } else {
             temp = self.device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("staging (large)"),
@@ -51,26 +51,26 @@ impl GpuEngine {
 
     /// Run only the binning stages at the current positions and read every stage's output.
     pub fn bin_for_test(&mut self) -> Result<GridReadback, EngineError> {
-        let n = self.e.len() as u64;
-        let cells = self.e.total_cells() as u64;
+        let n = self.ensemble.len() as u64;
+        let cells = self.ensemble.total_cells() as u64;
         let mut enc = self.device.create_command_encoder(&Default::default());
         {
             let mut pass = enc.begin_compute_pass(&Default::default());
-            self.k.cell_ids.dispatch(&mut pass, 0, self.step);
+            self.kernels.cell_ids.dispatch(&mut pass, 0, self.step);
         }
         self.queue.submit([enc.finish()]);
-        let counts = self.read(&[(&self.b.counts, cells * 4)])?.remove(0);
+        let counts = self.read(&[(&self.buffers.counts, cells * 4)])?.remove(0);
         let mut enc = self.device.create_command_encoder(&Default::default());
         {
             let mut pass = enc.begin_compute_pass(&Default::default());
-            self.k.prefix_sum.dispatch(&mut pass, 0, self.step);
-            self.k.scatter.dispatch(&mut pass, 0, self.step);
+            self.kernels.prefix_sum.dispatch(&mut pass, 0, self.step);
+            self.kernels.scatter.dispatch(&mut pass, 0, self.step);
         }
         self.queue.submit([enc.finish()]);
         let r = self.read(&[
-            (&self.b.cell_of, n * 4),
-            (&self.b.starts, (cells + 1) * 4),
-            (&self.b.sorted, n * 4),
+            (&self.buffers.cell_of, n * 4),
+            (&self.buffers.starts, (cells + 1) * 4),
+            (&self.buffers.sorted, n * 4),
         ])?;
         let words = |b: &[u8]| -> Vec<u32> { bytemuck::pod_collect_to_vec(b) };
         Ok(GridReadback {

@@ -17,17 +17,17 @@ impl GpuEngine {
     /// initial evaluation; steps record theirs through `for_each_dispatch`).
     pub(super) fn record_forces(&self, pass: &mut wgpu::ComputePass<'_>) {
         if self.uses_lists {
-            self.k.build_grid.dispatch(pass, 0, self.step);
+            self.kernels.build_grid.dispatch(pass, 0, self.step);
         } else if self.uses_contacts {
-            self.k.cell_ids.dispatch(pass, 0, self.step);
-            self.k.prefix_sum.dispatch(pass, 0, self.step);
-            self.k.scatter.dispatch(pass, 0, self.step);
+            self.kernels.cell_ids.dispatch(pass, 0, self.step);
+            self.kernels.prefix_sum.dispatch(pass, 0, self.step);
+            self.kernels.scatter.dispatch(pass, 0, self.step);
         }
         if self.uses_gravity {
-            self.k.record_gravity(pass, self.step);
+            self.kernels.record_gravity(pass, self.step);
         }
         if self.uses_contacts {
-            self.k
+            self.kernels
                 .contacts
                 .dispatch(pass, (self.step % 2) as usize, self.step);
         }
@@ -45,9 +45,9 @@ impl GpuEngine {
         s1: u64,
         mut f: impl FnMut(&'static str, &'k kernels::Kernel, usize, u64),
     ) {
-        let impulses = self.e.gravity_impulses();
-        let k = &self.k;
-        if impulses && self.e.is_gravity_step(s0) {
+        let impulses = self.ensemble.gravity_impulses();
+        let k = &self.kernels;
+        if impulses && self.ensemble.is_gravity_step(s0) {
             f("gravity_impulse", &k.gravity_impulse, 0, s0);
         }
         f("kick_drift", &k.kick_drift, 0, s0 + 1);
@@ -59,7 +59,7 @@ impl GpuEngine {
                 f("prefix_sum", &k.prefix_sum, 0, done);
                 f("scatter", &k.scatter, 0, done);
             }
-            let block_end = impulses && self.e.is_gravity_step(done);
+            let block_end = impulses && self.ensemble.is_gravity_step(done);
             if self.uses_gravity && (!impulses || block_end) {
                 f("gravity", &k.gravity, 0, done);
                 if let Some(c) = &k.gravity_combine {
@@ -91,7 +91,7 @@ impl GpuEngine {
 
     /// Record the steps from `s0` to `s0 + steps` in this engine's design.
     pub(super) fn record(&self, pass: &mut wgpu::ComputePass<'_>, s0: u64, steps: u64) {
-        match &self.k.scene_loop {
+        match &self.kernels.scene_loop {
             Some(k) if self.design == Design::SceneLoop => {
                 let mut s = s0;
                 while s < s0 + steps {

@@ -5,9 +5,15 @@
 
 fn main() {
     // `--quick`, and optionally words naming the cases to run ("floor", "direct", "full").
-    let args: Vec<String> = std::env::args().skip(1).filter(|a| a != "--bench").collect();
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| a != "--bench")
+        .collect();
     let quick = args.iter().any(|a| a == "--quick");
-    let only = args.iter().find(|a| !a.starts_with("--")).map(String::as_str);
+    let only = args
+        .iter()
+        .find(|a| !a.starts_with("--"))
+        .map(String::as_str);
     match rubblepile::bench::per_core::measure(quick, only, |line| eprintln!("{line}")) {
         Ok(rows) => print!("{}", rubblepile::bench::per_core_markdown(&rows)),
         Err(e) => {

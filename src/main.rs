@@ -181,7 +181,8 @@ fn real_main() -> Result<()> {
             per_core: Some(word),
         } => {
             let only = (!word.is_empty()).then_some(word.as_str());
-            let rows = rubblepile::bench::per_core::measure(quick, only, |line| eprintln!("{line}"))?;
+            let rows =
+                rubblepile::bench::per_core::measure(quick, only, |line| eprintln!("{line}"))?;
             if rows.is_empty() {
                 anyhow::bail!(
                     "--per-core {word}: no case's name contains it; try floor, direct or full"

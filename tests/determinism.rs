@@ -41,7 +41,10 @@ fn cpu_bits_do_not_depend_on_the_thread_count() {
     for threads in [2, 3] {
         let (many, split) = run(threads);
         // Every step but the first, which has no contacts of a step before to estimate from.
-        assert_eq!(split, 59, "{threads} threads: the contact passes must run split");
+        assert_eq!(
+            split, 59,
+            "{threads} threads: the contact passes must run split"
+        );
         assert_eq!(
             checkpoint::encode(&one),
             checkpoint::encode(&many),

@@ -114,7 +114,11 @@ fn lever_scenario(l: &Lever, settle: u64) -> Result<LeverRun> {
 
 /// The lever table: the reference, then every lever on the CPU engine and on each GPU engine
 /// given (`engines[0]` is the CPU engine).
-pub fn measure(quick: bool, engines: &[Which], log: &mut impl FnMut(&str)) -> Result<Vec<LeverRow>> {
+pub fn measure(
+    quick: bool,
+    engines: &[Which],
+    log: &mut impl FnMut(&str),
+) -> Result<Vec<LeverRow>> {
     // Speed against error: every lever on the same shake-and-settle scenario.
     let settle = if quick { 300 } else { 2000 };
     let reference = lever_scenario(&Lever::new("reference", Which::Cpu), settle)?;

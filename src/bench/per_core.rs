@@ -33,8 +33,7 @@ fn aggregate(config: &str) -> Result<Scene> {
     let mut v: serde_json::Value = serde_json::from_str(config)?;
     // Resolved with a stand-in generator, then given the aggregate's particles: the binary
     // carries them, so the bench needs no files.
-    v["particles"] =
-        serde_json::json!({ "generator": "random_cube", "side": 4000.0, "seed": 1 });
+    v["particles"] = serde_json::json!({ "generator": "random_cube", "side": 4000.0, "seed": 1 });
     for s in v["species"].as_array_mut().into_iter().flatten() {
         s["count"] = 500.into();
     }

@@ -172,14 +172,24 @@ impl LowerLinks {
 }
 
 /// Particle p's own results in `half`.
-fn own_of<'a>(c: &ContactInputs, half: &'a [HalfContact], counts: &[HalfCount], p: usize) -> &'a [HalfContact] {
+fn own_of<'a>(
+    c: &ContactInputs,
+    half: &'a [HalfContact],
+    counts: &[HalfCount],
+    p: usize,
+) -> &'a [HalfContact] {
     let start = c.lists.pair_start(p);
     &half[start..start + counts[p].kept as usize]
 }
 
 /// Between the passes: link every kept pair to its higher particle. Scanning p in order makes
 /// each particle's links sorted by partner id.
-pub fn link_lower(c: &ContactInputs, half: &[HalfContact], counts: &[HalfCount], links: &mut LowerLinks) {
+pub fn link_lower(
+    c: &ContactInputs,
+    half: &[HalfContact],
+    counts: &[HalfCount],
+    links: &mut LowerLinks,
+) {
     let ms = c.e.max_slots;
     links.total.fill(0);
     for p in 0..counts.len() {

@@ -146,10 +146,7 @@ mod wide {
                     _mm512_sqrt_pd(r2),
                     _mm512_add_pd(si, _mm512_set1_pd(rad[o])),
                 );
-                let w = _mm512_div_pd(
-                    _mm512_set1_pd(m[o]),
-                    _mm512_mul_pd(_mm512_mul_pd(d, d), d),
-                );
+                let w = _mm512_div_pd(_mm512_set1_pd(m[o]), _mm512_mul_pd(_mm512_mul_pd(d, d), d));
                 px = _mm512_add_pd(px, _mm512_mul_pd(dx, w));
                 py = _mm512_add_pd(py, _mm512_mul_pd(dy, w));
                 pz = _mm512_add_pd(pz, _mm512_mul_pd(dz, w));
@@ -196,7 +193,11 @@ mod wide {
 }
 
 #[inline(always)]
-fn lanes<const TIDAL: bool>(e: &Ensemble, c: &Columns, i0: usize) -> ([DVec3; LANES], [f64; LANES]) {
+fn lanes<const TIDAL: bool>(
+    e: &Ensemble,
+    c: &Columns,
+    i0: usize,
+) -> ([DVec3; LANES], [f64; LANES]) {
     let k = e.scene_of[i0] as usize;
     let Some(g) = e.scenes[k].gravity else {
         return ([DVec3::ZERO; LANES], [0.0; LANES]);
@@ -278,7 +279,11 @@ mod tests {
             for i0 in r.clone().step_by(LANES) {
                 let (block, _) = acceleration_block(&e, &c, i0, false);
                 let (with_tidal, tidal) = acceleration_block(&e, &c, i0, true);
-                assert_eq!(block, lanes::<false>(&e, &c, i0).0, "SSE2 and the widest unit agree");
+                assert_eq!(
+                    block,
+                    lanes::<false>(&e, &c, i0).0,
+                    "SSE2 and the widest unit agree"
+                );
                 assert_eq!(block, with_tidal, "the tidal sum changes no acceleration");
                 for (l, lane) in block.iter().enumerate().take(r.end - i0) {
                     assert_eq!(*lane, acceleration(&e, &pos, i0 + l), "particle {}", i0 + l);

@@ -84,8 +84,15 @@ pub fn finish_step(
         let (vel_pred, spin_pred) = (&mut p.vel_pred[r.clone()], &mut p.spin_pred[r.clone()]);
         let mut next = next_pos.as_deref_mut().map(|n| &mut n[r.clone()]);
         let (acc, spin_acc) = (&mut st.acc[r.clone()], &mut st.spin_acc[r.clone()]);
-        let (vel, spin, pos) = (&mut st.vel[r.clone()], &mut st.spin[r.clone()], &st.pos[r.clone()]);
-        let (dissipated, peak) = (&mut st.dissipated[r.clone()], &mut st.peak_overlap[r.clone()]);
+        let (vel, spin, pos) = (
+            &mut st.vel[r.clone()],
+            &mut st.spin[r.clone()],
+            &st.pos[r.clone()],
+        );
+        let (dissipated, peak) = (
+            &mut st.dissipated[r.clone()],
+            &mut st.peak_overlap[r.clone()],
+        );
         let overflows = &mut st.overflow[r.clone()];
         // Each value is computed into a local and stored once: reading back what was just
         // stored as three scalars stalls the processor's store forwarding.

@@ -157,7 +157,8 @@ impl CpuEngine {
         self.lists.mark_stale(e, pos);
         if (0..e.scenes.len()).any(|k| self.lists.needs_grid(e, k)) {
             grid::bin(e, pos, &mut self.grid);
-            self.lists.rebuild(e, step, pos, &self.grid, &self.workers)?;
+            self.lists
+                .rebuild(e, step, pos, &self.grid, &self.workers)?;
         }
 
         let inputs = ContactInputs {
@@ -197,9 +198,7 @@ impl CpuEngine {
             &mut self.new_slots,
             ms,
             &mut self.sums,
-            |first, slots, out| {
-                gather_pass(&inputs, &pairs_done, stale_len, first, slots, out)
-            },
+            |first, slots, out| gather_pass(&inputs, &pairs_done, stale_len, first, slots, out),
         );
         // The lowest particle's error, the first pass's where both passes failed at one.
         for (len, c) in self.new_len.iter_mut().zip(&self.sums) {
@@ -240,13 +239,16 @@ impl CpuEngine {
         let starts = &self.blocks;
         let (refresh, budget) = (&self.refresh, &self.budget);
         let mut none = vec![(); self.grav_blocks.len()];
-        let summed = self.workers.for_each(true, &mut self.grav_blocks, 1, &mut none, |b, out, _| {
-            let k = e.scene_of[starts[b]] as usize;
-            if refresh[k] {
-                out[0] = gravity::acceleration_block(e, cols, starts[b], budget[k].is_some());
-            }
-            Ok(())
-        });
+        let summed =
+            self.workers
+                .for_each(true, &mut self.grav_blocks, 1, &mut none, |b, out, _| {
+                    let k = e.scene_of[starts[b]] as usize;
+                    if refresh[k] {
+                        out[0] =
+                            gravity::acceleration_block(e, cols, starts[b], budget[k].is_some());
+                    }
+                    Ok(())
+                });
         debug_assert!(summed.is_ok(), "gravity blocks cannot fail");
         for (b, &i0) in self.blocks.iter().enumerate() {
             let k = e.scene_of[i0] as usize;

@@ -100,9 +100,7 @@ impl Workers {
         let a = &mut a[start(0)..start(n)];
         match &self.pool {
             Some(pool) if parallel && n >= 2 * MIN_BLOCK => {
-                let block = n
-                    .div_ceil(self.threads * BLOCKS_PER_THREAD)
-                    .max(MIN_BLOCK);
+                let block = n.div_ceil(self.threads * BLOCKS_PER_THREAD).max(MIN_BLOCK);
                 let mut blocks = Vec::with_capacity(n.div_ceil(block));
                 let (mut a, mut r) = (a, r);
                 for first in (0..n).step_by(block) {

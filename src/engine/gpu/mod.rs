@@ -198,7 +198,8 @@ impl GpuEngine {
 
     /// Upload a state; with `evaluate`, compute its forces first (a dry run: histories dropped).
     fn start_from(&mut self, st: &EngineState, evaluate: bool) -> Result<(), EngineError> {
-        self.buffers.upload(&self.queue, &self.ensemble, self.precision, st);
+        self.buffers
+            .upload(&self.queue, &self.ensemble, self.precision, st);
         self.step = st.step;
         // The lists are rebuilt by the first contact search from this state.
         let first_search = if evaluate { st.step } else { st.step + 1 };
@@ -243,7 +244,8 @@ impl GpuEngine {
             self.queue.submit([enc.finish()]);
             self.queue
                 .write_buffer(&self.buffers.pos, 0, &buffers::vec4s(&st.pos));
-            self.buffers.upload_gravity_budget(&self.queue, &self.ensemble, st);
+            self.buffers
+                .upload_gravity_budget(&self.queue, &self.ensemble, st);
         }
         Ok(())
     }
@@ -342,7 +344,8 @@ impl Engine for GpuEngine {
                 }
             })
             .collect();
-        self.queue.write_buffer(&self.buffers.vel, 0, &buffers::vec4s(&v));
+        self.queue
+            .write_buffer(&self.buffers.vel, 0, &buffers::vec4s(&v));
         if let Some(reset) = &self.kernels.gravity_budget_reset {
             let mut enc = self.device.create_command_encoder(&Default::default());
             {

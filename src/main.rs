@@ -189,11 +189,7 @@ fn real_main() -> Result<()> {
                 );
             }
             print!("{}", rubblepile::bench::per_core_markdown(&rows));
-            if let Some(path) = json {
-                std::fs::write(&path, serde_json::to_string_pretty(&rows)?)
-                    .with_context(|| format!("cannot write {}", path.display()))?;
-            }
-            Ok(())
+            write_json(json, &rows)
         }
         Cmd::Bench {
             quick,
@@ -206,11 +202,7 @@ fn real_main() -> Result<()> {
                 eprintln!("[{:>6.1} s] {line}", t0.elapsed().as_secs_f64())
             })?;
             print!("{}", rubblepile::bench::markdown(&report));
-            if let Some(path) = json {
-                std::fs::write(&path, serde_json::to_string_pretty(&report)?)
-                    .with_context(|| format!("cannot write {}", path.display()))?;
-            }
-            Ok(())
+            write_json(json, &report)
         }
         Cmd::Info => {
             print!("{}", rubblepile::engine::gpu::context::info_report());
@@ -304,14 +296,20 @@ fn validate(engine: EngineChoice, json: Option<PathBuf>, only: Vec<String>) -> R
         checks.append(&mut c);
     }
     print!("{}", validation::markdown_table(&checks));
-    if let Some(path) = json {
-        std::fs::write(&path, serde_json::to_string_pretty(&checks)?)
-            .with_context(|| format!("cannot write {}", path.display()))?;
-    }
+    write_json(json, &checks)?;
     let failed = checks.iter().filter(|c| !c.pass).count();
     println!("{} passed, {failed} failed", checks.len() - failed);
     if failed > 0 {
         std::process::exit(1);
+    }
+    Ok(())
+}
+
+/// Write `value` as pretty JSON to `path`, if one was given (the commands' `--json FILE`).
+fn write_json(path: Option<PathBuf>, value: &impl serde::Serialize) -> anyhow::Result<()> {
+    if let Some(path) = path {
+        std::fs::write(&path, serde_json::to_string_pretty(value)?)
+            .with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())
 }

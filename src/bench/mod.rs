@@ -111,12 +111,14 @@ pub fn p16_pile(mu_s: f64, mu_r: f64) -> Result<Scene> {
         serde_json::from_str(include_str!("../../configs/bench/pile1000.json"))?;
     v["contact"]["mu_s"] = mu_s.into();
     v["contact"]["mu_r"] = mu_r.into();
+    scene_with_particles(&v, include_str!("../../configs/bench/pile1000.csv"))
+}
+
+/// A bench scene resolved from its JSON (with whatever particles that names), then given the
+/// particles of a snapshot CSV the binary carries: the bench reads no files.
+fn scene_with_particles(v: &serde_json::Value, csv: &str) -> Result<Scene> {
     let mut s = scene_from(&v.to_string())?;
-    s.particles = crate::io::snapshot::parse_particles(
-        include_str!("../../configs/bench/pile1000.csv"),
-        &s.species,
-    )
-    .map_err(|e| anyhow!(e))?;
+    s.particles = crate::io::snapshot::parse_particles(csv, &s.species).map_err(|e| anyhow!(e))?;
     Ok(s)
 }
 

@@ -4,7 +4,7 @@
 //! benches/rebound_gravity.py). Each case runs on one thread and on all of them, with wall time
 //! and the process's CPU time per step.
 
-use super::{median, scene_from};
+use super::{median, scene_with_particles};
 use crate::engine::cpu::CpuEngine;
 use crate::engine::{Engine, Ensemble};
 use crate::scene::Scene;
@@ -37,13 +37,7 @@ fn aggregate(config: &str) -> Result<Scene> {
     for s in v["species"].as_array_mut().into_iter().flatten() {
         s["count"] = 500.into();
     }
-    let mut s = scene_from(&v.to_string())?;
-    s.particles = crate::io::snapshot::parse_particles(
-        include_str!("../../configs/perera2016/aggregate.csv"),
-        &s.species,
-    )
-    .map_err(|e| anyhow!(e))?;
-    Ok(s)
+    scene_with_particles(&v, include_str!("../../configs/perera2016/aggregate.csv"))
 }
 
 fn contact_floor() -> Result<Scene> {

@@ -49,7 +49,7 @@ pub struct History {
     pub theta_t: f64,
 }
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct PairResult {
     /// Force on p; n receives exactly `-force_p`.
     pub force_p: DVec3,

@@ -30,32 +30,11 @@ pub struct ContactInputs<'a> {
 }
 
 /// A pair evaluated by its lower id p (`owner`), kept with p for the partner's gather.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Default)]
 pub struct HalfContact {
     pub owner: u32,
     pub partner: u32,
     pub r: PairResult,
-}
-
-impl HalfContact {
-    pub const EMPTY: HalfContact = HalfContact {
-        owner: NO_PARTNER,
-        partner: NO_PARTNER,
-        r: PairResult {
-            force_p: DVec3::ZERO,
-            torque_p: DVec3::ZERO,
-            torque_n: DVec3::ZERO,
-            history: crate::physics::pair::History {
-                s: DVec3::ZERO,
-                n_old: DVec3::ZERO,
-                theta_r: DVec3::ZERO,
-                theta_t: 0.0,
-            },
-            spring_force_p: DVec3::ZERO,
-            released: 0.0,
-            overlap: 0.0,
-        },
-    };
 }
 
 /// How many contacts with higher partners a particle has, and how many of them it kept.
@@ -248,18 +227,16 @@ pub fn gather_pass(
         // Summed in a local and stored once (reading back a just-stored vector stalls).
         let mut sum = ParticleContacts::default();
         let mut used = 0;
-        if lower_total + own_total + c.old_len[i] as usize > 0 {
-            let lower = &links.at[i * ms..i * ms + lower_total.min(ms)];
-            let own = own_of(c, half, counts, i);
-            let contacts = lower
-                .iter()
-                .map(|&s| (false, half[s as usize].owner as usize, &half[s as usize].r))
-                .chain(own.iter().map(|h| (true, h.partner as usize, &h.r)));
-            if let Err(err) = sum_contacts(c, i, contacts, slots, &mut used, &mut sum) {
-                failed.get_or_insert((i, err));
-            }
-            sum.overflow = (lower_total + own_total).saturating_sub(ms);
+        let lower = &links.at[i * ms..i * ms + lower_total.min(ms)];
+        let own = own_of(c, half, counts, i);
+        let contacts = lower
+            .iter()
+            .map(|&s| (false, half[s as usize].owner as usize, &half[s as usize].r))
+            .chain(own.iter().map(|h| (true, h.partner as usize, &h.r)));
+        if let Err(err) = sum_contacts(c, i, contacts, slots, &mut used, &mut sum) {
+            failed.get_or_insert((i, err));
         }
+        sum.overflow = (lower_total + own_total).saturating_sub(ms);
         if used < stale {
             slots[used..stale].fill(Slot::EMPTY);
         }

@@ -178,7 +178,7 @@ impl CpuEngine {
         let parallel = self.lists.candidates() + CONTACT_COST * contacts >= PARALLEL_WORK;
         self.split_steps += u64::from(parallel && self.workers.threads() > 1);
         self.half
-            .resize(self.lists.candidates(), HalfContact::EMPTY);
+            .resize(self.lists.candidates(), HalfContact::default());
         let pairs = self.workers.for_ragged_blocks(
             parallel,
             &mut self.half,
@@ -200,7 +200,6 @@ impl CpuEngine {
             &mut self.sums,
             |first, slots, out| gather_pass(&inputs, &pairs_done, stale_len, first, slots, out),
         );
-        // The lowest particle's error, the first pass's where both passes failed at one.
         for (len, c) in self.new_len.iter_mut().zip(&self.sums) {
             *len = c.slots_used;
         }

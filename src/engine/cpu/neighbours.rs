@@ -58,10 +58,6 @@ impl NeighbourLists {
         }
     }
 
-    pub fn of(&self, i: usize) -> &[u32] {
-        &self.ids[i * MAX_LISTED..i * MAX_LISTED + self.len[i] as usize]
-    }
-
     /// Where particle p's candidate pairs start in the flat list (p = particles: the end).
     pub fn pair_start(&self, p: usize) -> usize {
         self.pair_start[p] as usize

@@ -91,15 +91,30 @@ pub fn shake_velocities(particles: &Particles, shake: &Shake) -> Vec<DVec3> {
         .collect()
 }
 
+/// How a run treats the directory it is given.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Start {
+    /// A new run; an existing non-empty directory is refused.
+    New,
+    /// A new run; an existing run directory is emptied first.
+    Force,
+    /// Continue the run in the directory from its newest good checkpoint.
+    Resume,
+    /// For batch scripts run again after a requeue: nothing if the run is complete, resume if it
+    /// has a checkpoint, start anew if it has none (it was killed before its first).
+    ResumeOrStart,
+}
+
 pub struct RunRequest {
     pub scenes: Vec<Scene>,
     /// The parsed config of each scene, recorded in the manifest and compared on resume.
     pub configs: Vec<serde_json::Value>,
     pub engine: EngineChoice,
     pub out: PathBuf,
-    pub resume: bool,
-    pub force: bool,
+    pub start: Start,
     pub progress: bool,
+    /// Recorded in the manifest as `"task"` (which task of a split campaign this run is).
+    pub task: Option<serde_json::Value>,
     /// Set (by a Ctrl-C or SIGTERM handler) to end the run at the next step boundary with a
     /// checkpoint there; `--resume` then continues bit-identically.
     pub stop: Option<Arc<AtomicBool>>,
@@ -122,6 +137,8 @@ const ADVANCE_SECONDS: f64 = 1.0;
 const ADVANCE_STEPS: (u64, u64) = (64, 1 << 16);
 
 pub struct RunOutcome {
+    /// The run directory was complete already (`Start::ResumeOrStart`): nothing was run.
+    pub already_complete: bool,
     pub engine: String,
     pub steps: u64,
     pub final_diagnostics: Vec<Diagnostics>,
@@ -173,15 +190,103 @@ fn common_schedule(scenes: &[Scene]) -> Result<Vec<Segment>> {
     Ok(first)
 }
 
-fn manifest(req: &RunRequest, engine: &str, status: &str, step: u64) -> serde_json::Value {
-    serde_json::json!({
-        "rubblepile_version": env!("CARGO_PKG_VERSION"),
-        "status": status,
-        "engine": engine,
-        "step": step,
-        "dt": req.scenes[0].dt,
-        "scenes": req.scenes.iter().map(|s| serde_json::json!({"name": s.name, "particles": s.particles.len()})).collect::<Vec<_>>(),
-        "configs": req.configs,
+/// Writes the manifest: at the start, at every checkpoint (its `step` is then that of the newest
+/// checkpoint, what a resume starts from), every PROGRESS_SECONDS in between (only `progress`
+/// moves) and at the end. `progress` is what `rubblepile status` shows while the run goes on.
+struct ManifestWriter<'a> {
+    req: &'a RunRequest,
+    dir: &'a RunDir,
+    engine: String,
+    total: u64,
+    started: std::time::Instant,
+    first_step: u64,
+    checkpoint_step: u64,
+    last_write: std::time::Instant,
+}
+
+/// How often a running run's manifest records its progress.
+const PROGRESS_SECONDS: f64 = 10.0;
+
+impl ManifestWriter<'_> {
+    fn value(&self, status: &str, step: u64, now_step: u64) -> serde_json::Value {
+        let secs = self.started.elapsed().as_secs_f64();
+        let rate = now_step.saturating_sub(self.first_step) as f64 / secs.max(1e-9);
+        let unix = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_secs_f64())
+            .unwrap_or(0.0);
+        let mut m = serde_json::json!({
+            "rubblepile_version": env!("CARGO_PKG_VERSION"),
+            "status": status,
+            "engine": self.engine,
+            "step": step,
+            "total_steps": self.total,
+            "dt": self.req.scenes[0].dt,
+            "scenes": self.req.scenes.iter().map(|s| serde_json::json!({"name": s.name, "particles": s.particles.len()})).collect::<Vec<_>>(),
+            "configs": self.req.configs,
+            "progress": {
+                "step": now_step,
+                "steps_per_second": if now_step > self.first_step { rate } else { 0.0 },
+                "updated_unix": unix,
+            },
+        });
+        if let Some(task) = &self.req.task {
+            m["task"] = task.clone();
+        }
+        m
+    }
+
+    fn write(&mut self, m: &serde_json::Value) -> Result<()> {
+        self.last_write = std::time::Instant::now();
+        self.dir.write_manifest(m).map_err(anyhow::Error::msg)
+    }
+
+    fn checkpointed(&mut self, step: u64) -> Result<()> {
+        self.checkpoint_step = step;
+        let m = self.value("running", step, step);
+        self.write(&m)
+    }
+
+    fn advanced(&mut self, now_step: u64) -> Result<()> {
+        if self.last_write.elapsed().as_secs_f64() < PROGRESS_SECONDS {
+            return Ok(());
+        }
+        let m = self.value("running", self.checkpoint_step, now_step);
+        self.write(&m)
+    }
+}
+
+/// What `Start::ResumeOrStart` does with an existing directory.
+enum Found {
+    Complete(serde_json::Value),
+    Resumable,
+    Fresh,
+}
+
+fn look_at(req: &RunRequest) -> Result<Found> {
+    let empty = std::fs::read_dir(&req.out)
+        .map(|mut d| d.next().is_none())
+        .unwrap_or(true);
+    if empty {
+        return Ok(Found::Fresh);
+    }
+    let dir = RunDir::open(&req.out).map_err(anyhow::Error::msg)?;
+    let old = dir.read_manifest().map_err(|e| {
+        anyhow::anyhow!(
+            "{e}: the run directory is damaged; remove {} to start it again",
+            req.out.display()
+        )
+    })?;
+    if old["configs"] != serde_json::Value::Array(req.configs.clone()) {
+        bail!("the config differs from the one {} was started with; run it with the same config, or start anew with --force", req.out.display());
+    }
+    if old["status"] == "complete" {
+        return Ok(Found::Complete(old));
+    }
+    Ok(if dir.list_checkpoints().is_empty() {
+        Found::Fresh
+    } else {
+        Found::Resumable
     })
 }
 
@@ -246,12 +351,30 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
     let out = req.scenes[0].output.clone();
     let ensemble = Ensemble::new(req.scenes.clone()).map_err(anyhow::Error::msg)?;
 
-    let dir = if req.resume {
+    let (resume, force) = match req.start {
+        Start::New => (false, false),
+        Start::Force => (false, true),
+        Start::Resume => (true, false),
+        Start::ResumeOrStart => match look_at(&req)? {
+            Found::Complete(old) => {
+                return Ok(RunOutcome {
+                    already_complete: true,
+                    engine: old["engine"].as_str().unwrap_or("").to_string(),
+                    steps: old["step"].as_u64().unwrap_or(total),
+                    final_diagnostics: Vec::new(),
+                    wall_seconds: 0.0,
+                })
+            }
+            Found::Resumable => (true, false),
+            Found::Fresh => (false, true),
+        },
+    };
+    let dir = if resume {
         RunDir::open(&req.out).map_err(anyhow::Error::msg)?
     } else {
-        RunDir::create(&req.out, req.force).map_err(anyhow::Error::msg)?
+        RunDir::create(&req.out, force).map_err(anyhow::Error::msg)?
     };
-    if req.resume {
+    if resume {
         let old = dir.read_manifest().map_err(anyhow::Error::msg)?;
         if old["configs"] != serde_json::Value::Array(req.configs.clone()) {
             bail!("the config differs from the one {} was started with; resume with the same config, or start anew with --force", req.out.display());
@@ -262,7 +385,7 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
     let label = eng.label();
     let mut series;
     let mut skip_sample_at = None;
-    if req.resume {
+    if resume {
         let st = load_latest_checkpoint(&dir)?;
         eng.set_state(&st)?;
         truncate_series(&dir.series(), st.step)?;
@@ -279,16 +402,21 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
         series = std::fs::File::create(dir.series())?;
         writeln!(series, "{}", series_header())?;
     }
-    dir.write_manifest(&manifest(&req, &label, "running", eng.step_count()))
-        .map_err(anyhow::Error::msg)?;
+    let now = std::time::Instant::now();
+    let mut manifest = ManifestWriter {
+        req: &req,
+        dir: &dir,
+        engine: label.clone(),
+        total,
+        started: now,
+        first_step: eng.step_count(),
+        checkpoint_step: eng.step_count(),
+        last_write: now,
+    };
+    manifest.checkpointed(eng.step_count())?;
 
     let mut progress = Progress::new(req.progress, total, eng.step_count());
     let t0 = std::time::Instant::now();
-    // While running, the manifest's step is that of the newest checkpoint: what --resume starts from.
-    let checkpointed = |step: u64| {
-        dir.write_manifest(&manifest(&req, &label, "running", step))
-            .map_err(anyhow::Error::msg)
-    };
     let result = run_loop(
         &mut *eng,
         &ensemble,
@@ -300,16 +428,17 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
         skip_sample_at,
         &mut progress,
         req.stop.as_deref(),
-        &checkpointed,
+        &mut manifest,
     );
     let step = eng.step_count();
     progress.finish(step);
     match result {
         Ok(diag) => {
-            let mut m = manifest(&req, &label, "complete", step);
+            let mut m = manifest.value("complete", step, step);
             m["gravity_evaluations"] = report_gravity_evaluations(&mut *eng)?;
-            dir.write_manifest(&m).map_err(anyhow::Error::msg)?;
+            manifest.write(&m)?;
             Ok(RunOutcome {
+                already_complete: false,
                 engine: label,
                 steps: step,
                 final_diagnostics: diag,
@@ -317,14 +446,14 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
             })
         }
         Err(e) if e.is::<Interrupted>() => {
-            dir.write_manifest(&manifest(&req, &label, "interrupted", step))
-                .map_err(anyhow::Error::msg)?;
+            let m = manifest.value("interrupted", step, step);
+            manifest.write(&m)?;
             Err(e)
         }
         Err(e) => {
-            let mut m = manifest(&req, &label, "failed", step);
+            let mut m = manifest.value("failed", manifest.checkpoint_step, step);
             m["error"] = serde_json::Value::String(format!("{e:#}"));
-            let _ = dir.write_manifest(&m);
+            let _ = manifest.write(&m);
             Err(e.context(format!(
                 "the run stopped at step {step}; the last checkpoint in {} is still valid",
                 dir.checkpoints().display()
@@ -378,7 +507,7 @@ fn run_loop(
     skip_sample_at: Option<u64>,
     progress: &mut Progress,
     stop: Option<&AtomicBool>,
-    checkpointed: &dyn Fn(u64) -> Result<()>,
+    manifest: &mut ManifestWriter,
 ) -> Result<Vec<Diagnostics>> {
     let mut last = Vec::new();
     let mut advance_steps = ADVANCE_STEPS.0;
@@ -408,15 +537,15 @@ fn run_loop(
         if !resumed_here && (is_due(step, out.snapshot_every) || step == 0 || end) {
             write_snapshots(eng, e, dir)?;
         }
-        let save_checkpoint = |eng: &mut dyn Engine| -> Result<()> {
+        let save_checkpoint = |eng: &mut dyn Engine, manifest: &mut ManifestWriter| -> Result<()> {
             let st = eng.state()?;
             checkpoint::save(&dir.checkpoint_path(step), &st)
                 .with_context(|| "cannot write a checkpoint")?;
             dir.prune_checkpoints();
-            checkpointed(step)
+            manifest.checkpointed(step)
         };
         if !resumed_here && step > 0 && (is_due(step, out.checkpoint_every) || end) {
-            save_checkpoint(eng)?;
+            save_checkpoint(eng, manifest)?;
         }
         if end {
             return Ok(last);
@@ -424,7 +553,7 @@ fn run_loop(
         // Before this step's shake, as a cadence checkpoint is: the resumed run then shakes.
         if stop.is_some_and(|s| s.load(Ordering::SeqCst)) {
             if step > 0 && !dir.checkpoint_path(step).exists() {
-                save_checkpoint(eng)?;
+                save_checkpoint(eng, manifest)?;
             }
             return Err(Interrupted { step, total }.into());
         }
@@ -451,6 +580,7 @@ fn run_loop(
         let rate = (next - step) as f64 / t.elapsed().as_secs_f64().max(1e-6);
         advance_steps = ((rate * ADVANCE_SECONDS) as u64).clamp(ADVANCE_STEPS.0, ADVANCE_STEPS.1);
         progress.set_position(next);
+        manifest.advanced(next)?;
     }
 }
 

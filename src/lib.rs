@@ -3,6 +3,7 @@
 
 pub mod analysis;
 pub mod bench;
+pub mod campaign;
 pub mod config;
 pub mod driver;
 pub mod engine;

@@ -4,7 +4,7 @@
 use anyhow::{bail, Context, Result};
 use clap::{Parser, Subcommand};
 use rubblepile::engine::EngineChoice;
-use rubblepile::{driver, params, scene, validation};
+use rubblepile::{campaign, driver, params, scene, validation};
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -30,30 +30,85 @@ struct RunArgs {
     #[arg(long, value_enum, default_value = "auto")]
     engine: EngineChoice,
     /// Continue a killed run from its newest good checkpoint.
-    #[arg(long, conflicts_with = "force")]
+    #[arg(long, conflicts_with_all = ["force", "resume_or_start"])]
     resume: bool,
     /// Overwrite an existing run directory.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume_or_start")]
     force: bool,
+    /// For batch scripts that may run again (a requeued job): do nothing if the run directory is
+    /// complete, resume it if it has a checkpoint, otherwise start it.
+    #[arg(long)]
+    resume_or_start: bool,
     /// No progress bar (on a terminal) or progress lines (otherwise).
     #[arg(long)]
     quiet: bool,
 }
 
 impl RunArgs {
-    fn run(self, scenes: Vec<scene::Scene>, configs: Vec<serde_json::Value>) -> Result<()> {
+    fn start(&self) -> driver::Start {
+        match (self.resume, self.force, self.resume_or_start) {
+            (true, _, _) => driver::Start::Resume,
+            (_, true, _) => driver::Start::Force,
+            (_, _, true) => driver::Start::ResumeOrStart,
+            _ => driver::Start::New,
+        }
+    }
+
+    /// Run `scenes` as one ensemble into `out` (the --out folder, or a task's folder in it).
+    fn run(
+        &self,
+        scenes: Vec<scene::Scene>,
+        configs: Vec<serde_json::Value>,
+        out: &std::path::Path,
+        task: Option<serde_json::Value>,
+    ) -> Result<()> {
         let request = driver::RunRequest {
             scenes,
             configs,
             engine: self.engine,
-            out: self.out.clone(),
-            resume: self.resume,
-            force: self.force,
+            out: out.to_path_buf(),
+            start: self.start(),
             progress: !self.quiet,
+            task,
             stop: Some(stop_on_interrupt()?),
         };
-        finish(driver::run(request)?, &self.out)
+        finish(driver::run(request)?, out)
     }
+}
+
+/// How `campaign` splits the work into tasks, and the batch scripts that run them.
+#[derive(clap::Args)]
+struct TaskArgs {
+    /// Split the campaign into this many tasks (see README "On a cluster"); default inside a
+    /// SLURM array job: SLURM_ARRAY_TASK_COUNT; with --slurm: one task per scene file.
+    #[arg(long)]
+    tasks: Option<usize>,
+    /// Run only this task (0 to tasks-1) into OUT/task-K; default inside a SLURM array job:
+    /// SLURM_ARRAY_TASK_ID less SLURM_ARRAY_TASK_MIN.
+    #[arg(long)]
+    task: Option<usize>,
+    /// Write OUT/campaign.sbatch (the array job) and OUT/report.sbatch (the merge) instead of
+    /// running, and print the sbatch lines that submit them.
+    #[arg(long)]
+    slurm: bool,
+    /// With --slurm: submit both jobs (the merge waits for the array with afterok).
+    #[arg(long, requires = "slurm")]
+    submit: bool,
+    /// With --slurm: GPUs each task asks for (#SBATCH --gpus-per-task).
+    #[arg(long, requires = "slurm")]
+    gpus_per_task: Option<u32>,
+    /// With --slurm: CPU cores each task asks for (#SBATCH --cpus-per-task).
+    #[arg(long, requires = "slurm")]
+    cpus_per_task: Option<u32>,
+    /// With --slurm: wall-clock limit of each task, in SLURM's format (e.g. 2-00:00:00).
+    #[arg(long, requires = "slurm")]
+    time: Option<String>,
+    /// With --slurm: the partition to submit to.
+    #[arg(long, requires = "slurm")]
+    partition: Option<String>,
+    /// With --slurm: the account to charge.
+    #[arg(long, requires = "slurm")]
+    account: Option<String>,
 }
 
 #[derive(Subcommand)]
@@ -65,7 +120,8 @@ enum Cmd {
         #[command(flatten)]
         how: RunArgs,
     },
-    /// Tables and figures of the paper for a run directory (finished or running).
+    /// Tables and figures of the paper for a run directory (finished or running); for a
+    /// campaign split into tasks, first merges the tasks into that directory.
     Report { dir: PathBuf },
     /// Run many scenes (and replicas) as one ensemble; see README "Campaigns".
     Campaign {
@@ -73,7 +129,11 @@ enum Cmd {
         campaign: PathBuf,
         #[command(flatten)]
         how: RunArgs,
+        #[command(flatten)]
+        split: TaskArgs,
     },
+    /// Where a run or a campaign split into tasks stands: one line per task and a summary.
+    Status { dir: PathBuf },
     /// Derived constants of a scene: masses, damping, contact durations, steps per contact.
     Params { scene: PathBuf },
     /// Run the physics validation cases (docs/MODEL.md sec. 10) and print a table.
@@ -143,19 +203,23 @@ fn real_main() -> Result<()> {
             if let Some(note) = params::shake_note(&sc) {
                 eprintln!("{}: {note}", sc.name);
             }
-            how.run(vec![sc], vec![scene_config_value(&path)?])
+            let config = campaign::scene_config_value(&path)?;
+            how.run(vec![sc], vec![config], &how.out, None)
         }
-        Cmd::Campaign { campaign, how } => {
-            let (scenes, configs) = campaign_scenes(&campaign)?;
-            eprintln!("campaign: {} scenes in one ensemble", scenes.len());
-            for sc in &scenes {
-                if let Some(note) = params::shake_note(sc) {
-                    eprintln!("  {}: {note}", sc.name);
-                }
-            }
-            how.run(scenes, configs)
+        Cmd::Campaign {
+            campaign,
+            how,
+            split,
+        } => run_campaign(&campaign, how, split),
+        Cmd::Status { dir } => {
+            print!("{}", campaign::status::report(&dir)?);
+            Ok(())
         }
         Cmd::Report { dir } => {
+            if campaign::tasks::is_split(&dir) {
+                let merged = campaign::merge::merge(&dir)?;
+                eprintln!("{merged}");
+            }
             let out = rubblepile::report::report(&dir)?;
             print!("{}", rubblepile::report::shell_table_markdown(&out.shells));
             println!(
@@ -212,6 +276,15 @@ fn real_main() -> Result<()> {
 }
 
 fn finish(outcome: driver::RunOutcome, out: &std::path::Path) -> Result<()> {
+    if outcome.already_complete {
+        println!(
+            "{} is complete ({} steps on {}); nothing to do",
+            out.display(),
+            outcome.steps,
+            outcome.engine
+        );
+        return Ok(());
+    }
     println!(
         "done: {} steps on {} in {:.1} s ({:.0} steps/s); results in {}",
         outcome.steps,
@@ -232,45 +305,66 @@ fn finish(outcome: driver::RunOutcome, out: &std::path::Path) -> Result<()> {
     Ok(())
 }
 
-/// The scenes of a campaign, replicas included (names get -rK, shake seeds move by K * 1_000_003).
-fn campaign_scenes(path: &std::path::Path) -> Result<(Vec<scene::Scene>, Vec<serde_json::Value>)> {
-    let c = rubblepile::config::load_campaign_file(path)?;
-    let dir = path
-        .parent()
-        .map(std::path::Path::to_path_buf)
-        .unwrap_or_default();
-    let mut scenes = Vec::new();
-    let mut configs = Vec::new();
-    for file in &c.scenes {
-        let p = dir.join(file);
-        let base = scene::load(&p)?;
-        for w in &base.warnings {
-            eprintln!("warning: {}: {w}", p.display());
-        }
-        for r in 0..c.replicas {
-            let mut s = base.clone();
-            if c.replicas > 1 {
-                s.name = format!("{}-r{r}", base.name);
-                for step in &mut s.protocol {
-                    if let rubblepile::config::ProtocolStep::Shake(sh) = step {
-                        sh.seed = sh.seed.wrapping_add(r as u64 * 1_000_003);
-                    }
-                }
-            }
-            let mut v = scene_config_value(&p)?;
-            v["replica"] = r.into();
-            scenes.push(s);
-            configs.push(v);
-        }
+fn run_campaign(path: &std::path::Path, how: RunArgs, split: TaskArgs) -> Result<()> {
+    let c = campaign::load(path)?;
+    for w in &c.warnings {
+        eprintln!("warning: {w}");
     }
-    Ok((scenes, configs))
+    if split.slurm {
+        let tasks = split.tasks.unwrap_or(c.files);
+        let jobs = campaign::slurm::Jobs {
+            binary: std::env::current_exe().context("cannot find the rubblepile executable")?,
+            out: std::path::absolute(&how.out)
+                .with_context(|| format!("cannot resolve {}", how.out.display()))?,
+            tasks,
+            engine: how.engine,
+            gpus_per_task: split.gpus_per_task,
+            cpus_per_task: split.cpus_per_task,
+            time: split.time,
+            partition: split.partition,
+            account: split.account,
+        };
+        return campaign::slurm::write(&c, &jobs, split.submit);
+    }
+    let env = |name: &str| std::env::var(name).ok();
+    let choice = campaign::tasks::choose(split.task, split.tasks, c.members.len(), env)?;
+    let Some(choice) = choice else {
+        eprintln!("campaign: {} scenes in one ensemble", c.members.len());
+        print_shake_notes(c.members.iter().map(|m| &m.scene));
+        let (scenes, configs) = c.members.into_iter().map(|m| (m.scene, m.config)).unzip();
+        return how.run(scenes, configs, &how.out, None);
+    };
+    let plan = campaign::tasks::plan(&c, choice.tasks);
+    campaign::tasks::write_or_check_plan(&how.out, &plan)?;
+    let range =
+        campaign::tasks::members_of_task(c.files, c.replicas as usize, choice.tasks, choice.task);
+    let dir = campaign::tasks::task_dir(&how.out, choice.task);
+    eprintln!(
+        "campaign: task {} of {} ({} scenes) into {}",
+        choice.task,
+        choice.tasks,
+        range.len(),
+        dir.display()
+    );
+    let members: Vec<_> = c
+        .members
+        .into_iter()
+        .skip(range.start)
+        .take(range.len())
+        .collect();
+    print_shake_notes(members.iter().map(|m| &m.scene));
+    let task = serde_json::json!({ "index": choice.task, "count": choice.tasks });
+    let (scenes, configs) = members.into_iter().map(|m| (m.scene, m.config)).unzip();
+    how.run(scenes, configs, &dir, Some(task))
+        .with_context(|| format!("task {} of {}", choice.task, choice.tasks))
 }
 
-/// The scene file as parsed JSON, for the manifest (and the resume check).
-fn scene_config_value(path: &std::path::Path) -> Result<serde_json::Value> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    Ok(serde_json::from_str(&text)?)
+fn print_shake_notes<'a>(scenes: impl Iterator<Item = &'a scene::Scene>) {
+    for sc in scenes {
+        if let Some(note) = params::shake_note(sc) {
+            eprintln!("  {}: {note}", sc.name);
+        }
+    }
 }
 
 fn validate(engine: EngineChoice, json: Option<PathBuf>, only: Vec<String>) -> Result<()> {

@@ -112,7 +112,7 @@ fn percent(step: u64, total: u64) -> String {
 }
 
 /// Seconds as h:mm:ss.
-fn clock(secs: f64) -> String {
+pub fn clock(secs: f64) -> String {
     let s = secs.max(0.0).round() as u64;
     format!("{}:{:02}:{:02}", s / 3600, s / 60 % 60, s % 60)
 }

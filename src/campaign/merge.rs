@@ -1,0 +1,198 @@
+//! A campaign split into tasks, put back together: `DIR/task-K/` (one run directory per task)
+//! become one run directory in `DIR` itself, the one the same campaign run as one process would
+//! have written: `series.csv` with every scene's rows in campaign order (scene index, then step
+//! order as one ensemble writes them), `snapshots/` (hard links to the tasks' files) and a
+//! `manifest.json` that lists the tasks it came from. `report` then reads `DIR` as any run.
+
+use super::tasks::{self, task_dir};
+use crate::io::run_dir::RunDir;
+use anyhow::{anyhow, bail, Context, Result};
+use std::path::Path;
+
+/// One task's run directory, read and checked against the plan.
+struct TaskRun {
+    index: usize,
+    dir: RunDir,
+    manifest: serde_json::Value,
+}
+
+fn open_task(out: &Path, index: usize, scenes: &serde_json::Value) -> Result<TaskRun> {
+    let path = task_dir(out, index);
+    let named = |e: String| anyhow!("task {index} ({}): {e}", path.display());
+    if !path.join("manifest.json").exists() {
+        bail!(
+            "task {index} has not started ({} has no manifest.json); every task must have run before the merge, `rubblepile status {}` shows which are left",
+            path.display(),
+            out.display()
+        );
+    }
+    let dir = RunDir::open(&path).map_err(named)?;
+    let manifest = dir.read_manifest().map_err(|e| {
+        named(format!(
+            "{e}; the task's directory is damaged: remove it and run the task again"
+        ))
+    })?;
+    let names: Vec<&str> = manifest["scenes"]
+        .as_array()
+        .map(|a| a.iter().filter_map(|s| s["name"].as_str()).collect())
+        .unwrap_or_default();
+    let planned: Vec<&str> = scenes
+        .as_array()
+        .map(|a| a.iter().filter_map(|s| s.as_str()).collect())
+        .unwrap_or_default();
+    if names != planned {
+        return Err(named(format!(
+            "it holds the scenes {names:?} but the plan gives it {planned:?}; it belongs to another split"
+        )));
+    }
+    Ok(TaskRun {
+        index,
+        dir,
+        manifest,
+    })
+}
+
+/// Merge the tasks of the split campaign in `out` into `out`; returns a line saying what was merged.
+pub fn merge(out: &Path) -> Result<String> {
+    let plan = tasks::read_plan(out)?;
+    let task_scenes = plan["task_scenes"]
+        .as_array()
+        .expect("checked by read_plan");
+    let runs: Vec<TaskRun> = task_scenes
+        .iter()
+        .enumerate()
+        .map(|(k, scenes)| open_task(out, k, scenes))
+        .collect::<Result<_>>()?;
+    let merged = RunDir {
+        root: out.to_path_buf(),
+    };
+    if merged.manifest().exists() {
+        let old = merged.read_manifest().ok();
+        if old.as_ref().is_none_or(|m| m.get("merged_from").is_none()) {
+            bail!(
+                "{} is not a merge of its tasks; move it away to merge the tasks there",
+                merged.manifest().display()
+            );
+        }
+    }
+
+    // The series: each task's rows with its scene indices moved to the campaign's numbering.
+    let mut header: Option<String> = None;
+    let mut rows: Vec<(u64, usize, String)> = Vec::new();
+    let mut offset = 0;
+    for run in &runs {
+        let path = run.dir.series();
+        let text = std::fs::read_to_string(&path)
+            .with_context(|| format!("task {}: cannot read {}", run.index, path.display()))?;
+        let mut lines = text.lines();
+        let h = lines.next().unwrap_or_default().to_string();
+        match &header {
+            None => header = Some(h),
+            Some(first) if *first != h => bail!(
+                "task {}: {} has other columns than task 0's; the tasks were run by different rubblepile versions",
+                run.index,
+                path.display()
+            ),
+            _ => {}
+        }
+        for line in lines {
+            let (scene, rest) = line.split_once(',').unwrap_or((line, ""));
+            let bad = || {
+                anyhow!(
+                    "task {}: {} has a malformed row: {line}",
+                    run.index,
+                    path.display()
+                )
+            };
+            let local: usize = scene.parse().map_err(|_| bad())?;
+            let step: u64 = rest
+                .split(',')
+                .nth(1)
+                .and_then(|s| s.parse().ok())
+                .ok_or_else(bad)?;
+            rows.push((step, offset + local, format!("{},{rest}", offset + local)));
+        }
+        offset += run.manifest["scenes"].as_array().map_or(0, Vec::len);
+    }
+    // One ensemble writes at each sample step every scene's row, in scene order.
+    rows.sort_by_key(|&(step, scene, _)| (step, scene));
+    let mut series = header.unwrap_or_default();
+    series.push('\n');
+    for (_, _, row) in &rows {
+        series.push_str(row);
+        series.push('\n');
+    }
+
+    // The snapshots: hard links (a copy where the file system has none).
+    let snapshots = merged.snapshots();
+    if snapshots.exists() {
+        std::fs::remove_dir_all(&snapshots)
+            .with_context(|| format!("cannot clear {}", snapshots.display()))?;
+    }
+    std::fs::create_dir_all(&snapshots)
+        .with_context(|| format!("cannot create {}", snapshots.display()))?;
+    let mut snapshot_count = 0;
+    for run in &runs {
+        let from = run.dir.snapshots();
+        let listing = std::fs::read_dir(&from)
+            .with_context(|| format!("task {}: cannot list {}", run.index, from.display()))?;
+        for entry in listing {
+            let src = entry?.path();
+            let dst = snapshots.join(src.file_name().expect("a listed file has a name"));
+            if std::fs::hard_link(&src, &dst).is_err() {
+                std::fs::copy(&src, &dst).with_context(|| {
+                    format!("cannot copy {} to {}", src.display(), dst.display())
+                })?;
+            }
+            snapshot_count += 1;
+        }
+    }
+    crate::io::checkpoint::write_atomic(&merged.series(), series.as_bytes())
+        .with_context(|| format!("cannot write {}", merged.series().display()))?;
+
+    let complete = runs
+        .iter()
+        .filter(|r| r.manifest["status"] == "complete")
+        .count();
+    let field = |name: &str| -> Vec<serde_json::Value> {
+        runs.iter()
+            .flat_map(|r| r.manifest[name].as_array().cloned().unwrap_or_default())
+            .collect()
+    };
+    let mut gravity = serde_json::Map::new();
+    for r in &runs {
+        if let Some(g) = r.manifest["gravity_evaluations"].as_object() {
+            gravity.extend(g.clone());
+        }
+    }
+    let engines: std::collections::BTreeSet<&str> = runs
+        .iter()
+        .filter_map(|r| r.manifest["engine"].as_str())
+        .collect();
+    let manifest = serde_json::json!({
+        "rubblepile_version": env!("CARGO_PKG_VERSION"),
+        "status": if complete == runs.len() { "complete" } else { "running" },
+        "engine": engines.into_iter().collect::<Vec<_>>().join(", "),
+        "step": runs.iter().filter_map(|r| r.manifest["step"].as_u64()).min(),
+        "dt": runs[0].manifest["dt"],
+        "scenes": field("scenes"),
+        "configs": field("configs"),
+        "campaign": plan["campaign"],
+        "merged_from": runs.iter().map(|r| r.dir.root.display().to_string()).collect::<Vec<_>>(),
+        "gravity_evaluations": gravity,
+    });
+    merged.write_manifest(&manifest).map_err(|e| anyhow!(e))?;
+    let unfinished = runs.len() - complete;
+    let note = if unfinished > 0 {
+        format!("; {unfinished} task(s) not yet complete, their scenes end where they have got to")
+    } else {
+        String::new()
+    };
+    Ok(format!(
+        "merged {} tasks into {}: {} scenes, {} series rows, {snapshot_count} snapshots{note}",
+        runs.len(),
+        out.display(),
+        offset,
+        rows.len()
+    ))
+}

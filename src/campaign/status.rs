@@ -116,14 +116,14 @@ pub fn report(dir: &Path) -> Result<String> {
             .map(|a| a.iter().filter_map(|s| s.as_str()).collect())
             .unwrap_or_default();
         let dir_k = task_dir(dir, k);
+        let planned = plan["task_steps"]
+            .get(k)
+            .and_then(|v| v.as_u64())
+            .unwrap_or(0);
         let (kind, line) = match Standing::of(&dir_k) {
             Ok(None) => {
-                let steps = plan["task_steps"]
-                    .get(k)
-                    .and_then(|v| v.as_u64())
-                    .unwrap_or(0);
-                total += steps;
-                ("not started", format!("not started: step 0 of {steps}"))
+                total += planned;
+                ("not started", format!("not started: step 0 of {planned}"))
             }
             Ok(Some(s)) => {
                 done += s.step;
@@ -141,13 +141,14 @@ pub fn report(dir: &Path) -> Result<String> {
                 };
                 (kind, s.line())
             }
-            Err(e) => (
-                "damaged",
-                format!(
+            Err(e) => {
+                total += planned;
+                let why = format!(
                     "damaged: {e}; remove {} and run the task again",
                     dir_k.display()
-                ),
-            ),
+                );
+                ("damaged", why)
+            }
         };
         *counts.entry(kind).or_default() += 1;
         let _ = writeln!(out, "task {k:>3}  {line}  [{}]", names.join(", "));

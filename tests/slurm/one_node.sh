@@ -9,6 +9,12 @@ cmd=${1:?start or stop}
 dir=$(realpath -m "${2:?the cluster folder}")
 
 stop() {
+  # Jobs first (their step daemons outlive slurmd), then the daemons.
+  if [ -f "$dir/slurmctld.pid" ]; then
+    SLURM_CONF="$dir/slurm.conf" scancel --quiet --user="$(id -un)" 2>/dev/null || true
+    sleep 2
+  fi
+  pkill -9 -f "$dir/spool" 2>/dev/null || true
   for d in slurmd slurmctld munged; do
     if [ -f "$dir/$d.pid" ]; then
       kill "$(cat "$dir/$d.pid")" 2>/dev/null || true
@@ -41,7 +47,7 @@ munged --force --key-file="$dir/munge.key" --socket="$dir/munge.socket" \
 
 cat > "$dir/slurm.conf" <<CONF
 ClusterName=rubblepile-test
-SlurmctldHost=$host
+SlurmctldHost=$host(127.0.0.1)
 SlurmUser=root
 SlurmdUser=root
 AuthType=auth/munge
@@ -67,7 +73,7 @@ SchedulerType=sched/backfill
 SchedulerParameters=bf_interval=1,sched_interval=2
 MessageTimeout=30
 SlurmdParameters=config_overrides
-NodeName=$host CPUs=$cpus RealMemory=$mem State=UNKNOWN
+NodeName=$host NodeAddr=127.0.0.1 CPUs=$cpus RealMemory=$mem State=UNKNOWN
 PartitionName=test Nodes=$host Default=YES MaxTime=INFINITE State=UP
 CONF
 export SLURM_CONF="$dir/slurm.conf"

@@ -62,6 +62,13 @@ impl RunArgs {
         out: &std::path::Path,
         task: Option<serde_json::Value>,
     ) -> Result<()> {
+        if campaign::tasks::is_split(out) {
+            bail!(
+                "{} holds a campaign split into tasks ({}); give its tasks with --tasks and --task, or choose another --out",
+                out.display(),
+                campaign::tasks::PLAN_FILE
+            );
+        }
         let request = driver::RunRequest {
             scenes,
             configs,
@@ -85,7 +92,7 @@ struct TaskArgs {
     tasks: Option<usize>,
     /// Run only this task (0 to tasks-1) into OUT/task-K; default inside a SLURM array job:
     /// SLURM_ARRAY_TASK_ID less SLURM_ARRAY_TASK_MIN.
-    #[arg(long)]
+    #[arg(long, conflicts_with = "slurm")]
     task: Option<usize>,
     /// Write OUT/campaign.sbatch (the array job) and OUT/report.sbatch (the merge) instead of
     /// running, and print the sbatch lines that submit them.

@@ -246,6 +246,16 @@ fn a_complete_task_is_left_alone_and_a_killed_one_resumes() {
         }
     }
 
+    // The directory is not a run directory to overwrite.
+    let whole = campaign(&c, &out, &["--force"]);
+    assert!(!whole.status.success());
+    assert!(
+        stderr(&whole).contains("holds a campaign split into tasks"),
+        "{}",
+        stderr(&whole)
+    );
+    assert!(out.join("task-2/manifest.json").exists());
+
     // Another split of the same directory is refused.
     let other = campaign(&c, &out, &["--tasks", "2", "--task", "0"]);
     assert!(!other.status.success());

@@ -75,12 +75,38 @@ pub fn merge(out: &Path) -> Result<String> {
             );
         }
     }
+    let (series, rows) = merged_series(&runs)?;
+    let snapshots = link_snapshots(&runs, &merged)?;
+    crate::io::checkpoint::write_atomic(&merged.series(), series.as_bytes())
+        .with_context(|| format!("cannot write {}", merged.series().display()))?;
+    let manifest = merged_manifest(&plan, &runs);
+    merged.write_manifest(&manifest).map_err(|e| anyhow!(e))?;
 
-    // The series: each task's rows with its scene indices moved to the campaign's numbering.
+    let unfinished = runs
+        .iter()
+        .filter(|r| r.manifest["status"] != "complete")
+        .count();
+    let note = if unfinished > 0 {
+        format!("; {unfinished} task(s) not yet complete, their scenes end where they have got to")
+    } else {
+        String::new()
+    };
+    Ok(format!(
+        "merged {} tasks into {}: {} scenes, {rows} series rows, {snapshots} snapshots{note}",
+        runs.len(),
+        out.display(),
+        manifest["scenes"].as_array().map_or(0, Vec::len),
+    ))
+}
+
+/// The tasks' series rows with their scene indices moved to the campaign's numbering, in the
+/// order one ensemble writes them (at each sample step every scene, in scene order); and the
+/// number of rows.
+fn merged_series(runs: &[TaskRun]) -> Result<(String, usize)> {
     let mut header: Option<String> = None;
     let mut rows: Vec<(u64, usize, String)> = Vec::new();
     let mut offset = 0;
-    for run in &runs {
+    for run in runs {
         let path = run.dir.series();
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("task {}: cannot read {}", run.index, path.display()))?;
@@ -114,7 +140,6 @@ pub fn merge(out: &Path) -> Result<String> {
         }
         offset += run.manifest["scenes"].as_array().map_or(0, Vec::len);
     }
-    // One ensemble writes at each sample step every scene's row, in scene order.
     rows.sort_by_key(|&(step, scene, _)| (step, scene));
     let mut series = header.unwrap_or_default();
     series.push('\n');
@@ -122,8 +147,12 @@ pub fn merge(out: &Path) -> Result<String> {
         series.push_str(row);
         series.push('\n');
     }
+    Ok((series, rows.len()))
+}
 
-    // The snapshots: hard links (a copy where the file system has none).
+/// The tasks' snapshots in `merged`'s snapshot folder, as hard links (copies where the file
+/// system has none); how many.
+fn link_snapshots(runs: &[TaskRun], merged: &RunDir) -> Result<usize> {
     let snapshots = merged.snapshots();
     if snapshots.exists() {
         std::fs::remove_dir_all(&snapshots)
@@ -131,8 +160,8 @@ pub fn merge(out: &Path) -> Result<String> {
     }
     std::fs::create_dir_all(&snapshots)
         .with_context(|| format!("cannot create {}", snapshots.display()))?;
-    let mut snapshot_count = 0;
-    for run in &runs {
+    let mut count = 0;
+    for run in runs {
         let from = run.dir.snapshots();
         let listing = std::fs::read_dir(&from)
             .with_context(|| format!("task {}: cannot list {}", run.index, from.display()))?;
@@ -144,23 +173,23 @@ pub fn merge(out: &Path) -> Result<String> {
                     format!("cannot copy {} to {}", src.display(), dst.display())
                 })?;
             }
-            snapshot_count += 1;
+            count += 1;
         }
     }
-    crate::io::checkpoint::write_atomic(&merged.series(), series.as_bytes())
-        .with_context(|| format!("cannot write {}", merged.series().display()))?;
+    Ok(count)
+}
 
-    let complete = runs
-        .iter()
-        .filter(|r| r.manifest["status"] == "complete")
-        .count();
+/// The merged run's manifest: the tasks' scenes and configs in campaign order, complete when
+/// every task is, and the tasks it came from.
+fn merged_manifest(plan: &serde_json::Value, runs: &[TaskRun]) -> serde_json::Value {
+    let complete = runs.iter().all(|r| r.manifest["status"] == "complete");
     let field = |name: &str| -> Vec<serde_json::Value> {
         runs.iter()
             .flat_map(|r| r.manifest[name].as_array().cloned().unwrap_or_default())
             .collect()
     };
     let mut gravity = serde_json::Map::new();
-    for r in &runs {
+    for r in runs {
         if let Some(g) = r.manifest["gravity_evaluations"].as_object() {
             gravity.extend(g.clone());
         }
@@ -169,9 +198,9 @@ pub fn merge(out: &Path) -> Result<String> {
         .iter()
         .filter_map(|r| r.manifest["engine"].as_str())
         .collect();
-    let manifest = serde_json::json!({
+    serde_json::json!({
         "rubblepile_version": env!("CARGO_PKG_VERSION"),
-        "status": if complete == runs.len() { "complete" } else { "running" },
+        "status": if complete { "complete" } else { "running" },
         "engine": engines.into_iter().collect::<Vec<_>>().join(", "),
         "step": runs.iter().filter_map(|r| r.manifest["step"].as_u64()).min(),
         "dt": runs[0].manifest["dt"],
@@ -180,19 +209,5 @@ pub fn merge(out: &Path) -> Result<String> {
         "campaign": plan["campaign"],
         "merged_from": runs.iter().map(|r| r.dir.root.display().to_string()).collect::<Vec<_>>(),
         "gravity_evaluations": gravity,
-    });
-    merged.write_manifest(&manifest).map_err(|e| anyhow!(e))?;
-    let unfinished = runs.len() - complete;
-    let note = if unfinished > 0 {
-        format!("; {unfinished} task(s) not yet complete, their scenes end where they have got to")
-    } else {
-        String::new()
-    };
-    Ok(format!(
-        "merged {} tasks into {}: {} scenes, {} series rows, {snapshot_count} snapshots{note}",
-        runs.len(),
-        out.display(),
-        offset,
-        rows.len()
-    ))
+    })
 }

@@ -1,95 +1,25 @@
 //! The thin host driver: walks the protocol (settle, shake cycles), decides when to step, when to
 //! shake and when to read back (samples, snapshots, checkpoints), and writes the run directory.
+//! protocol.rs holds the segments and shakes, series.rs the series rows, manifest.rs the manifest.
+
+mod manifest;
+mod protocol;
+mod series;
+
+pub use protocol::{schedule, shake_velocities, Segment, Shake};
+pub use series::SERIES_HEADER;
 
 use crate::analysis::sorting;
-use crate::config::ProtocolStep;
 use crate::engine::{self, Diagnostics, Engine, EngineChoice, Ensemble};
 use crate::io::{checkpoint, run_dir::RunDir, snapshot};
 use crate::progress::Progress;
 use crate::scene::{Particles, Scene};
 use anyhow::{bail, Context, Result};
-use glam::DVec3;
-use rand::{Rng, SeedableRng};
-use rand_chacha::ChaCha8Rng;
+use manifest::{Found, ManifestWriter};
 use std::io::Write;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-
-/// A shake at the start of a segment: new random velocities for every free particle.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Shake {
-    pub cycle: u64,
-    pub v_max: f64,
-    pub seed: u64,
-}
-
-/// A stretch of steps the protocol runs without interruption, maybe preceded by a shake.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Segment {
-    pub start: u64,
-    pub steps: u64,
-    pub shake: Option<Shake>,
-}
-
-pub fn schedule(scene: &Scene) -> Vec<Segment> {
-    let mut out = Vec::new();
-    let mut t = 0;
-    for p in &scene.protocol {
-        match p {
-            ProtocolStep::Settle(s) => {
-                out.push(Segment {
-                    start: t,
-                    steps: s.steps,
-                    shake: None,
-                });
-                t += s.steps;
-            }
-            ProtocolStep::Shake(s) => {
-                for cycle in 0..s.cycles {
-                    out.push(Segment {
-                        start: t,
-                        steps: s.settle_steps,
-                        shake: Some(Shake {
-                            cycle,
-                            v_max: s.v_max,
-                            seed: s.seed,
-                        }),
-                    });
-                    t += s.settle_steps;
-                }
-            }
-        }
-    }
-    out
-}
-
-/// Shake velocities for scene k: isotropic direction, speed uniform on [0, v_max]. The stream is
-/// keyed by (seed, cycle), so a resumed run draws exactly what the uninterrupted one drew.
-/// Directions come from rejection sampling in the unit ball (no transcendentals: portable bits).
-pub fn shake_velocities(particles: &Particles, shake: &Shake) -> Vec<DVec3> {
-    let mut rng = ChaCha8Rng::seed_from_u64(shake.seed);
-    rng.set_stream(shake.cycle);
-    (0..particles.len())
-        .map(|i| {
-            if particles.fixed[i] {
-                return DVec3::ZERO;
-            }
-            let dir = loop {
-                let v = DVec3::new(
-                    rng.random_range(-1.0..1.0),
-                    rng.random_range(-1.0..1.0),
-                    rng.random_range(-1.0..1.0),
-                );
-                let r2 = v.length_squared();
-                if r2 > 1e-12 && r2 <= 1.0 {
-                    break v / r2.sqrt();
-                }
-            };
-            dir * (shake.v_max * rng.random::<f64>())
-        })
-        .collect()
-}
 
 /// How a run treats the directory it is given.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -145,151 +75,6 @@ pub struct RunOutcome {
     pub wall_seconds: f64,
 }
 
-pub const SERIES_HEADER: &str = "scene,name,step,time,kinetic_translational,kinetic_rotational,gravitational,spring,dissipated,total_energy,px,py,pz,lx,ly,lz,contacts,max_overlap_fraction,slot_overflows";
-
-fn series_header() -> String {
-    format!("{SERIES_HEADER},{}", sorting::CSV_HEADER)
-}
-
-fn series_row(d: &Diagnostics, name: &str) -> String {
-    let [px, py, pz] = d.momentum;
-    let [lx, ly, lz] = d.angular_momentum;
-    format!(
-        "{},{name},{},{},{},{},{},{},{},{},{px},{py},{pz},{lx},{ly},{lz},{},{},{}",
-        d.scene,
-        d.step,
-        d.time,
-        d.kinetic_translational,
-        d.kinetic_rotational,
-        d.gravitational,
-        d.spring,
-        d.dissipated,
-        d.total_energy(),
-        d.contacts,
-        d.max_overlap_fraction,
-        d.slot_overflows
-    )
-}
-
-/// Scenes batched into one ensemble must step in lock-step: same segments, same cadence.
-fn common_schedule(scenes: &[Scene]) -> Result<Vec<Segment>> {
-    let first = schedule(&scenes[0]);
-    for s in &scenes[1..] {
-        let other = schedule(s);
-        let same = other.len() == first.len()
-            && other.iter().zip(&first).all(|(a, b)| {
-                a.start == b.start && a.steps == b.steps && a.shake.is_some() == b.shake.is_some()
-            });
-        if !same {
-            bail!("scene \"{}\" has a different protocol shape from \"{}\"; scenes run together need the same step counts", s.name, scenes[0].name);
-        }
-        if s.output != scenes[0].output {
-            bail!("scene \"{}\" has a different \"output\" cadence from \"{}\"; scenes run together share it", s.name, scenes[0].name);
-        }
-    }
-    Ok(first)
-}
-
-/// Writes the manifest: at the start, at every checkpoint (its `step` is then that of the newest
-/// checkpoint, what a resume starts from), every PROGRESS_SECONDS in between (only `progress`
-/// moves) and at the end. `progress` is what `rubblepile status` shows while the run goes on.
-struct ManifestWriter<'a> {
-    req: &'a RunRequest,
-    dir: &'a RunDir,
-    engine: String,
-    total: u64,
-    started: std::time::Instant,
-    first_step: u64,
-    checkpoint_step: u64,
-    last_write: std::time::Instant,
-}
-
-/// How often a running run's manifest records its progress.
-const PROGRESS_SECONDS: f64 = 10.0;
-
-impl ManifestWriter<'_> {
-    fn value(&self, status: &str, step: u64, now_step: u64) -> serde_json::Value {
-        let secs = self.started.elapsed().as_secs_f64();
-        let rate = now_step.saturating_sub(self.first_step) as f64 / secs.max(1e-9);
-        let unix = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_secs_f64())
-            .unwrap_or(0.0);
-        let mut m = serde_json::json!({
-            "rubblepile_version": env!("CARGO_PKG_VERSION"),
-            "status": status,
-            "engine": self.engine,
-            "step": step,
-            "total_steps": self.total,
-            "dt": self.req.scenes[0].dt,
-            "scenes": self.req.scenes.iter().map(|s| serde_json::json!({"name": s.name, "particles": s.particles.len()})).collect::<Vec<_>>(),
-            "configs": self.req.configs,
-            "progress": {
-                "step": now_step,
-                "steps_per_second": if now_step > self.first_step { rate } else { 0.0 },
-                "updated_unix": unix,
-            },
-        });
-        if let Some(task) = &self.req.task {
-            m["task"] = task.clone();
-        }
-        m
-    }
-
-    fn write(&mut self, m: &serde_json::Value) -> Result<()> {
-        self.last_write = std::time::Instant::now();
-        self.dir.write_manifest(m).map_err(anyhow::Error::msg)
-    }
-
-    fn checkpointed(&mut self, step: u64) -> Result<()> {
-        self.checkpoint_step = step;
-        let m = self.value("running", step, step);
-        self.write(&m)
-    }
-
-    fn advanced(&mut self, now_step: u64) -> Result<()> {
-        if self.last_write.elapsed().as_secs_f64() < PROGRESS_SECONDS {
-            return Ok(());
-        }
-        let m = self.value("running", self.checkpoint_step, now_step);
-        self.write(&m)
-    }
-}
-
-/// What `Start::ResumeOrStart` does with an existing directory.
-enum Found {
-    Complete(serde_json::Value),
-    Resumable,
-    Fresh,
-}
-
-fn look_at(req: &RunRequest) -> Result<Found> {
-    let empty = std::fs::read_dir(&req.out)
-        .map(|mut d| d.next().is_none())
-        .unwrap_or(true);
-    if empty {
-        return Ok(Found::Fresh);
-    }
-    let dir = RunDir::open(&req.out).map_err(anyhow::Error::msg)?;
-    let old = dir.read_manifest().map_err(|e| {
-        anyhow::anyhow!(
-            "{e}: the run directory is damaged; remove {} to start it again",
-            req.out.display()
-        )
-    })?;
-    if old["configs"] != serde_json::Value::Array(req.configs.clone()) {
-        bail!("the config differs from the one {} was started with; run it with the same config, or start anew with --force", req.out.display());
-    }
-    if old["status"] == "complete" {
-        return Ok(Found::Complete(old));
-    }
-    Ok(if dir.list_checkpoints().is_empty() {
-        Found::Fresh
-    } else {
-        Found::Resumable
-    })
-}
-
 /// Newest checkpoint that reads back cleanly; a corrupted newest falls back to the one before.
 fn load_latest_checkpoint(dir: &RunDir) -> Result<engine::EngineState> {
     let mut why = Vec::new();
@@ -320,33 +105,12 @@ fn load_latest_checkpoint(dir: &RunDir) -> Result<engine::EngineState> {
     )
 }
 
-/// Keep the series rows up to and including `step` (what the checkpoint had seen).
-fn truncate_series(path: &std::path::Path, step: u64) -> Result<()> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
-    let mut out = String::new();
-    for (i, line) in text.lines().enumerate() {
-        let keep = i == 0
-            || line
-                .split(',')
-                .nth(2)
-                .and_then(|s| s.parse::<u64>().ok())
-                .is_some_and(|s| s <= step);
-        if keep {
-            out.push_str(line);
-            out.push('\n');
-        }
-    }
-    checkpoint::write_atomic(path, out.as_bytes())
-        .with_context(|| format!("cannot rewrite {}", path.display()))
-}
-
 fn is_due(step: u64, every: u64) -> bool {
     every > 0 && step.is_multiple_of(every)
 }
 
 pub fn run(req: RunRequest) -> Result<RunOutcome> {
-    let segments = common_schedule(&req.scenes)?;
+    let segments = protocol::common_schedule(&req.scenes)?;
     let total: u64 = segments.iter().map(|s| s.steps).sum();
     let out = req.scenes[0].output.clone();
     let ensemble = Ensemble::new(req.scenes.clone()).map_err(anyhow::Error::msg)?;
@@ -355,7 +119,7 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
         Start::New => (false, false),
         Start::Force => (false, true),
         Start::Resume => (true, false),
-        Start::ResumeOrStart => match look_at(&req)? {
+        Start::ResumeOrStart => match manifest::look_at(&req)? {
             Found::Complete(old) => {
                 return Ok(RunOutcome {
                     already_complete: true,
@@ -388,7 +152,7 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
     if resume {
         let st = load_latest_checkpoint(&dir)?;
         eng.set_state(&st)?;
-        truncate_series(&dir.series(), st.step)?;
+        series::truncate_series(&dir.series(), st.step)?;
         series = std::fs::OpenOptions::new()
             .append(true)
             .open(dir.series())?;
@@ -400,7 +164,7 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
         );
     } else {
         series = std::fs::File::create(dir.series())?;
-        writeln!(series, "{}", series_header())?;
+        writeln!(series, "{}", series::series_header())?;
     }
     let now = std::time::Instant::now();
     let mut manifest = ManifestWriter {
@@ -528,7 +292,7 @@ fn run_loop(
                 writeln!(
                     series,
                     "{},{}",
-                    series_row(d, &scene.name),
+                    series::series_row(d, &scene.name),
                     sorting::csv_fields(sort.as_ref())
                 )?;
             }
@@ -563,7 +327,7 @@ fn run_loop(
             .find(|s| s.start <= step)
             .expect("segments start at 0");
         if seg.start == step && seg.shake.is_some() {
-            apply_shakes(eng, e, step)?;
+            protocol::apply_shakes(eng, e, step)?;
         }
         let mut next = seg.start + seg.steps;
         for every in [out.sample_every, out.snapshot_every, out.checkpoint_every] {
@@ -582,21 +346,6 @@ fn run_loop(
         progress.set_position(next);
         manifest.advanced(next)?;
     }
-}
-
-/// The shakes of the segment starting at `step`: every scene uses its own v_max and seed.
-fn apply_shakes(eng: &mut dyn Engine, e: &Ensemble, step: u64) -> Result<()> {
-    let mut vel = Vec::with_capacity(e.len());
-    for s in &e.scenes {
-        let shake = schedule(s)
-            .into_iter()
-            .find(|g| g.start == step)
-            .and_then(|g| g.shake)
-            .expect("schedules were checked to match");
-        vel.extend(shake_velocities(&s.particles, &shake));
-    }
-    eng.set_velocities(&vel)?;
-    Ok(())
 }
 
 fn write_snapshots(eng: &mut dyn Engine, e: &Ensemble, dir: &RunDir) -> Result<()> {

@@ -1,0 +1,119 @@
+//! The protocol as the driver walks it: segments of steps, each maybe opened by a shake, and the
+//! shake velocities themselves.
+
+use crate::config::ProtocolStep;
+use crate::engine::{Engine, Ensemble};
+use crate::scene::{Particles, Scene};
+use anyhow::{bail, Result};
+use glam::DVec3;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+/// A shake at the start of a segment: new random velocities for every free particle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Shake {
+    pub cycle: u64,
+    pub v_max: f64,
+    pub seed: u64,
+}
+
+/// A stretch of steps the protocol runs without interruption, maybe preceded by a shake.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Segment {
+    pub start: u64,
+    pub steps: u64,
+    pub shake: Option<Shake>,
+}
+
+pub fn schedule(scene: &Scene) -> Vec<Segment> {
+    let mut out = Vec::new();
+    let mut t = 0;
+    for p in &scene.protocol {
+        match p {
+            ProtocolStep::Settle(s) => {
+                out.push(Segment {
+                    start: t,
+                    steps: s.steps,
+                    shake: None,
+                });
+                t += s.steps;
+            }
+            ProtocolStep::Shake(s) => {
+                for cycle in 0..s.cycles {
+                    out.push(Segment {
+                        start: t,
+                        steps: s.settle_steps,
+                        shake: Some(Shake {
+                            cycle,
+                            v_max: s.v_max,
+                            seed: s.seed,
+                        }),
+                    });
+                    t += s.settle_steps;
+                }
+            }
+        }
+    }
+    out
+}
+
+/// Shake velocities for scene k: isotropic direction, speed uniform on [0, v_max]. The stream is
+/// keyed by (seed, cycle), so a resumed run draws exactly what the uninterrupted one drew.
+/// Directions come from rejection sampling in the unit ball (no transcendentals: portable bits).
+pub fn shake_velocities(particles: &Particles, shake: &Shake) -> Vec<DVec3> {
+    let mut rng = ChaCha8Rng::seed_from_u64(shake.seed);
+    rng.set_stream(shake.cycle);
+    (0..particles.len())
+        .map(|i| {
+            if particles.fixed[i] {
+                return DVec3::ZERO;
+            }
+            let dir = loop {
+                let v = DVec3::new(
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                    rng.random_range(-1.0..1.0),
+                );
+                let r2 = v.length_squared();
+                if r2 > 1e-12 && r2 <= 1.0 {
+                    break v / r2.sqrt();
+                }
+            };
+            dir * (shake.v_max * rng.random::<f64>())
+        })
+        .collect()
+}
+
+/// Scenes batched into one ensemble must step in lock-step: same segments, same cadence.
+pub(super) fn common_schedule(scenes: &[Scene]) -> Result<Vec<Segment>> {
+    let first = schedule(&scenes[0]);
+    for s in &scenes[1..] {
+        let other = schedule(s);
+        let same = other.len() == first.len()
+            && other.iter().zip(&first).all(|(a, b)| {
+                a.start == b.start && a.steps == b.steps && a.shake.is_some() == b.shake.is_some()
+            });
+        if !same {
+            bail!("scene \"{}\" has a different protocol shape from \"{}\"; scenes run together need the same step counts", s.name, scenes[0].name);
+        }
+        if s.output != scenes[0].output {
+            bail!("scene \"{}\" has a different \"output\" cadence from \"{}\"; scenes run together share it", s.name, scenes[0].name);
+        }
+    }
+    Ok(first)
+}
+
+/// The shakes of the segment starting at `step`: every scene uses its own v_max and seed.
+pub(super) fn apply_shakes(eng: &mut dyn Engine, e: &Ensemble, step: u64) -> Result<()> {
+    let mut vel = Vec::with_capacity(e.len());
+    for s in &e.scenes {
+        let shake = schedule(s)
+            .into_iter()
+            .find(|g| g.start == step)
+            .and_then(|g| g.shake)
+            .expect("schedules were checked to match");
+        vel.extend(shake_velocities(&s.particles, &shake));
+    }
+    eng.set_velocities(&vel)?;
+    Ok(())
+}

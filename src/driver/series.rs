@@ -1,0 +1,53 @@
+//! series.csv: one row per sample per scene, and its truncation to a checkpoint on resume.
+
+use crate::analysis::sorting;
+use crate::engine::Diagnostics;
+use crate::io::checkpoint;
+use anyhow::{Context, Result};
+
+pub const SERIES_HEADER: &str = "scene,name,step,time,kinetic_translational,kinetic_rotational,gravitational,spring,dissipated,total_energy,px,py,pz,lx,ly,lz,contacts,max_overlap_fraction,slot_overflows";
+
+pub(super) fn series_header() -> String {
+    format!("{SERIES_HEADER},{}", sorting::CSV_HEADER)
+}
+
+pub(super) fn series_row(d: &Diagnostics, name: &str) -> String {
+    let [px, py, pz] = d.momentum;
+    let [lx, ly, lz] = d.angular_momentum;
+    format!(
+        "{},{name},{},{},{},{},{},{},{},{},{px},{py},{pz},{lx},{ly},{lz},{},{},{}",
+        d.scene,
+        d.step,
+        d.time,
+        d.kinetic_translational,
+        d.kinetic_rotational,
+        d.gravitational,
+        d.spring,
+        d.dissipated,
+        d.total_energy(),
+        d.contacts,
+        d.max_overlap_fraction,
+        d.slot_overflows
+    )
+}
+
+/// Keep the series rows up to and including `step` (what the checkpoint had seen).
+pub(super) fn truncate_series(path: &std::path::Path, step: u64) -> Result<()> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut out = String::new();
+    for (i, line) in text.lines().enumerate() {
+        let keep = i == 0
+            || line
+                .split(',')
+                .nth(2)
+                .and_then(|s| s.parse::<u64>().ok())
+                .is_some_and(|s| s <= step);
+        if keep {
+            out.push_str(line);
+            out.push('\n');
+        }
+    }
+    checkpoint::write_atomic(path, out.as_bytes())
+        .with_context(|| format!("cannot rewrite {}", path.display()))
+}

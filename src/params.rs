@@ -23,7 +23,7 @@ pub struct Bulk {
 
 pub fn bulk(g: f64, masses: &[f64], radii: &[f64], pos: &[DVec3]) -> Bulk {
     let mass: f64 = masses.iter().sum();
-    let com = masses.iter().zip(pos).map(|(m, p)| *m * *p).sum::<DVec3>() / mass;
+    let com = crate::analysis::radial::centre_of_mass(masses, pos);
     let r2 = masses
         .iter()
         .zip(pos)

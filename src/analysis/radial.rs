@@ -6,10 +6,15 @@ use glam::DVec3;
 
 pub const SHELLS: usize = 10;
 
+/// The mass-weighted centre: sum m_i x_i / sum m_i, summed in particle order.
+pub fn centre_of_mass(masses: &[f64], pos: &[DVec3]) -> DVec3 {
+    let mt: f64 = masses.iter().sum();
+    masses.iter().zip(pos).map(|(m, p)| *m * *p).sum::<DVec3>() / mt
+}
+
 /// Distances from the mass-weighted centre.
 pub fn distances(masses: &[f64], pos: &[DVec3]) -> Vec<f64> {
-    let mt: f64 = masses.iter().sum();
-    let com = masses.iter().zip(pos).map(|(m, p)| *m * *p).sum::<DVec3>() / mt;
+    let com = centre_of_mass(masses, pos);
     pos.iter().map(|p| p.distance(com)).collect()
 }
 

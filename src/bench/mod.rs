@@ -254,25 +254,11 @@ fn measure(w: Which, e: Ensemble, case: &str, steps: u64, repeats: usize) -> Res
     }
 }
 
-/// Radial shell counts of small particles: 10 shells of equal particle number by rank of distance
-/// from the centre of mass (the paper's analysis), for one scene's positions.
+/// Radial shell counts of small particles (the paper's analysis, analysis::radial's shells), for
+/// one scene's positions.
 pub fn small_per_shell(scene: &Scene, pos: &[glam::DVec3]) -> Vec<u64> {
-    let n = pos.len();
-    let masses: Vec<f64> = (0..n).map(|i| scene.mass(i)).collect();
-    let mt: f64 = masses.iter().sum();
-    let com = masses
-        .iter()
-        .zip(pos)
-        .map(|(m, p)| *m * *p)
-        .sum::<glam::DVec3>()
-        / mt;
-    let mut order: Vec<usize> = (0..n).collect();
-    order.sort_by(|&a, &b| {
-        pos[a]
-            .distance(com)
-            .total_cmp(&pos[b].distance(com))
-            .then(a.cmp(&b))
-    });
+    use crate::analysis::radial;
+    let masses: Vec<f64> = (0..pos.len()).map(|i| scene.mass(i)).collect();
     let small = scene
         .species
         .iter()
@@ -280,14 +266,8 @@ pub fn small_per_shell(scene: &Scene, pos: &[glam::DVec3]) -> Vec<u64> {
         .min_by(|a, b| a.1.radius.total_cmp(&b.1.radius))
         .map(|(k, _)| k as u32)
         .unwrap_or(0);
-    let per = n.div_ceil(10);
-    let mut out = vec![0u64; 10];
-    for (rank, &i) in order.iter().enumerate() {
-        if scene.particles.species[i] == small {
-            out[(rank / per).min(9)] += 1;
-        }
-    }
-    out
+    let shells = radial::shell_of(&radial::distances(&masses, pos));
+    radial::count_per_shell(&shells, &scene.particles.species, small).to_vec()
 }
 
 pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {

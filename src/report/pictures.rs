@@ -3,7 +3,6 @@
 
 use super::{render, Snap};
 use anyhow::{anyhow, Result};
-use glam::DVec3;
 use std::path::{Path, PathBuf};
 
 /// `NAME-LABEL-outside.png` and `NAME-LABEL-cut.png` for each (label, snapshot).
@@ -14,14 +13,7 @@ pub fn write_pictures(
     files: &mut Vec<PathBuf>,
 ) -> Result<()> {
     for (label, s) in views {
-        let mt: f64 = s.mass.iter().sum();
-        let com = s
-            .mass
-            .iter()
-            .zip(&s.pos)
-            .map(|(m, p)| *m * *p)
-            .sum::<DVec3>()
-            / mt;
+        let com = crate::analysis::radial::centre_of_mass(&s.mass, &s.pos);
         let small = s.is_small();
         let spheres: Vec<render::Sphere> = (0..s.pos.len())
             .map(|i| render::Sphere {

@@ -99,6 +99,51 @@ pub fn status_reset() -> Vec<u8> {
 }
 
 impl Buffers {
+    /// The buffer a shader binds under `name` (its WGSL declaration's name). The slots are
+    /// ping-pong: bind group `parity` reads `slots[parity]` (as `slots_in`, or `slots` in
+    /// reduce.wgsl) and writes `slots[1 - parity]` (`slots_out`); the scene loop binds both.
+    pub fn bound(&self, name: &str, parity: usize) -> Option<&wgpu::Buffer> {
+        Some(match name {
+            "pos" => &self.pos,
+            "vel" => &self.vel,
+            "spin" => &self.spin,
+            "acc" => &self.acc,
+            "half_step" => &self.half_step,
+            "pred" => &self.pred,
+            "body" => &self.body,
+            "body_scene" => &self.body_scene,
+            "scene_u" => &self.scene_u,
+            "scene_f" => &self.scene_f,
+            "cell_of" => &self.cell_of,
+            "counts" => &self.counts,
+            "starts" => &self.starts,
+            "cursor" => &self.cursor,
+            "sorted" => &self.sorted,
+            "grav" => &self.grav,
+            "partial" => &self.grav_partial,
+            "slots" | "slots_in" => &self.slots[parity],
+            "slots_out" => &self.slots[1 - parity],
+            "slots_a" => &self.slots[0],
+            "slots_b" => &self.slots[1],
+            "contact_out" => &self.contact_out,
+            "dissipated" => &self.dissipated,
+            "peak" => &self.peak,
+            "overflow" => &self.overflow,
+            "status" => &self.status,
+            "rebuild_at" => &self.rebuild_at,
+            "built_at" => &self.built_at,
+            "listed" => &self.listed,
+            "listed_len" => &self.listed_len,
+            "rebuilds" => &self.rebuilds,
+            "grav_origin" => &self.grav_origin,
+            "grav_change" => &self.grav_change,
+            "refresh_at" => &self.refresh_at,
+            "grav_budget" => &self.grav_budget,
+            "diag" => &self.diag,
+            _ => return None,
+        })
+    }
+
     pub fn new(device: &wgpu::Device, e: &Ensemble, p: Precision) -> Buffers {
         let n = e.len() as u64;
         let r = p.bytes() as u64;

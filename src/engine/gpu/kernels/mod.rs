@@ -1,10 +1,14 @@
-//! One struct per kernel entry point: its pipeline, its bind group (built once) and its
-//! workgroup arithmetic. All bindings are storage buffers, listed in shader binding order.
+//! One struct per kernel entry point: its pipeline, its bind groups (built once) and its
+//! workgroup arithmetic; one constructor per shader module. Bindings come from the shaders'
+//! own declarations (module.rs), each bound to the buffer of its name (`Buffers::bound`).
+
+mod module;
 
 use super::buffers::Buffers;
 use super::shaders;
 use super::Precision;
 use crate::engine::Ensemble;
+use module::Module;
 
 pub const WG: u32 = 64;
 
@@ -78,110 +82,6 @@ pub struct Kernels {
     pub scene_loop: Option<Kernel>,
 }
 
-struct Module<'a> {
-    device: &'a wgpu::Device,
-    module: wgpu::ShaderModule,
-    layout: wgpu::BindGroupLayout,
-    pipeline_layout: wgpu::PipelineLayout,
-    name: &'static str,
-    takes_step: bool,
-}
-
-impl<'a> Module<'a> {
-    /// `read_only[b]` says whether binding b is read-only storage; `takes_step`: the module
-    /// declares the step immediate.
-    fn new(
-        device: &'a wgpu::Device,
-        name: &'static str,
-        src: &[&str],
-        p: Precision,
-        read_only: &[bool],
-        takes_step: bool,
-    ) -> Module<'a> {
-        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some(name),
-            source: wgpu::ShaderSource::Wgsl(shaders::compose(src, p).into()),
-        });
-        let entries: Vec<wgpu::BindGroupLayoutEntry> = read_only
-            .iter()
-            .enumerate()
-            .map(|(b, ro)| wgpu::BindGroupLayoutEntry {
-                binding: b as u32,
-                visibility: wgpu::ShaderStages::COMPUTE,
-                ty: wgpu::BindingType::Buffer {
-                    ty: wgpu::BufferBindingType::Storage { read_only: *ro },
-                    has_dynamic_offset: false,
-                    min_binding_size: None,
-                },
-                count: None,
-            })
-            .collect();
-        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
-            label: Some(name),
-            entries: &entries,
-        });
-        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
-            label: Some(name),
-            bind_group_layouts: &[Some(&layout)],
-            immediate_size: if takes_step { IMMEDIATE_BYTES } else { 0 },
-        });
-        Module {
-            device,
-            module,
-            layout,
-            pipeline_layout,
-            name,
-            takes_step,
-        }
-    }
-
-    fn group(&self, buffers: &[&wgpu::Buffer]) -> wgpu::BindGroup {
-        let entries: Vec<wgpu::BindGroupEntry> = buffers
-            .iter()
-            .enumerate()
-            .map(|(b, buf)| wgpu::BindGroupEntry {
-                binding: b as u32,
-                resource: buf.as_entire_binding(),
-            })
-            .collect();
-        self.device.create_bind_group(&wgpu::BindGroupDescriptor {
-            label: Some(self.name),
-            layout: &self.layout,
-            entries: &entries,
-        })
-    }
-
-    fn kernel(
-        &self,
-        entry: &str,
-        constants: &[(&str, f64)],
-        groups: Vec<wgpu::BindGroup>,
-        workgroups: u32,
-    ) -> Kernel {
-        // Named module::entry: several modules' entry points are called `main`.
-        let label = format!("{}::{entry}", self.name);
-        let pipeline = self
-            .device
-            .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-                label: Some(&label),
-                layout: Some(&self.pipeline_layout),
-                module: &self.module,
-                entry_point: Some(entry),
-                compilation_options: wgpu::PipelineCompilationOptions {
-                    constants,
-                    zero_initialize_workgroup_memory: true,
-                },
-                cache: None,
-            });
-        Kernel {
-            pipeline,
-            groups,
-            workgroups,
-            takes_step: self.takes_step,
-        }
-    }
-}
-
 /// Which optional parts of the contact law any scene of the ensemble needs.
 pub struct ModelNeeds {
     pub contacts: bool,
@@ -226,303 +126,115 @@ impl Kernels {
         p: Precision,
         scene_loop: bool,
     ) -> Kernels {
+        let c = Constants::of(e, p);
         let per_particle = (e.len() as u32).div_ceil(WG);
-        let wg = [("WG", WG as f64)];
+        let per_scene = e.scenes.len() as u32;
+        let scene_threads = per_scene.div_ceil(WG);
+
+        let integ = Module::new(device, "integrate", shaders::INTEGRATE, p, true);
+        let fused = |impulse_between: f64| {
+            let k = [c.fused.as_slice(), &[("IMPULSE_BETWEEN", impulse_between)]].concat();
+            integ.kernel(b, "kick_kick_drift", &k, 1, per_particle)
+        };
+        let grid = Module::new(device, "grid", &[shaders::GRID], p, true);
+        let grav = Module::new(device, "gravity", &[shaders::GRAVITY], p, true);
+        let gravity_kernel =
+            |entry: &str, workgroups: u32| grav.kernel(b, entry, &c.gravity, 1, workgroups);
+        let split = e.gravity_split;
+        let budget = e.uses_gravity_budget();
+        // Step s+1 reads the slots of step s: bind group `parity` reads slots[parity].
+        let cont = Module::new(device, "contacts", shaders::CONTACTS, p, true);
+        let red = Module::new(device, "reduce", &[shaders::REDUCE], p, false);
+        let scene_loop = scene_loop.then(|| {
+            let m = Module::new(device, "scene_loop", shaders::SCENE_LOOP, p, true);
+            m.kernel(b, "main", &c.scene_loop, 1, per_scene)
+        });
+        Kernels {
+            scene_loop,
+            kick_drift: integ.kernel(b, "kick_drift", &c.drift, 1, per_particle),
+            initial_accelerations: integ.kernel(
+                b,
+                "initial_accelerations",
+                &c.integrate,
+                1,
+                per_particle,
+            ),
+            kick: integ.kernel(b, "kick", &c.integrate, 1, per_particle),
+            kick_kick_drift: fused(0.0),
+            kick_kick_drift_impulses: fused(1.0),
+            gravity_impulse: integ.kernel(b, "gravity_impulse", &c.integrate, 1, per_particle),
+            cell_ids: grid.kernel(b, "cell_ids", &c.wg, 1, per_particle),
+            prefix_sum: grid.kernel(b, "prefix_sum", &c.wg, 1, per_scene),
+            scatter: grid.kernel(b, "scatter", &c.wg, 1, per_particle),
+            build_grid: grid.kernel(b, "build_grid", &c.wg, 1, per_scene),
+            gravity: if split > 1 {
+                gravity_kernel("partial_sums", (e.len() as u32 * split).div_ceil(WG))
+            } else {
+                gravity_kernel("main", per_particle)
+            },
+            gravity_budget: budget.then(|| gravity_kernel("budget", scene_threads)),
+            gravity_budget_reset: budget.then(|| gravity_kernel("budget_reset", scene_threads)),
+            gravity_combine: (split > 1).then(|| gravity_kernel("combine", per_particle)),
+            contacts: cont.kernel(b, "main", &c.contacts, 2, per_particle),
+            reduce: red.kernel(b, "main", &c.reduce, 2, per_scene),
+        }
+    }
+}
+
+type Overrides = Vec<(&'static str, f64)>;
+
+/// The override constants of each kernel family: what the ensemble needs compiled in.
+struct Constants {
+    wg: Overrides,
+    integrate: Overrides,
+    /// kick_drift: bins the new positions, or with Verlet lists checks how far they moved.
+    drift: Overrides,
+    /// kick_kick_drift, less IMPULSE_BETWEEN.
+    fused: Overrides,
+    gravity: Overrides,
+    contacts: Overrides,
+    reduce: Overrides,
+    scene_loop: Overrides,
+}
+
+impl Constants {
+    fn of(e: &Ensemble, p: Precision) -> Constants {
         let flag = |b: bool| if b { 1.0 } else { 0.0 };
+        let wg = ("WG", WG as f64);
         let budget = ("BUDGET", flag(e.uses_gravity_budget()));
-        let integ_constants = [
-            ("WG", WG as f64),
+        let integrate = vec![
+            wg,
             ("IMPULSES", flag(e.gravity_impulses())),
             ("INTERVAL", e.gravity_interval as f64),
             budget,
         ];
-
-        let integ = Module::new(
-            device,
-            "integrate",
-            shaders::INTEGRATE,
-            p,
-            &[
-                false, false, false, false, false, false, true, true, true, true, true, false,
-                false, false, false, true, false, true, true, false,
-            ],
-            true,
-        );
-        let ig = || {
-            integ.group(&[
-                &b.pos,
-                &b.vel,
-                &b.spin,
-                &b.acc,
-                &b.half_step,
-                &b.pred,
-                &b.body,
-                &b.body_scene,
-                &b.scene_f,
-                &b.grav,
-                &b.contact_out,
-                &b.dissipated,
-                &b.status,
-                &b.cell_of,
-                &b.counts,
-                &b.built_at,
-                &b.rebuild_at,
-                &b.grav_origin,
-                &b.grav_budget,
-                &b.refresh_at,
-            ])
-        };
-
-        let grid = Module::new(
-            device,
-            "grid",
-            &[shaders::GRID],
-            p,
-            &[
-                true, true, true, false, false, false, false, false, true, true, false,
-            ],
-            true,
-        );
-        let gg = || {
-            grid.group(&[
-                &b.pos,
-                &b.body_scene,
-                &b.scene_f,
-                &b.cell_of,
-                &b.counts,
-                &b.starts,
-                &b.cursor,
-                &b.sorted,
-                &b.scene_u,
-                &b.rebuild_at,
-                &b.rebuilds,
-            ])
-        };
-
-        let grav = Module::new(
-            device,
-            "gravity",
-            &[shaders::GRAVITY],
-            p,
-            &[
-                true, true, true, true, true, false, false, false, true, false, false,
-            ],
-            true,
-        );
-        let gravity_group = || {
-            grav.group(&[
-                &b.pos,
-                &b.body,
-                &b.body_scene,
-                &b.scene_u,
-                &b.scene_f,
-                &b.grav,
-                &b.grav_partial,
-                &b.grav_origin,
-                &b.refresh_at,
-                &b.grav_budget,
-                &b.grav_change,
-            ])
-        };
-        let split = e.gravity_split;
-        let gravity_constants = [
-            ("WG", WG as f64),
-            ("RELATIVE", flag(p == Precision::F32)),
-            ("SPLIT", split as f64),
-            budget,
-        ];
-
-        let cont = Module::new(
-            device,
-            "contacts",
-            shaders::CONTACTS,
-            p,
-            &[
-                true, true, true, true, true, true, true, true, true, false, false, false, false,
-                false, true, false, false, false,
-            ],
-            true,
-        );
-        let red = Module::new(
-            device,
-            "reduce",
-            &[shaders::REDUCE],
-            p,
-            &[
-                true, true, true, true, true, true, true, true, true, true, false,
-            ],
-            false,
-        );
-        let rg = |cur: usize| {
-            red.group(&[
-                &b.pos,
-                &b.vel,
-                &b.spin,
-                &b.body,
-                &b.scene_u,
-                &b.scene_f,
-                &b.slots[cur],
-                &b.dissipated,
-                &b.peak,
-                &b.overflow,
-                &b.diag,
-            ])
-        };
-        // Step s+1 reads the slots of step s (slots[s % 2]) and writes slots[(s + 1) % 2].
-        let cg = |from: usize| {
-            cont.group(&[
-                &b.pos,
-                &b.pred,
-                &b.body,
-                &b.body_scene,
-                &b.scene_u,
-                &b.scene_f,
-                &b.starts,
-                &b.sorted,
-                &b.slots[from],
-                &b.slots[1 - from],
-                &b.contact_out,
-                &b.peak,
-                &b.overflow,
-                &b.status,
-                &b.rebuild_at,
-                &b.listed,
-                &b.listed_len,
-                &b.built_at,
-            ])
-        };
         let need = ModelNeeds::of(e);
-        let contact_constants = [
-            ("WG", WG as f64),
+        let lists = ("LISTS", flag(need.lists));
+        let bin = ("BIN", flag(need.contacts && !need.lists));
+        let contact_law = vec![
+            wg,
             ("MAX_SLOTS", e.max_slots as f64),
             ("HAS_TANGENTIAL", flag(need.tangential)),
             ("HAS_ROLLING", flag(need.rolling)),
             ("HAS_SPRING_ROLLING", flag(need.spring_rolling)),
         ];
-        let lists = ("LISTS", flag(need.lists));
-
-        // kick_drift bins the new positions, or with Verlet lists checks how far they moved.
-        let bin = ("BIN", flag(need.contacts && !need.lists));
-        let drift_constants = [("WG", WG as f64), bin, lists, budget];
-        let fused_constants = [integ_constants.as_slice(), &[bin, lists]].concat();
-        let scene_loop = scene_loop.then(|| {
-            let m = Module::new(
-                device,
-                "scene_loop",
-                shaders::SCENE_LOOP,
-                p,
-                &[
-                    false, false, false, false, false, true, true, true, false, false, false,
-                    false, false, false, false, false,
-                ],
-                true,
-            );
-            let group = m.group(&[
-                &b.pos,
-                &b.vel,
-                &b.spin,
-                &b.acc,
-                &b.pred,
-                &b.body,
-                &b.scene_u,
-                &b.scene_f,
-                &b.grav,
-                &b.slots[0],
-                &b.slots[1],
-                &b.contact_out,
-                &b.dissipated,
-                &b.peak,
-                &b.overflow,
-                &b.status,
-            ]);
-            let mut constants = contact_constants.to_vec();
-            constants[0] = ("WG", SCENE_LOOP_WG as f64);
-            constants.extend_from_slice(&integ_constants[1..3]);
-            m.kernel("main", &constants, vec![group], e.scenes.len() as u32)
-        });
-        Kernels {
+        let mut scene_loop = contact_law.clone();
+        scene_loop[0] = ("WG", SCENE_LOOP_WG as f64);
+        scene_loop.extend_from_slice(&integrate[1..3]);
+        Constants {
+            wg: vec![wg],
+            drift: vec![wg, bin, lists, budget],
+            fused: [integrate.as_slice(), &[bin, lists]].concat(),
+            integrate,
+            gravity: vec![
+                wg,
+                ("RELATIVE", flag(p == Precision::F32)),
+                ("SPLIT", e.gravity_split as f64),
+                budget,
+            ],
+            contacts: [contact_law.as_slice(), &[lists]].concat(),
+            reduce: vec![("MAX_SLOTS", e.max_slots as f64)],
             scene_loop,
-            kick_drift: integ.kernel("kick_drift", &drift_constants, vec![ig()], per_particle),
-            initial_accelerations: integ.kernel(
-                "initial_accelerations",
-                &integ_constants,
-                vec![ig()],
-                per_particle,
-            ),
-            kick: integ.kernel("kick", &integ_constants, vec![ig()], per_particle),
-            kick_kick_drift: integ.kernel(
-                "kick_kick_drift",
-                &[fused_constants.as_slice(), &[("IMPULSE_BETWEEN", 0.0)]].concat(),
-                vec![ig()],
-                per_particle,
-            ),
-            kick_kick_drift_impulses: integ.kernel(
-                "kick_kick_drift",
-                &[fused_constants.as_slice(), &[("IMPULSE_BETWEEN", 1.0)]].concat(),
-                vec![ig()],
-                per_particle,
-            ),
-            gravity_impulse: integ.kernel(
-                "gravity_impulse",
-                &integ_constants,
-                vec![ig()],
-                per_particle,
-            ),
-            cell_ids: grid.kernel("cell_ids", &wg, vec![gg()], per_particle),
-            prefix_sum: grid.kernel("prefix_sum", &wg, vec![gg()], e.scenes.len() as u32),
-            scatter: grid.kernel("scatter", &wg, vec![gg()], per_particle),
-            build_grid: grid.kernel("build_grid", &wg, vec![gg()], e.scenes.len() as u32),
-            gravity: if split > 1 {
-                grav.kernel(
-                    "partial_sums",
-                    &gravity_constants,
-                    vec![gravity_group()],
-                    (e.len() as u32 * split).div_ceil(WG),
-                )
-            } else {
-                grav.kernel(
-                    "main",
-                    &gravity_constants,
-                    vec![gravity_group()],
-                    per_particle,
-                )
-            },
-            gravity_budget: e.uses_gravity_budget().then(|| {
-                grav.kernel(
-                    "budget",
-                    &gravity_constants,
-                    vec![gravity_group()],
-                    (e.scenes.len() as u32).div_ceil(WG),
-                )
-            }),
-            gravity_budget_reset: e.uses_gravity_budget().then(|| {
-                grav.kernel(
-                    "budget_reset",
-                    &gravity_constants,
-                    vec![gravity_group()],
-                    (e.scenes.len() as u32).div_ceil(WG),
-                )
-            }),
-            gravity_combine: (split > 1).then(|| {
-                grav.kernel(
-                    "combine",
-                    &gravity_constants,
-                    vec![gravity_group()],
-                    per_particle,
-                )
-            }),
-            contacts: cont.kernel(
-                "main",
-                &[contact_constants.as_slice(), &[lists]].concat(),
-                vec![cg(0), cg(1)],
-                per_particle,
-            ),
-            reduce: red.kernel(
-                "main",
-                &[("MAX_SLOTS", e.max_slots as f64)],
-                vec![rg(0), rg(1)],
-                e.scenes.len() as u32,
-            ),
         }
     }
 }

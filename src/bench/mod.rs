@@ -5,6 +5,7 @@ mod cycles;
 mod levers;
 mod markdown;
 pub mod per_core;
+mod throughput;
 
 pub use markdown::{markdown, per_core_markdown};
 
@@ -281,142 +282,9 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
         engines.push(GPU);
     }
     let repeats = if quick { 3 } else { 5 };
-    let mut rows = Vec::new();
-
-    let sizes: &[usize] = if quick {
-        &[1000, 4096]
-    } else {
-        &[1000, 4096, 16384]
-    };
-    for &n in sizes {
-        let e = Ensemble::new(vec![gravity_cloud(n)?]).map_err(|m| anyhow!(m))?;
-        for &w in &engines {
-            let steps = ((2e7 / (n * n) as f64).ceil() as u64).clamp(2, 200);
-            let r = measure(
-                w,
-                e.clone(),
-                &format!("gravity only, N = {n}"),
-                steps,
-                repeats,
-            )?;
-            log(&format!(
-                "{:<8} {:<28} {:>10.3} ms/step  {:>9.3e} pairs/s",
-                r.engine,
-                r.case,
-                1e3 * r.seconds_per_step,
-                r.pair_interactions_per_second
-            ));
-            rows.push(r);
-        }
-    }
-
-    // The two GPU designs on gravity-only ensembles of P16-sized scenes, and split gravity.
-    for copies in [1usize, 12] {
-        let e = Ensemble::new(vec![gravity_cloud(1000)?; copies]).map_err(|m| anyhow!(m))?;
-        let mut which = vec![Which::Cpu];
-        if engines.len() > 1 {
-            which.extend([GPU, GPU_SCENE_LOOP]);
-        }
-        // Split gravity sums (16 threads a body on the GPU, the same chunks on the CPU).
-        let mut split = gravity_cloud(1000)?;
-        split.gravity_split = GRAVITY_SPLIT;
-        let split_e = Ensemble::new(vec![split; copies]).map_err(|m| anyhow!(m))?;
-        let with_split = which
-            .iter()
-            .filter(|&&w| w != GPU_SCENE_LOOP)
-            .map(|&w| (w, split_e.clone(), format!(", split {GRAVITY_SPLIT}")))
-            .collect::<Vec<_>>();
-        let rows_of = which
-            .iter()
-            .map(|&w| (w, e.clone(), String::new()))
-            .chain(with_split);
-        for (w, e, suffix) in rows_of {
-            // 16 steps: one scene-loop dispatch; enough for the medians on lavapipe.
-            let steps = if w == Which::Cpu {
-                48 / copies as u64
-            } else {
-                16
-            }
-            .max(16);
-            let case = format!("gravity only, N = 1000 x {copies}{suffix}");
-            let r = measure(w, e.clone(), &case, steps, repeats)?;
-            log(&format!(
-                "{:<14} {:<28} {:>10.3} ms/step  {:>9.3e} pairs/s",
-                r.engine,
-                r.case,
-                1e3 * r.seconds_per_step,
-                r.pair_interactions_per_second
-            ));
-            rows.push(r);
-        }
-    }
-
-    let ensembles: &[usize] = if quick { &[1, 12] } else { &[1, 12, 96] };
-    // --quick keeps within 3 minutes on 2 CPU cores: the grid-every-step rows (the lever table
-    // compares lists with the grid too) and the scene-loop design at x 1 (x 12 remains) go.
-    let cases = ensembles.iter().flat_map(|&copies| {
-        let plain = PileCase {
-            copies,
-            interval: 1,
-            split: 1,
-            lists: true,
-        };
-        [
-            plain,
-            PileCase {
-                interval: IMPULSE_INTERVAL,
-                ..plain
-            },
-            PileCase {
-                split: GRAVITY_SPLIT,
-                ..plain
-            },
-            PileCase {
-                lists: false,
-                ..plain
-            },
-        ]
-        .into_iter()
-        .filter(move |c| !quick || c.lists)
-    });
-    for case in cases {
-        let copies = case.copies;
-        let mut pile = p16_pile(0.0, 0.0)?;
-        pile.gravity_interval = case.interval;
-        pile.gravity_split = case.split;
-        if !case.lists {
-            pile.skin = 0.0;
-        }
-        let e = Ensemble::new(vec![pile; copies]).map_err(|m| anyhow!(m))?;
-        let mut which = engines.clone();
-        let plain = case.interval == 1 && case.split == 1 && case.lists;
-        if engines.len() > 1 && plain && !(quick && copies == 1) {
-            which.push(GPU_SCENE_LOOP);
-        }
-        for w in which {
-            let steps = if w == Which::Cpu {
-                (200 / copies as u64).max(4)
-            } else {
-                (192 / copies as u64).max(16)
-            }
-            .next_multiple_of(16);
-            let r = measure(w, e.clone(), &case.name(), steps, repeats)?;
-            log(&format!(
-                "{:<8} {:<28} {:>10.3} ms/step  {:>9.3e} particle-steps/s{}",
-                r.engine,
-                r.case,
-                1e3 * r.seconds_per_step,
-                r.particle_steps_per_second,
-                r.dispatches_per_step
-                    .map(|d| format!(
-                        "  ({d:.2} dispatches/step, host {:.1} us/step)",
-                        1e6 * r.host_record_seconds_per_step.unwrap_or(0.0)
-                    ))
-                    .unwrap_or_default()
-            ));
-            rows.push(r);
-        }
-    }
+    let mut rows = throughput::gravity_rows(&engines, quick, repeats, &mut log)?;
+    rows.extend(throughput::design_rows(&engines, repeats, &mut log)?);
+    rows.extend(throughput::pile_rows(&engines, quick, repeats, &mut log)?);
 
     let p16_projection_hours: Vec<(String, f64)> = rows
         .iter()

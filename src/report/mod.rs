@@ -157,6 +157,94 @@ pub struct Outcome {
     pub shells: Vec<ShellRow>,
 }
 
+/// One scene's figures, pictures and ParaView series; its shell row and amplitude point.
+#[allow(clippy::too_many_arguments)]
+fn scene_outputs(
+    dir: &RunDir,
+    manifest: &serde_json::Value,
+    k: usize,
+    name: &str,
+    dt: f64,
+    out: &Path,
+    files: &mut Vec<PathBuf>,
+    ks_panels: &mut [svg::Panel],
+) -> Result<(ShellRow, Option<amplitude::RunPoint>)> {
+    let snaps = snapshots_of(dir, name)?;
+    if snaps.is_empty() {
+        bail!(
+            "{} has no snapshots of scene \"{name}\" yet; wait for the first one",
+            dir.snapshots().display()
+        );
+    }
+    let first = read_snapshot(&snaps[0].1, snaps[0].0)?;
+    let mid = read_snapshot(&snaps[snaps.len() / 2].1, snaps[snaps.len() / 2].0)?;
+    let last = read_snapshot(&snaps[snaps.len() - 1].1, snaps[snaps.len() - 1].0)?;
+    let (initial, _) = shells::shell_counts(&first);
+    let (final_small, total) = shells::shell_counts(&last);
+    let shell_row = ShellRow {
+        scene: name.to_string(),
+        initial,
+        last: final_small,
+        total,
+    };
+
+    // K-S and shell counts from the series (sample cadence).
+    let cols = series_columns(dir, k)?;
+    let point = run_point(manifest, k, name, &first, (&initial, &final_small), &cols)?;
+    figures::add_ks_series(ks_panels, k, name, &cols);
+    let svgs = [
+        ("shells", figures::shells_figure(name, &cols)),
+        (
+            "histograms",
+            figures::histograms_figure(&first, &mid, &last),
+        ),
+    ];
+    for (what, text) in svgs {
+        write(out.join(format!("{what}-{name}.svg")), &text, files)?;
+    }
+    let all: Vec<Snap> = snaps
+        .iter()
+        .map(|(st, p)| read_snapshot(p, *st))
+        .collect::<Result<_>>()?;
+    write(
+        out.join(format!("tracks-{name}.svg")),
+        &figures::tracks_figure(name, &first, &all, dt),
+        files,
+    )?;
+    let views = [("start", &first), ("middle", &mid), ("end", &last)];
+    pictures::write_pictures(out, name, views, files)?;
+
+    // ParaView time series.
+    let mut entries = Vec::new();
+    let species_index = |s: &Snap| {
+        s.is_small()
+            .iter()
+            .map(|b| if *b { 0 } else { 1 })
+            .collect::<Vec<u32>>()
+    };
+    for s in &all {
+        let f = format!("{name}-{:010}.vtp", s.step);
+        let sp = species_index(s);
+        write(
+            out.join("vtk").join(&f),
+            &vtk::vtp(&vtk::Points {
+                pos: &s.pos,
+                vel: &s.vel,
+                radius: &s.radius,
+                species: &sp,
+            }),
+            files,
+        )?;
+        entries.push((s.step as f64 * dt, f));
+    }
+    write(
+        out.join("vtk").join(format!("{name}.pvd")),
+        &vtk::pvd(&entries),
+        files,
+    )?;
+    Ok((shell_row, point))
+}
+
 pub fn report(root: &Path) -> Result<Outcome> {
     let dir = RunDir::open(root).map_err(|m| anyhow!(m))?;
     let manifest = dir.read_manifest().map_err(|m| anyhow!(m))?;
@@ -181,81 +269,18 @@ pub fn report(root: &Path) -> Result<Outcome> {
     let mut ks_panels = figures::ks_panels();
 
     for (k, name) in names.iter().enumerate() {
-        let snaps = snapshots_of(&dir, name)?;
-        if snaps.is_empty() {
-            bail!(
-                "{} has no snapshots of scene \"{name}\" yet; wait for the first one",
-                dir.snapshots().display()
-            );
-        }
-        let first = read_snapshot(&snaps[0].1, snaps[0].0)?;
-        let mid = read_snapshot(&snaps[snaps.len() / 2].1, snaps[snaps.len() / 2].0)?;
-        let last = read_snapshot(&snaps[snaps.len() - 1].1, snaps[snaps.len() - 1].0)?;
-        let (initial, _) = shells::shell_counts(&first);
-        let (final_small, total) = shells::shell_counts(&last);
-        shells.push(ShellRow {
-            scene: name.clone(),
-            initial,
-            last: final_small,
-            total,
-        });
-
-        // K-S and shell counts from the series (sample cadence).
-        let cols = series_columns(&dir, k)?;
-        if let Some(p) = run_point(&manifest, k, name, &first, (&initial, &final_small), &cols)? {
-            run_points.push(p);
-        }
-        figures::add_ks_series(&mut ks_panels, k, name, &cols);
-        let svgs = [
-            ("shells", figures::shells_figure(name, &cols)),
-            (
-                "histograms",
-                figures::histograms_figure(&first, &mid, &last),
-            ),
-        ];
-        for (what, text) in svgs {
-            write(out.join(format!("{what}-{name}.svg")), &text, &mut files)?;
-        }
-        let all: Vec<Snap> = snaps
-            .iter()
-            .map(|(st, p)| read_snapshot(p, *st))
-            .collect::<Result<_>>()?;
-        write(
-            out.join(format!("tracks-{name}.svg")),
-            &figures::tracks_figure(name, &first, &all, dt),
+        let (row, point) = scene_outputs(
+            &dir,
+            &manifest,
+            k,
+            name,
+            dt,
+            &out,
             &mut files,
+            &mut ks_panels,
         )?;
-        let views = [("start", &first), ("middle", &mid), ("end", &last)];
-        pictures::write_pictures(&out, name, views, &mut files)?;
-
-        // ParaView time series.
-        let mut entries = Vec::new();
-        let species_index = |s: &Snap| {
-            s.is_small()
-                .iter()
-                .map(|b| if *b { 0 } else { 1 })
-                .collect::<Vec<u32>>()
-        };
-        for s in &all {
-            let f = format!("{name}-{:010}.vtp", s.step);
-            let sp = species_index(s);
-            write(
-                out.join("vtk").join(&f),
-                &vtk::vtp(&vtk::Points {
-                    pos: &s.pos,
-                    vel: &s.vel,
-                    radius: &s.radius,
-                    species: &sp,
-                }),
-                &mut files,
-            )?;
-            entries.push((s.step as f64 * dt, f));
-        }
-        write(
-            out.join("vtk").join(format!("{name}.pvd")),
-            &vtk::pvd(&entries),
-            &mut files,
-        )?;
+        shells.push(row);
+        run_points.extend(point);
     }
     write(
         out.join("ks.svg"),

@@ -78,8 +78,34 @@ pub fn render(panels: &[Panel], panel_w: f64, panel_h: f64) -> String {
     );
     let _ = writeln!(s, r#"<rect width="100%" height="100%" fill="white"/>"#);
     for (k, p) in panels.iter().enumerate() {
-        let x0 = k as f64 * panel_w + ml;
-        let (w, h) = (panel_w - ml - mr, panel_h - mt - mb);
+        let f = Frame::of(
+            p,
+            k as f64 * panel_w + ml,
+            mt,
+            panel_w - ml - mr,
+            panel_h - mt - mb,
+        );
+        f.axes(&mut s, p);
+        f.series(&mut s, p);
+        f.labels(&mut s, p, panel_h);
+    }
+    s.push_str("</svg>\n");
+    s
+}
+
+/// Where one panel's plot area lies on the page and which data range it shows.
+struct Frame {
+    x0: f64,
+    top: f64,
+    w: f64,
+    h: f64,
+    x: (f64, f64),
+    y: (f64, f64),
+}
+
+impl Frame {
+    /// The data range of the panel's finite points (or its fixed y range), never empty.
+    fn of(p: &Panel, x0: f64, top: f64, w: f64, h: f64) -> Frame {
         let pts = p
             .series
             .iter()
@@ -106,54 +132,77 @@ pub fn render(panels: &[Panel], panel_w: f64, panel_h: f64) -> String {
         if yh <= yl {
             yh = yl + 1.0;
         }
-        let px = |x: f64| x0 + (x - xl) / (xh - xl) * w;
-        let py = |y: f64| mt + h - (y - yl) / (yh - yl) * h;
+        Frame {
+            x0,
+            top,
+            w,
+            h,
+            x: (xl, xh),
+            y: (yl, yh),
+        }
+    }
+
+    fn px(&self, x: f64) -> f64 {
+        self.x0 + (x - self.x.0) / (self.x.1 - self.x.0) * self.w
+    }
+
+    fn py(&self, y: f64) -> f64 {
+        self.top + self.h - (y - self.y.0) / (self.y.1 - self.y.0) * self.h
+    }
+
+    /// The frame, the ticks of both axes and the panel's reference lines.
+    fn axes(&self, s: &mut String, p: &Panel) {
+        let (x0, mt, w, h) = (self.x0, self.top, self.w, self.h);
         let _ = writeln!(
             s,
             r#"<rect x="{x0}" y="{mt}" width="{w}" height="{h}" fill="none" stroke="black"/>"#
         );
-        for t in ticks(xl, xh) {
+        for t in ticks(self.x.0, self.x.1) {
             let _ = writeln!(
                 s,
                 r#"<line x1="{0}" y1="{1}" x2="{0}" y2="{2}" stroke="black"/><text x="{0}" y="{3}" text-anchor="middle">{4}</text>"#,
-                px(t),
+                self.px(t),
                 mt + h,
                 mt + h + 5.0,
                 mt + h + 18.0,
                 fmt_tick(t)
             );
         }
-        for t in ticks(yl, yh) {
+        for t in ticks(self.y.0, self.y.1) {
             let _ = writeln!(
                 s,
                 r#"<line x1="{0}" y1="{1}" x2="{2}" y2="{1}" stroke="black"/><text x="{3}" y="{4}" text-anchor="end">{5}</text>"#,
                 x0 - 5.0,
-                py(t),
+                self.py(t),
                 x0,
                 x0 - 8.0,
-                py(t) + 4.0,
+                self.py(t) + 4.0,
                 fmt_tick(t)
             );
         }
         for (v, label) in &p.hlines {
-            if *v >= yl && *v <= yh {
+            if *v >= self.y.0 && *v <= self.y.1 {
                 let _ = writeln!(
                     s,
                     r#"<line x1="{x0}" y1="{0}" x2="{1}" y2="{0}" stroke="gray" stroke-dasharray="4 3"/><text x="{2}" y="{3}" fill="gray" text-anchor="end">{4}</text>"#,
-                    py(*v),
+                    self.py(*v),
                     x0 + w,
                     x0 + w - 4.0,
-                    py(*v) - 4.0,
+                    self.py(*v) - 4.0,
                     esc(label)
                 );
             }
         }
+    }
+
+    /// Each series as a polyline, with its points marked when there are few.
+    fn series(&self, s: &mut String, p: &Panel) {
         for se in &p.series {
             let xy: Vec<(f64, f64)> = se
                 .points
                 .iter()
                 .filter(|q| q.0.is_finite() && q.1.is_finite())
-                .map(|&(x, y)| (px(x), py(y.clamp(yl, yh))))
+                .map(|&(x, y)| (self.px(x), self.py(y.clamp(self.y.0, self.y.1))))
                 .collect();
             let d: Vec<String> = xy.iter().map(|(x, y)| format!("{x:.2},{y:.2}")).collect();
             if !d.is_empty() {
@@ -176,6 +225,11 @@ pub fn render(panels: &[Panel], panel_w: f64, panel_h: f64) -> String {
                 }
             }
         }
+    }
+
+    /// The legend, the title and the axis labels.
+    fn labels(&self, s: &mut String, p: &Panel, panel_h: f64) {
+        let (x0, mt, w, h) = (self.x0, self.top, self.w, self.h);
         for (i, se) in p
             .series
             .iter()
@@ -216,8 +270,6 @@ pub fn render(panels: &[Panel], panel_w: f64, panel_h: f64) -> String {
             esc(&p.ylabel)
         );
     }
-    s.push_str("</svg>\n");
-    s
 }
 
 /// Centred moving average over `window` samples (shorter at the ends).

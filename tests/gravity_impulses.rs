@@ -106,6 +106,6 @@ fn gpu_resumes_between_blocks_bit_for_bit() {
 fn an_ensemble_shares_one_interval() {
     let scene = |interval: u64| cloud(interval).scenes[0].clone();
     let err = Ensemble::new(vec![scene(1), scene(INTERVAL)]).expect_err("mixed intervals");
-    assert!(err.contains("gravity.interval"), "{err}");
+    assert!(err.to_string().contains("gravity.interval"), "{err}");
     Ensemble::new(vec![scene(INTERVAL), scene(INTERVAL)]).unwrap();
 }

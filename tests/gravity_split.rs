@@ -114,7 +114,7 @@ fn the_scene_loop_design_refuses_a_split() {
     assert!(why.contains("gravity.split"), "{why}");
     let mixed = Ensemble::new(vec![cloud(100, 1, 1), cloud(100, 2, 4)]);
     assert!(
-        mixed.unwrap_err().contains("gravity.split"),
+        mixed.unwrap_err().to_string().contains("gravity.split"),
         "an ensemble shares one split"
     );
 }

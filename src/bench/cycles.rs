@@ -7,7 +7,7 @@ use super::{build, name, p16_pile, Which, GRAVITY_TOLERANCE, P16_STEPS};
 use crate::driver::{shake_velocities, Shake};
 use crate::engine::{Engine, Ensemble};
 use crate::scene::GravityBudget;
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use std::time::Instant;
 
 /// One engine's cycle at one amplitude.
@@ -54,7 +54,7 @@ fn shaken(w: Which, tolerance: f64, amplitude: f64) -> Result<Box<dyn Engine>> {
         v_max: amplitude / 100.0 * b.escape_speed,
         seed: 1,
     };
-    let mut eng = build(w, Ensemble::new(vec![s.clone()]).map_err(|m| anyhow!(m))?)?;
+    let mut eng = build(w, Ensemble::new(vec![s.clone()])?)?;
     eng.set_velocities(&shake_velocities(&s.particles, &shake))?;
     Ok(eng)
 }

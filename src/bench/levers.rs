@@ -5,7 +5,7 @@ use super::{build, name, p16_pile, small_per_shell, LeverRow, Which};
 use super::{GPU, GPU_SCENE_LOOP, GRAVITY_SPLIT, GRAVITY_TOLERANCE, IMPULSE_INTERVAL};
 use crate::engine::{Engine, EngineState, Ensemble};
 use crate::scene::Scene;
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use std::time::Instant;
 
 /// One accuracy lever: which engine, dt as a fraction of P16's, gravity interval, Verlet lists.
@@ -60,7 +60,7 @@ fn lever_scenario(l: &Lever, settle: u64) -> Result<LeverRun> {
     if !l.lists {
         s.skin = 0.0;
     }
-    let e = Ensemble::new(vec![s.clone()]).map_err(|m| anyhow!(m))?;
+    let e = Ensemble::new(vec![s.clone()])?;
     // A shake at a quarter of the pile's escape speed, drawn like a protocol's shake.
     let b = crate::params::scene_bulk(&s, s.gravity.unwrap_or(0.0));
     let shake = crate::driver::Shake {

@@ -8,7 +8,7 @@ use super::{median, scene_with_particles};
 use crate::engine::cpu::CpuEngine;
 use crate::engine::{Engine, Ensemble};
 use crate::scene::Scene;
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use std::time::Instant;
 
 /// Steps of the contact-floor case: the aggregate with gravity off relaxes apart, so most of the
@@ -79,7 +79,7 @@ fn process_cpu_seconds() -> f64 {
 
 /// Wall and CPU seconds per step of `steps` steps of a fresh engine, median of `repeats`.
 fn time_fresh(scene: &Scene, threads: usize, steps: u64, repeats: usize) -> Result<(f64, f64)> {
-    let e = Ensemble::new(vec![scene.clone()]).map_err(|m| anyhow!(m))?;
+    let e = Ensemble::new(vec![scene.clone()])?;
     let (mut wall, mut cpu) = (Vec::new(), Vec::new());
     for _ in 0..repeats {
         let mut eng = CpuEngine::with_threads(e.clone(), threads)?;

@@ -22,7 +22,7 @@ pub fn gravity_rows(
         &[1000, 4096, 16384]
     };
     for &n in sizes {
-        let e = Ensemble::new(vec![gravity_cloud(n)?]).map_err(|m| anyhow!(m))?;
+        let e = Ensemble::new(vec![gravity_cloud(n)?])?;
         for &w in engines {
             let steps = ((2e7 / (n * n) as f64).ceil() as u64).clamp(2, 200);
             let r = measure(

@@ -26,7 +26,7 @@ fn open_task(out: &Path, index: usize, scenes: &serde_json::Value) -> Result<Tas
             out.display()
         );
     }
-    let dir = RunDir::open(&path).map_err(named)?;
+    let dir = RunDir::open(&path).map_err(|e| named(e.to_string()))?;
     let manifest = dir.read_manifest().map_err(|e| {
         named(format!(
             "{e}; the task's directory is damaged: remove it and run the task again"
@@ -80,7 +80,7 @@ pub fn merge(out: &Path) -> Result<String> {
     crate::io::checkpoint::write_atomic(&merged.series(), series.as_bytes())
         .with_context(|| format!("cannot write {}", merged.series().display()))?;
     let manifest = merged_manifest(&plan, &runs);
-    merged.write_manifest(&manifest).map_err(|e| anyhow!(e))?;
+    merged.write_manifest(&manifest)?;
 
     let unfinished = runs
         .iter()

@@ -26,7 +26,9 @@ impl Standing {
         if !dir.join("manifest.json").exists() {
             return Ok(None);
         }
-        let m = RunDir::open(dir)?.read_manifest()?;
+        let m = RunDir::open(dir)
+            .and_then(|d| d.read_manifest())
+            .map_err(|e| e.to_string())?;
         let Some(status) = m["status"].as_str() else {
             return Err("its manifest.json has no status".into());
         };

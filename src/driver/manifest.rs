@@ -53,7 +53,7 @@ impl ManifestWriter<'_> {
 
     pub(super) fn write(&mut self, m: &serde_json::Value) -> Result<()> {
         self.last_write = std::time::Instant::now();
-        self.dir.write_manifest(m).map_err(anyhow::Error::msg)
+        Ok(self.dir.write_manifest(m)?)
     }
 
     pub(super) fn checkpointed(&mut self, step: u64) -> Result<()> {
@@ -85,7 +85,7 @@ pub(super) fn look_at(req: &RunRequest) -> Result<Found> {
     if empty {
         return Ok(Found::Fresh);
     }
-    let dir = RunDir::open(&req.out).map_err(anyhow::Error::msg)?;
+    let dir = RunDir::open(&req.out)?;
     let old = dir.read_manifest().map_err(|e| {
         anyhow::anyhow!(
             "{e}: the run directory is damaged; remove {} to start it again",

@@ -113,7 +113,7 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
     let segments = protocol::common_schedule(&req.scenes)?;
     let total: u64 = segments.iter().map(|s| s.steps).sum();
     let out = req.scenes[0].output.clone();
-    let ensemble = Ensemble::new(req.scenes.clone()).map_err(anyhow::Error::msg)?;
+    let ensemble = Ensemble::new(req.scenes.clone())?;
 
     let (resume, force) = match req.start {
         Start::New => (false, false),
@@ -134,12 +134,12 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
         },
     };
     let dir = if resume {
-        RunDir::open(&req.out).map_err(anyhow::Error::msg)?
+        RunDir::open(&req.out)?
     } else {
-        RunDir::create(&req.out, force).map_err(anyhow::Error::msg)?
+        RunDir::create(&req.out, force)?
     };
     if resume {
-        let old = dir.read_manifest().map_err(anyhow::Error::msg)?;
+        let old = dir.read_manifest()?;
         if old["configs"] != serde_json::Value::Array(req.configs.clone()) {
             bail!("the config differs from the one {} was started with; resume with the same config, or start anew with --force", req.out.display());
         }

@@ -51,18 +51,44 @@ pub struct Ensemble {
     pub pair: Vec<Option<PairConstants>>,
 }
 
+/// Why scenes cannot step together as one ensemble.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum EnsembleError {
+    #[error("an ensemble needs at least one scene")]
+    Empty,
+    #[error("scene \"{scene}\" has dt = {dt} but scene \"{first}\" has dt = {first_dt}; an ensemble shares one dt")]
+    Dt {
+        scene: String,
+        dt: f64,
+        first: String,
+        first_dt: f64,
+    },
+    #[error("scene \"{scene}\" has gravity.interval = {interval} but another scene has {other}; an ensemble shares one interval")]
+    GravityInterval {
+        scene: String,
+        interval: u64,
+        other: u64,
+    },
+    #[error("scene \"{scene}\" has gravity.split = {split} but another scene has {other}; an ensemble shares one split")]
+    GravitySplit {
+        scene: String,
+        split: u32,
+        other: u32,
+    },
+}
+
 impl Ensemble {
     /// Scenes must share dt and gravity interval; the ensemble uses the largest slot count any scene asks for.
-    pub fn new(scenes: Vec<Scene>) -> Result<Self, String> {
-        let first = scenes
-            .first()
-            .ok_or("an ensemble needs at least one scene")?;
+    pub fn new(scenes: Vec<Scene>) -> Result<Self, EnsembleError> {
+        let first = scenes.first().ok_or(EnsembleError::Empty)?;
         let dt = first.dt;
         if let Some(s) = scenes.iter().find(|s| s.dt != dt) {
-            return Err(format!(
-                "scene \"{}\" has dt = {} but scene \"{}\" has dt = {}; an ensemble shares one dt",
-                s.name, s.dt, first.name, dt
-            ));
+            return Err(EnsembleError::Dt {
+                scene: s.name.clone(),
+                dt: s.dt,
+                first: first.name.clone(),
+                first_dt: dt,
+            });
         }
         // Scenes without gravity do not care; the others must agree.
         let with_gravity = || scenes.iter().filter(|s| s.gravity.is_some());
@@ -71,17 +97,19 @@ impl Ensemble {
             .max()
             .unwrap_or(1);
         if let Some(s) = with_gravity().find(|s| s.gravity_interval != gravity_interval) {
-            return Err(format!(
-                "scene \"{}\" has gravity.interval = {} but another scene has {gravity_interval}; an ensemble shares one interval",
-                s.name, s.gravity_interval
-            ));
+            return Err(EnsembleError::GravityInterval {
+                scene: s.name.clone(),
+                interval: s.gravity_interval,
+                other: gravity_interval,
+            });
         }
         let gravity_split = with_gravity().map(|s| s.gravity_split).max().unwrap_or(1);
         if let Some(s) = with_gravity().find(|s| s.gravity_split != gravity_split) {
-            return Err(format!(
-                "scene \"{}\" has gravity.split = {} but another scene has {gravity_split}; an ensemble shares one split",
-                s.name, s.gravity_split
-            ));
+            return Err(EnsembleError::GravitySplit {
+                scene: s.name.clone(),
+                split: s.gravity_split,
+                other: gravity_split,
+            });
         }
         let max_slots = scenes
             .iter()

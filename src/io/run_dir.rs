@@ -4,6 +4,39 @@
 
 use std::path::{Path, PathBuf};
 
+/// What can be wrong with a run directory, each with what to do.
+#[derive(Debug, thiserror::Error)]
+pub enum RunDirError {
+    #[error("{0} already exists and is not empty; pass --resume to continue that run, --force to overwrite it, or choose another --out")]
+    NotEmpty(PathBuf),
+    #[error("{0} is not a rubblepile run directory (no manifest.json); --force only overwrites runs, remove it yourself")]
+    ForceOnlyOverwritesRuns(PathBuf),
+    #[error(
+        "{0} is not a rubblepile run directory (no manifest.json); give the --out folder of a run"
+    )]
+    NotARun(PathBuf),
+    #[error("cannot {action} {}: {source}", path.display())]
+    Io {
+        action: &'static str,
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{} is not valid JSON ({source})", path.display())]
+    BadManifest {
+        path: PathBuf,
+        source: serde_json::Error,
+    },
+}
+
+fn io(action: &'static str, path: &Path) -> impl FnOnce(std::io::Error) -> RunDirError {
+    let path = path.to_path_buf();
+    move |source| RunDirError::Io {
+        action,
+        path,
+        source,
+    }
+}
+
 pub struct RunDir {
     pub root: PathBuf,
 }
@@ -13,43 +46,38 @@ const CHECKPOINTS_KEPT: usize = 2;
 
 impl RunDir {
     /// A fresh run directory. Refuses a non-empty one unless `force`, which empties it first.
-    pub fn create(root: &Path, force: bool) -> Result<RunDir, String> {
+    pub fn create(root: &Path, force: bool) -> Result<RunDir, RunDirError> {
         if root.exists() {
             let non_empty = std::fs::read_dir(root)
-                .map_err(|e| format!("cannot read {}: {e}", root.display()))?
+                .map_err(io("read", root))?
                 .next()
                 .is_some();
             if non_empty && !force {
-                return Err(format!(
-                    "{} already exists and is not empty; pass --resume to continue that run, --force to overwrite it, or choose another --out",
-                    root.display()
-                ));
+                return Err(RunDirError::NotEmpty(root.to_path_buf()));
             }
             if non_empty {
                 if !root.join("manifest.json").exists() {
-                    return Err(format!("{} is not a rubblepile run directory (no manifest.json); --force only overwrites runs, remove it yourself", root.display()));
+                    return Err(RunDirError::ForceOnlyOverwritesRuns(root.to_path_buf()));
                 }
-                std::fs::remove_dir_all(root)
-                    .map_err(|e| format!("cannot clear {}: {e}", root.display()))?;
+                std::fs::remove_dir_all(root).map_err(io("clear", root))?;
             }
         }
         let d = RunDir {
             root: root.to_path_buf(),
         };
         for sub in [d.snapshots(), d.checkpoints()] {
-            std::fs::create_dir_all(&sub)
-                .map_err(|e| format!("cannot create {}: {e}", sub.display()))?;
+            std::fs::create_dir_all(&sub).map_err(io("create", &sub))?;
         }
         Ok(d)
     }
 
     /// An existing run directory (for --resume and report).
-    pub fn open(root: &Path) -> Result<RunDir, String> {
+    pub fn open(root: &Path) -> Result<RunDir, RunDirError> {
         let d = RunDir {
             root: root.to_path_buf(),
         };
         if !d.manifest().is_file() {
-            return Err(format!("{} is not a rubblepile run directory (no manifest.json); give the --out folder of a run", root.display()));
+            return Err(RunDirError::NotARun(root.to_path_buf()));
         }
         Ok(d)
     }
@@ -97,16 +125,18 @@ impl RunDir {
         }
     }
 
-    pub fn write_manifest(&self, v: &serde_json::Value) -> Result<(), String> {
+    pub fn write_manifest(&self, v: &serde_json::Value) -> Result<(), RunDirError> {
         let text = serde_json::to_string_pretty(v).expect("json values serialize");
         crate::io::checkpoint::write_atomic(&self.manifest(), text.as_bytes())
-            .map_err(|e| format!("cannot write {}: {e}", self.manifest().display()))
+            .map_err(io("write", &self.manifest()))
     }
 
-    pub fn read_manifest(&self) -> Result<serde_json::Value, String> {
-        let text = std::fs::read_to_string(self.manifest())
-            .map_err(|e| format!("cannot read {}: {e}", self.manifest().display()))?;
-        serde_json::from_str(&text)
-            .map_err(|e| format!("{} is not valid JSON ({e})", self.manifest().display()))
+    pub fn read_manifest(&self) -> Result<serde_json::Value, RunDirError> {
+        let text =
+            std::fs::read_to_string(self.manifest()).map_err(io("read", &self.manifest()))?;
+        serde_json::from_str(&text).map_err(|source| RunDirError::BadManifest {
+            path: self.manifest(),
+            source,
+        })
     }
 }

@@ -246,8 +246,8 @@ fn scene_outputs(
 }
 
 pub fn report(root: &Path) -> Result<Outcome> {
-    let dir = RunDir::open(root).map_err(|m| anyhow!(m))?;
-    let manifest = dir.read_manifest().map_err(|m| anyhow!(m))?;
+    let dir = RunDir::open(root)?;
+    let manifest = dir.read_manifest()?;
     let names: Vec<String> = manifest["scenes"]
         .as_array()
         .ok_or_else(|| {

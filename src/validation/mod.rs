@@ -108,7 +108,7 @@ pub(crate) fn resolve(cfg: &SceneConfig) -> Result<Scene> {
 }
 
 pub(crate) fn engine_for(choice: EngineChoice, scene: Scene) -> Result<Box<dyn Engine>> {
-    let e = Ensemble::new(vec![scene]).map_err(|m| anyhow!(m))?;
+    let e = Ensemble::new(vec![scene])?;
     Ok(engine::create_quiet(choice, e)?)
 }
 

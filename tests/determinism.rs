@@ -99,13 +99,16 @@ fn corrupted_checkpoints_are_refused() {
     let truncated = &bytes[..bytes.len() - 100];
     assert!(checkpoint::decode(truncated)
         .unwrap_err()
+        .to_string()
         .contains("checksum"));
     let mut flipped = bytes.clone();
     flipped[200] ^= 1;
     assert!(checkpoint::decode(&flipped)
         .unwrap_err()
+        .to_string()
         .contains("checksum"));
     assert!(checkpoint::decode(b"hello")
         .unwrap_err()
+        .to_string()
         .contains("not a rubblepile checkpoint"));
 }

@@ -15,7 +15,7 @@ use crate::engine::gpu::{AdapterPolicy, Design, GpuEngine, Precision};
 use crate::engine::{Engine, Ensemble};
 
 use crate::scene::{self, Scene};
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use std::time::Instant;
 
 /// P16 steps per run (516 shakes x 200,000 steps) and runs in the campaign.
@@ -119,7 +119,7 @@ pub fn p16_pile(mu_s: f64, mu_r: f64) -> Result<Scene> {
 /// particles of a snapshot CSV the binary carries: the bench reads no files.
 fn scene_with_particles(v: &serde_json::Value, csv: &str) -> Result<Scene> {
     let mut s = scene_from(&v.to_string())?;
-    s.particles = crate::io::snapshot::parse_particles(csv, &s.species).map_err(|e| anyhow!(e))?;
+    s.particles = crate::io::snapshot::parse_particles(csv, &s.species)?;
     Ok(s)
 }
 

@@ -89,7 +89,7 @@ fn load_latest_checkpoint(dir: &RunDir) -> Result<engine::EngineState> {
                 }
                 return Ok(st);
             }
-            Err(e) => why.push(e),
+            Err(e) => why.push(e.to_string()),
         }
     }
     if why.is_empty() {

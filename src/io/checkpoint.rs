@@ -40,30 +40,53 @@ impl Writer {
     }
 }
 
+/// Why a checkpoint cannot be read back.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("not a rubblepile checkpoint (bad header)")]
+    NotACheckpoint,
+    #[error("checksum mismatch: the checkpoint is truncated or corrupted")]
+    Checksum,
+    #[error("the checkpoint ends early")]
+    EndsEarly,
+    #[error("the checkpoint holds an impossible array length")]
+    ImpossibleLength,
+    #[error("cannot read {}: {source}", path.display())]
+    Read {
+        path: std::path::PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{}: {source}", path.display())]
+    In {
+        path: std::path::PathBuf,
+        source: Box<CheckpointError>,
+    },
+}
+
 struct Reader<'a>(&'a [u8]);
 impl Reader<'_> {
-    fn u64(&mut self) -> Result<u64, String> {
+    fn u64(&mut self) -> Result<u64, CheckpointError> {
         if self.0.len() < 8 {
-            return Err("the checkpoint ends early".into());
+            return Err(CheckpointError::EndsEarly);
         }
         let (h, t) = self.0.split_at(8);
         self.0 = t;
         Ok(u64::from_le_bytes(h.try_into().expect("8 bytes")))
     }
-    fn f64(&mut self) -> Result<f64, String> {
+    fn f64(&mut self) -> Result<f64, CheckpointError> {
         Ok(f64::from_bits(self.u64()?))
     }
-    fn v3(&mut self) -> Result<DVec3, String> {
+    fn v3(&mut self) -> Result<DVec3, CheckpointError> {
         Ok(DVec3::new(self.f64()?, self.f64()?, self.f64()?))
     }
-    fn len(&mut self) -> Result<usize, String> {
+    fn len(&mut self) -> Result<usize, CheckpointError> {
         let n = self.u64()? as usize;
         if n > self.0.len() {
-            return Err("the checkpoint holds an impossible array length".into());
+            return Err(CheckpointError::ImpossibleLength);
         }
         Ok(n)
     }
-    fn v3s(&mut self) -> Result<Vec<DVec3>, String> {
+    fn v3s(&mut self) -> Result<Vec<DVec3>, CheckpointError> {
         let n = self.len()?;
         (0..n).map(|_| self.v3()).collect()
     }
@@ -109,14 +132,14 @@ pub fn encode(st: &EngineState) -> Vec<u8> {
     w.0
 }
 
-pub fn decode(bytes: &[u8]) -> Result<EngineState, String> {
+pub fn decode(bytes: &[u8]) -> Result<EngineState, CheckpointError> {
     if bytes.len() < MAGIC.len() + 8 || (&bytes[..8] != MAGIC && &bytes[..8] != MAGIC_BUDGET) {
-        return Err("not a rubblepile checkpoint (bad header)".into());
+        return Err(CheckpointError::NotACheckpoint);
     }
     let (body, tail) = bytes.split_at(bytes.len() - 8);
     let stored = u64::from_le_bytes(tail.try_into().expect("8 bytes"));
     if checksum(body) != stored {
-        return Err("checksum mismatch: the checkpoint is truncated or corrupted".into());
+        return Err(CheckpointError::Checksum);
     }
     let mut r = Reader(&body[8..]);
     let step = r.u64()?;
@@ -133,7 +156,7 @@ pub fn decode(bytes: &[u8]) -> Result<EngineState, String> {
         };
         slots.push(Slot { partner, history });
     }
-    let mut f64s = || -> Result<Vec<f64>, String> {
+    let mut f64s = || -> Result<Vec<f64>, CheckpointError> {
         let n = r.len()?;
         (0..n).map(|_| r.f64()).collect()
     };
@@ -194,7 +217,13 @@ pub fn save(path: &Path, st: &EngineState) -> std::io::Result<()> {
     write_atomic(path, &encode(st))
 }
 
-pub fn load(path: &Path) -> Result<EngineState, String> {
-    let bytes = std::fs::read(path).map_err(|e| format!("cannot read {}: {e}", path.display()))?;
-    decode(&bytes).map_err(|e| format!("{}: {e}", path.display()))
+pub fn load(path: &Path) -> Result<EngineState, CheckpointError> {
+    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    decode(&bytes).map_err(|e| CheckpointError::In {
+        path: path.to_path_buf(),
+        source: Box::new(e),
+    })
 }

@@ -38,37 +38,64 @@ pub struct Row {
     pub spin: DVec3,
 }
 
+/// What is wrong with a snapshot or particle CSV; lines count from 1 (the header).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SnapshotError {
+    #[error("the first line must be the header `{HEADER}`")]
+    Header,
+    #[error("line {line} has {found} columns, expected 13")]
+    Columns { line: usize, found: usize },
+    #[error("line {line}, column {column}: `{text}` is not a finite number")]
+    NotFinite {
+        line: usize,
+        column: usize,
+        text: String,
+    },
+    #[error("line {line}: no species named \"{species}\" in the scene's species list")]
+    UnknownSpecies { line: usize, species: String },
+    #[error("line {line}: radius {radius} does not match species \"{species}\" (radius {want})")]
+    Radius {
+        line: usize,
+        radius: f64,
+        species: String,
+        want: f64,
+    },
+    #[error("cannot read the particle file ({0})")]
+    Read(String),
+}
+
 /// Parse snapshot CSV into rows: the header must match and every number be finite. Errors name
 /// the line (and column) so the caller can prefix the file.
-pub fn parse_rows(text: &str) -> Result<Vec<Row>, String> {
+pub fn parse_rows(text: &str) -> Result<Vec<Row>, SnapshotError> {
     let mut lines = text
         .lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty());
     match lines.next() {
         Some((_, h)) if h.trim() == HEADER => {}
-        _ => return Err(format!("the first line must be the header `{HEADER}`")),
+        _ => return Err(SnapshotError::Header),
     }
     let mut out = Vec::new();
     for (ln, line) in lines {
         let row = ln + 1;
         let f: Vec<&str> = line.split(',').map(str::trim).collect();
         if f.len() != 13 {
-            return Err(format!("line {row} has {} columns, expected 13", f.len()));
+            return Err(SnapshotError::Columns {
+                line: row,
+                found: f.len(),
+            });
         }
-        let num = |k: usize| -> Result<f64, String> {
+        let num = |k: usize| -> Result<f64, SnapshotError> {
             f[k].parse::<f64>()
                 .ok()
                 .filter(|v| v.is_finite())
-                .ok_or_else(|| {
-                    format!(
-                        "line {row}, column {}: `{}` is not a finite number",
-                        k + 1,
-                        f[k]
-                    )
+                .ok_or_else(|| SnapshotError::NotFinite {
+                    line: row,
+                    column: k + 1,
+                    text: f[k].to_string(),
                 })
         };
-        let v3 = |a: usize| -> Result<DVec3, String> {
+        let v3 = |a: usize| -> Result<DVec3, SnapshotError> {
             Ok(DVec3::new(num(a)?, num(a + 1)?, num(a + 2)?))
         };
         out.push(Row {
@@ -85,30 +112,30 @@ pub fn parse_rows(text: &str) -> Result<Vec<Row>, String> {
 }
 
 /// Parse snapshot CSV against a scene's species; radii must agree with the species table.
-pub fn parse_particles(text: &str, species: &[Species]) -> Result<Particles, String> {
+pub fn parse_particles(text: &str, species: &[Species]) -> Result<Particles, SnapshotError> {
     let mut out = Particles::default();
     for r in parse_rows(text)? {
         let line = r.line;
-        let sp = species_index(species, &r.species).ok_or_else(|| {
-            format!(
-                "line {line}: no species named \"{}\" in the scene's species list",
-                r.species
-            )
-        })?;
+        let sp =
+            species_index(species, &r.species).ok_or_else(|| SnapshotError::UnknownSpecies {
+                line,
+                species: r.species.clone(),
+            })?;
         let want = species[sp as usize].radius;
         if (r.radius - want).abs() > 1e-9 * want {
-            return Err(format!(
-                "line {line}: radius {} does not match species \"{}\" (radius {want})",
-                r.radius, r.species
-            ));
+            return Err(SnapshotError::Radius {
+                line,
+                radius: r.radius,
+                species: r.species,
+                want,
+            });
         }
         out.push(sp, r.pos, r.vel, r.spin, false);
     }
     Ok(out)
 }
 
-pub fn read_particles(path: &Path, species: &[Species]) -> Result<Particles, String> {
-    let text = std::fs::read_to_string(path)
-        .map_err(|e| format!("cannot read the particle file ({e})"))?;
+pub fn read_particles(path: &Path, species: &[Species]) -> Result<Particles, SnapshotError> {
+    let text = std::fs::read_to_string(path).map_err(|e| SnapshotError::Read(e.to_string()))?;
     parse_particles(&text, species)
 }

@@ -2,7 +2,7 @@
 //! (large red, small yellow), framed on the body rather than on the few escapers.
 
 use super::{render, Snap};
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 use std::path::{Path, PathBuf};
 
 /// `NAME-LABEL-outside.png` and `NAME-LABEL-cut.png` for each (label, snapshot).
@@ -30,8 +30,7 @@ pub fn write_pictures(
         let extent = ext[(ext.len() * 98 / 100).min(ext.len() - 1)] * 1.1;
         for (view, cut) in [("outside", false), ("cut", true)] {
             let path = out.join(format!("{name}-{label}-{view}.png"));
-            render::write_png(&path, &render::render(&spheres, com, extent, 600, cut), 600)
-                .map_err(|e| anyhow!(e))?;
+            render::write_png(&path, &render::render(&spheres, com, extent, 600, cut), 600)?;
             files.push(path);
         }
     }

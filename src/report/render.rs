@@ -70,12 +70,14 @@ pub fn render(spheres: &[Sphere], com: DVec3, extent: f64, size: u32, cut: bool)
     rgb
 }
 
-pub fn write_png(path: &std::path::Path, rgb: &[u8], size: u32) -> Result<(), String> {
+pub fn write_png(path: &std::path::Path, rgb: &[u8], size: u32) -> anyhow::Result<()> {
+    use anyhow::Context;
     let file =
-        std::fs::File::create(path).map_err(|e| format!("cannot write {}: {e}", path.display()))?;
+        std::fs::File::create(path).with_context(|| format!("cannot write {}", path.display()))?;
     let mut enc = png::Encoder::new(std::io::BufWriter::new(file), size, size);
     enc.set_color(png::ColorType::Rgb);
     enc.set_depth(png::BitDepth::Eight);
-    let mut w = enc.write_header().map_err(|e| e.to_string())?;
-    w.write_image_data(rgb).map_err(|e| e.to_string())
+    let mut w = enc.write_header()?;
+    w.write_image_data(rgb)
+        .with_context(|| format!("cannot write {}", path.display()))
 }

@@ -75,7 +75,7 @@ pub(super) fn build_particles(
             "particles.radius"
         };
         return random_placement(&scene.species, &counts, region, seed)
-            .map_err(|m| ck.err(field, m));
+            .map_err(|m| ck.err(field, m.to_string()));
     }
     if p.side.is_some() || p.seed.is_some() || p.radius.is_some() {
         return Err(ck.err("particles", "\"side\", \"radius\" and \"seed\" belong to a generator; remove them or use \"generator\""));
@@ -197,6 +197,19 @@ impl Region {
     }
 }
 
+/// Why a random region could not be filled.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlacementError {
+    #[error("the region cannot hold a sphere of radius {radius} m; make it larger")]
+    RegionTooSmall { radius: f64 },
+    #[error("could not place particle {particle} without overlap after {attempts} tries (packing fraction so far {packing:.2}); make the region larger")]
+    NoRoom {
+        particle: usize,
+        attempts: u32,
+        packing: f64,
+    },
+}
+
 /// Uniform random positions in the region, no overlaps, from a portable seeded RNG (ChaCha8):
 /// the same seed gives the same particles on every machine. Species are placed in listed order.
 pub fn random_placement(
@@ -204,7 +217,7 @@ pub fn random_placement(
     counts: &[u32],
     region: Region,
     seed: u64,
-) -> Result<Particles, String> {
+) -> Result<Particles, PlacementError> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut out = Particles::default();
     let mut radii: Vec<f64> = Vec::new();
@@ -212,10 +225,7 @@ pub fn random_placement(
     for (sp, (s, &count)) in species.iter().zip(counts).enumerate() {
         let half = region.half(s.radius);
         if half <= 0.0 {
-            return Err(format!(
-                "the region cannot hold a sphere of radius {} m; make it larger",
-                s.radius
-            ));
+            return Err(PlacementError::RegionTooSmall { radius: s.radius });
         }
         for _ in 0..count {
             let mut placed = false;
@@ -243,11 +253,11 @@ pub fn random_placement(
                     .iter()
                     .map(|r| 4.0 / 3.0 * std::f64::consts::PI * r.powi(3))
                     .sum();
-                return Err(format!(
-                    "could not place particle {} without overlap after {ATTEMPTS} tries (packing fraction so far {:.2}); make the region larger",
-                    out.len(),
-                    volume / region.volume()
-                ));
+                return Err(PlacementError::NoRoom {
+                    particle: out.len(),
+                    attempts: ATTEMPTS,
+                    packing: volume / region.volume(),
+                });
             }
         }
     }

@@ -67,11 +67,22 @@ pub fn adapters() -> Vec<wgpu::Adapter> {
     pollster::block_on(instance().enumerate_adapters(wgpu::Backends::all()))
 }
 
+/// Why no adapter serves the engine.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum AdapterError {
+    #[error("no GPU adapter found (on Debian, `apt-get install mesa-vulkan-drivers libvulkan1` gives a software one)")]
+    None,
+    #[error("no hardware GPU adapter with SHADER_F64 and IMMEDIATES found")]
+    NoHardware,
+    #[error("no adapter has both SHADER_F64 (the engine keeps positions in f64) and IMMEDIATES (each dispatch gets its step number as an immediate)")]
+    NoFeatures,
+}
+
 /// The adapter the engine would use and why, or why there is none.
-pub fn choose_adapter(policy: AdapterPolicy) -> Result<wgpu::Adapter, String> {
+pub fn choose_adapter(policy: AdapterPolicy) -> Result<wgpu::Adapter, AdapterError> {
     let all = adapters();
     if all.is_empty() {
-        return Err("no GPU adapter found (on Debian, `apt-get install mesa-vulkan-drivers libvulkan1` gives a software one)".into());
+        return Err(AdapterError::None);
     }
     let f64_ok = |a: &wgpu::Adapter| a.features().contains(REQUIRED_FEATURES);
     let pick = all
@@ -87,10 +98,8 @@ pub fn choose_adapter(policy: AdapterPolicy) -> Result<wgpu::Adapter, String> {
         });
     match pick {
         Some(a) => Ok(a.clone()),
-        None if policy == AdapterPolicy::HardwareOnly => {
-            Err("no hardware GPU adapter with SHADER_F64 and IMMEDIATES found".into())
-        }
-        None => Err("no adapter has both SHADER_F64 (the engine keeps positions in f64) and IMMEDIATES (each dispatch gets its step number as an immediate)".into()),
+        None if policy == AdapterPolicy::HardwareOnly => Err(AdapterError::NoHardware),
+        None => Err(AdapterError::NoFeatures),
     }
 }
 

@@ -129,7 +129,8 @@ impl GpuEngine {
                     .into(),
             ));
         }
-        let adapter = context::choose_adapter(policy).map_err(EngineError::Gpu)?;
+        let adapter =
+            context::choose_adapter(policy).map_err(|e| EngineError::Gpu(e.to_string()))?;
         let info = adapter.get_info();
         let mut limits = wgpu::Limits::default();
         limits.max_immediate_size = kernels::IMMEDIATE_BYTES;

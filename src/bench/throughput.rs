@@ -6,7 +6,7 @@ use super::{
     IMPULSE_INTERVAL,
 };
 use crate::engine::Ensemble;
-use anyhow::{anyhow, Result};
+use anyhow::Result;
 
 /// Gravity only, one cloud of N bodies, on every engine.
 pub fn gravity_rows(
@@ -53,7 +53,7 @@ pub fn design_rows(
 ) -> Result<Vec<Row>> {
     let mut rows = Vec::new();
     for copies in [1usize, 12] {
-        let e = Ensemble::new(vec![gravity_cloud(1000)?; copies]).map_err(|m| anyhow!(m))?;
+        let e = Ensemble::new(vec![gravity_cloud(1000)?; copies])?;
         let mut which = vec![Which::Cpu];
         if engines.len() > 1 {
             which.extend([GPU, GPU_SCENE_LOOP]);
@@ -61,7 +61,7 @@ pub fn design_rows(
         // Split gravity sums (16 threads a body on the GPU, the same chunks on the CPU).
         let mut split = gravity_cloud(1000)?;
         split.gravity_split = GRAVITY_SPLIT;
-        let split_e = Ensemble::new(vec![split; copies]).map_err(|m| anyhow!(m))?;
+        let split_e = Ensemble::new(vec![split; copies])?;
         let with_split = which
             .iter()
             .filter(|&&w| w != GPU_SCENE_LOOP)
@@ -138,7 +138,7 @@ pub fn pile_rows(
         if !case.lists {
             pile.skin = 0.0;
         }
-        let e = Ensemble::new(vec![pile; copies]).map_err(|m| anyhow!(m))?;
+        let e = Ensemble::new(vec![pile; copies])?;
         let mut which = engines.to_vec();
         let plain = case.interval == 1 && case.split == 1 && case.lists;
         if engines.len() > 1 && plain && !(quick && copies == 1) {

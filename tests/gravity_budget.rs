@@ -23,7 +23,7 @@ fn p16_aggregate(tolerance: f64) -> Scene {
 }
 
 fn realised_error(e: &Ensemble, st: &EngineState) -> (f64, f64) {
-    rubblepile::engine::gravity_budget::realised_error(e, st, 0)
+    rubblepile::engine::cpu::gravity::realised_error(e, st, 0)
 }
 
 /// Shake scene 0 at `v_max`, then advance `steps` steps, measuring the realised error every

@@ -97,7 +97,7 @@ fn lever_scenario(l: &Lever, settle: u64) -> Result<LeverRun> {
         for _ in 0..steps / 10 {
             sampled.advance(10)?;
             let st = sampled.state()?;
-            worst = worst.max(crate::engine::gravity_budget::realised_error(&e, &st, 0).0);
+            worst = worst.max(crate::engine::cpu::gravity::realised_error(&e, &st, 0).0);
         }
         gravity_error_over_tolerance = Some(worst / l.gravity_tolerance);
     }

@@ -247,6 +247,25 @@ fn lanes<const TIDAL: bool>(
     )
 }
 
+/// The realised error of scene k's held gravity in `st`: max and rms over its particles of
+/// |held - exact| / rms |held|, where `held` is the exact sum at the positions its last
+/// evaluation saw (what the engine applies) and `exact` the exact sum at the current positions.
+/// O(N^2): for tests and the bench.
+pub fn realised_error(e: &Ensemble, st: &crate::engine::EngineState, k: usize) -> (f64, f64) {
+    let r = e.scene_range(k);
+    let n = r.len() as f64;
+    let (mut held2, mut max_err, mut err2) = (0.0, 0.0f64, 0.0);
+    for i in r {
+        let held = acceleration(e, &st.gravity_origin, i);
+        let err = (held - acceleration(e, &st.pos, i)).length();
+        held2 += held.length_squared();
+        max_err = max_err.max(err);
+        err2 += err * err;
+    }
+    let rms = (held2 / n).sqrt();
+    (max_err / rms, (err2 / n).sqrt() / rms)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

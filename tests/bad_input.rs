@@ -110,6 +110,34 @@ fn overlapping_list_particles_are_refused() {
     expect_error(&same, &["particles.list[1].pos", "same position"]);
 }
 
+/// Of several offending pairs the first in particle order is named, as a scan of all pairs
+/// would: (0, 3) before (1, 2), though 1 and 2 overlap more.
+#[test]
+fn the_first_overlapping_pair_is_named() {
+    let v = list_scene(json!([
+        { "species": "small", "pos": [0, 0, 0] },
+        { "species": "large", "pos": [1000, 0, 0] },
+        { "species": "large", "pos": [1010, 0, 0] },
+        { "species": "small", "pos": [79, 0, 0] }
+    ]));
+    expect_error(&v, &["particles.list[3].pos", "particles 0 and 3 overlap"]);
+}
+
+/// A generator asked for more than random placement can fit is refused before the first try
+/// (a count of 3e9 used to run for minutes without a word).
+#[test]
+fn a_region_too_small_for_its_counts_is_refused_at_once() {
+    let t0 = std::time::Instant::now();
+    expect_error(
+        &with(&["species", "0", "count"], json!(3_000_000_000u32)),
+        &["particles.side", "fill", "jams near 45 %"],
+    );
+    let mut ball = with(&["species", "0", "count"], json!(4000));
+    ball["particles"] = json!({ "generator": "random_ball", "radius": 800.0, "seed": 1 });
+    expect_error(&ball, &["particles.radius", "fill 50 %"]);
+    assert!(t0.elapsed().as_secs_f64() < 1.0, "{:?}", t0.elapsed());
+}
+
 #[test]
 fn unknown_species_is_named() {
     let v = list_scene(json!([ { "species": "medium", "pos": [0, 0, 0] } ]));

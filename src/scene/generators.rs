@@ -1,6 +1,7 @@
 //! Where a scene's particles come from: a generator (random cube or ball), a list, or a snapshot
 //! file; and the check that they start without overlap.
 
+use super::sphere_grid::SphereGrid;
 use super::{Checker, Particles, Scene, Species};
 use crate::config::{ConfigError, ListEntry, SceneConfig};
 use crate::io::snapshot;
@@ -133,37 +134,49 @@ fn check_no_overlap(
     const LIST_OVERLAP_LIMIT: f64 = 1e-6;
     // A file may come from a settled pile, where contacts overlap by about 1%.
     const FILE_OVERLAP_LIMIT: f64 = 0.1;
+    let radius = |i: usize| scene.species[parts.species[i] as usize].radius;
+    let limit = if is_list {
+        LIST_OVERLAP_LIMIT
+    } else {
+        FILE_OVERLAP_LIMIT
+    };
+    let offends = |i: usize, j: usize| {
+        let (ri, rj) = (radius(i), radius(j));
+        let d = parts.pos[i].distance(parts.pos[j]);
+        d == 0.0 || ri + rj - d > limit * ri.min(rj)
+    };
+    let largest = (0..parts.len()).map(radius).fold(0.0, f64::max);
+    let mut grid = SphereGrid::new(largest);
+    for (i, p) in parts.pos.iter().enumerate() {
+        grid.insert(i as u32, *p);
+    }
+    // The first offending pair in (i, j) order, as a scan of all pairs would report it: pairs
+    // that overlap are less than a diameter apart, so in neighbouring cells.
     for i in 0..parts.len() {
-        for j in i + 1..parts.len() {
-            let (ri, rj) = (
-                scene.species[parts.species[i] as usize].radius,
-                scene.species[parts.species[j] as usize].radius,
-            );
-            let s = ri + rj;
-            let d = parts.pos[i].distance(parts.pos[j]);
-            let where_ = if is_list {
-                format!("particles.list[{j}].pos")
-            } else {
-                "particles.file".to_string()
-            };
-            if d == 0.0 {
-                return Err(ck.err(
-                    where_,
-                    format!("particles {i} and {j} are at the same position; move one of them"),
-                ));
-            }
-            let allowed = if is_list {
-                LIST_OVERLAP_LIMIT
-            } else {
-                FILE_OVERLAP_LIMIT
-            } * ri.min(rj);
-            if s - d > allowed {
-                return Err(ck.err(
-                    where_,
-                    format!("particles {i} and {j} overlap by {:.4} m (centres {d:.4} m apart, radii sum {s:.4} m); move them apart", s - d),
-                ));
-            }
+        let first = grid
+            .near(parts.pos[i])
+            .map(|j| j as usize)
+            .filter(|&j| j > i && offends(i, j))
+            .min();
+        let Some(j) = first else { continue };
+        let (ri, rj) = (radius(i), radius(j));
+        let s = ri + rj;
+        let d = parts.pos[i].distance(parts.pos[j]);
+        let where_ = if is_list {
+            format!("particles.list[{j}].pos")
+        } else {
+            "particles.file".to_string()
+        };
+        if d == 0.0 {
+            return Err(ck.err(
+                where_,
+                format!("particles {i} and {j} are at the same position; move one of them"),
+            ));
         }
+        return Err(ck.err(
+            where_,
+            format!("particles {i} and {j} overlap by {:.4} m (centres {d:.4} m apart, radii sum {s:.4} m); move them apart", s - d),
+        ));
     }
     Ok(())
 }
@@ -202,6 +215,8 @@ impl Region {
 pub enum PlacementError {
     #[error("the region cannot hold a sphere of radius {radius} m; make it larger")]
     RegionTooSmall { radius: f64 },
+    #[error("the species fill {:.0} % of the region's volume, more than random placement can reach (it jams near {:.0} %); make the region larger or the counts smaller", 100.0 * fraction, 100.0 * JAMMING)]
+    TooDense { fraction: f64 },
     #[error("could not place particle {particle} without overlap after {attempts} tries (packing fraction so far {packing:.2}); make the region larger")]
     NoRoom {
         particle: usize,
@@ -209,6 +224,11 @@ pub enum PlacementError {
         packing: f64,
     },
 }
+
+/// Random sequential placement of spheres jams near a packing fraction of 0.38 (0.384 for
+/// equal spheres, a little more for mixtures); a request above this bound cannot be met, and is
+/// refused before the first try instead of after minutes of them.
+const JAMMING: f64 = 0.45;
 
 /// Uniform random positions in the region, no overlaps, from a portable seeded RNG (ChaCha8):
 /// the same seed gives the same particles on every machine. Species are placed in listed order.
@@ -218,9 +238,21 @@ pub fn random_placement(
     region: Region,
     seed: u64,
 ) -> Result<Particles, PlacementError> {
+    let wanted: f64 = species
+        .iter()
+        .zip(counts)
+        .map(|(s, &n)| n as f64 * 4.0 / 3.0 * std::f64::consts::PI * s.radius.powi(3))
+        .sum();
+    if wanted > JAMMING * region.volume() {
+        return Err(PlacementError::TooDense {
+            fraction: wanted / region.volume(),
+        });
+    }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let mut out = Particles::default();
     let mut radii: Vec<f64> = Vec::new();
+    let largest = species.iter().map(|s| s.radius).fold(0.0, f64::max);
+    let mut grid = SphereGrid::new(largest);
     const ATTEMPTS: u32 = 100_000;
     for (sp, (s, &count)) in species.iter().zip(counts).enumerate() {
         let half = region.half(s.radius);
@@ -235,13 +267,14 @@ pub fn random_placement(
                     rng.random_range(-half..half),
                     rng.random_range(-half..half),
                 );
+                // Spheres outside the 27 cells around c are farther than a diameter: they pass.
                 if region.contains(c, s.radius)
-                    && out
-                        .pos
-                        .iter()
-                        .zip(&radii)
-                        .all(|(q, r)| q.distance(c) >= r + s.radius)
+                    && grid.near(c).all(|j| {
+                        let j = j as usize;
+                        out.pos[j].distance(c) >= radii[j] + s.radius
+                    })
                 {
+                    grid.insert(out.len() as u32, c);
                     out.push(sp as u32, c, DVec3::ZERO, DVec3::ZERO, false);
                     radii.push(s.radius);
                     placed = true;

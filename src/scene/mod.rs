@@ -8,6 +8,7 @@ use std::path::Path;
 
 mod generators;
 pub mod particles;
+mod sphere_grid;
 mod stepping;
 use generators::build_particles;
 pub use generators::random_placement;

@@ -97,6 +97,14 @@ pub fn report(s: &Scene) -> String {
     }
     let total: f64 = (0..s.particles.len()).map(|i| s.mass(i)).sum();
     let _ = writeln!(o, "  total mass {total:.4e} kg");
+    let (n, slots) = (s.particles.len() as u64, s.max_slots);
+    let _ = writeln!(
+        o,
+        "  memory: about {} on the host ({:.1} kB a particle, {slots} contact slots each), {} of GPU buffers with f64 forces",
+        crate::scene::memory::readable(crate::scene::memory::host_bytes(n, slots)),
+        crate::scene::memory::host_bytes(1, slots) / 1000.0,
+        crate::scene::memory::readable(crate::scene::memory::gpu_bytes(n, slots)),
+    );
     if let Some(g) = s.gravity {
         let b = scene_bulk(s, g);
         let _ = writeln!(

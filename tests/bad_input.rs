@@ -129,9 +129,22 @@ fn the_first_overlapping_pair_is_named() {
 fn a_region_too_small_for_its_counts_is_refused_at_once() {
     let t0 = std::time::Instant::now();
     expect_error(
-        &with(&["species", "0", "count"], json!(3_000_000_000u32)),
+        &with(&["species", "0", "count"], json!(1_000_000)),
         &["particles.side", "fill", "jams near 45 %"],
     );
+    // Sparse enough to place but too many for any machine's memory: refused with the estimate.
+    if std::path::Path::new("/proc/meminfo").exists() {
+        let mut huge = with(&["species", "0", "count"], json!(3_000_000_000u32));
+        huge["particles"]["side"] = json!(1.0e8);
+        expect_error(
+            &huge,
+            &[
+                "`species`",
+                "3000000003 particles need about",
+                "this machine has",
+            ],
+        );
+    }
     let mut ball = with(&["species", "0", "count"], json!(4000));
     ball["particles"] = json!({ "generator": "random_ball", "radius": 800.0, "seed": 1 });
     expect_error(&ball, &["particles.radius", "fill 50 %"]);

@@ -7,6 +7,7 @@ use glam::DVec3;
 use std::path::Path;
 
 mod generators;
+pub mod memory;
 pub mod particles;
 mod sphere_grid;
 mod stepping;

@@ -182,13 +182,14 @@ pub struct ListEntry {
 pub enum ProtocolStep {
     Settle(SettleStep),
     Shake(ShakeStep),
+    SpinUp(SpinUpStep),
 }
 
 /// The v_max of each shake step of a protocol, in order.
 pub fn shake_speeds(protocol: &[ProtocolStep]) -> impl Iterator<Item = f64> + '_ {
     protocol.iter().filter_map(|p| match p {
         ProtocolStep::Shake(sh) => Some(sh.v_max),
-        ProtocolStep::Settle(_) => None,
+        ProtocolStep::Settle(_) | ProtocolStep::SpinUp(_) => None,
     })
 }
 
@@ -196,6 +197,26 @@ pub fn shake_speeds(protocol: &[ProtocolStep]) -> impl Iterator<Item = f64> + '_
 #[serde(deny_unknown_fields)]
 pub struct SettleStep {
     pub steps: u64,
+}
+
+/// Raise the pile's spin about `axis` through its centre of mass to each period in turn, holding
+/// each for `hold_steps` (docs/MODEL.md, "Spin-up").
+#[derive(Debug, Clone, Deserialize, serde::Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct SpinUpStep {
+    /// The spin axis (any length; normalised).
+    #[serde(default = "z_axis")]
+    pub axis: [f64; 3],
+    /// Target spin periods (s), in order.
+    pub periods: Vec<f64>,
+    pub hold_steps: u64,
+    /// Mass farther than this from the centre of mass counts as shed (m; series column
+    /// `mass_beyond`).
+    pub shed_radius: f64,
+}
+
+fn z_axis() -> [f64; 3] {
+    [0.0, 0.0, 1.0]
 }
 
 #[derive(Debug, Clone, Deserialize, serde::Serialize, PartialEq)]

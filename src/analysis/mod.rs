@@ -4,3 +4,4 @@
 pub mod ks;
 pub mod radial;
 pub mod sorting;
+pub mod spin;

@@ -164,7 +164,8 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
         );
     } else {
         series = std::fs::File::create(dir.series())?;
-        writeln!(series, "{}", series::series_header())?;
+        let with_spin = req.scenes.iter().any(|s| series::spin_columns(s).is_some());
+        writeln!(series, "{}", series::series_header(with_spin))?;
     }
     let now = std::time::Instant::now();
     let mut manifest = ManifestWriter {
@@ -277,21 +278,44 @@ fn run_loop(
     let mut advance_steps = ADVANCE_STEPS.0;
     let baselines: Vec<Option<sorting::Baseline>> =
         e.scenes.iter().map(sorting::Baseline::of).collect();
+    let spin_columns: Vec<_> = e.scenes.iter().map(series::spin_columns).collect();
+    let with_spin = spin_columns.iter().any(Option::is_some);
     loop {
         let step = eng.step_count();
         let resumed_here = skip_sample_at == Some(step);
         let end = step >= total;
         if !resumed_here && (is_due(step, out.sample_every) || end) {
             last = eng.diagnostics()?;
-            let pos = eng.positions()?;
+            // The spin columns need velocities and spins too: the whole state.
+            let st = if with_spin { Some(eng.state()?) } else { None };
+            let pos = match &st {
+                Some(st) => st.pos.clone(),
+                None => eng.positions()?,
+            };
             for d in &last {
                 let scene = &e.scenes[d.scene];
+                let r = e.scene_range(d.scene);
                 let sort = baselines[d.scene]
                     .as_ref()
-                    .map(|b| sorting::sample(scene, b, &pos[e.scene_range(d.scene)]));
+                    .map(|b| sorting::sample(scene, b, &pos[r.clone()]));
+                let spin = match (&st, spin_columns[d.scene]) {
+                    (Some(st), Some((axis, shed))) => {
+                        let s = crate::analysis::spin::sample(
+                            scene,
+                            &st.pos[r.clone()],
+                            &st.vel[r.clone()],
+                            &st.spin[r.clone()],
+                            axis,
+                            shed,
+                        );
+                        format!(",{}", crate::analysis::spin::csv_fields(Some(&s)))
+                    }
+                    (Some(_), None) => format!(",{}", crate::analysis::spin::csv_fields(None)),
+                    _ => String::new(),
+                };
                 writeln!(
                     series,
-                    "{},{}",
+                    "{},{}{spin}",
                     series::series_row(d, &scene.name),
                     sorting::csv_fields(sort.as_ref())
                 )?;
@@ -328,6 +352,9 @@ fn run_loop(
             .expect("segments start at 0");
         if seg.start == step && seg.shake.is_some() {
             protocol::apply_shakes(eng, e, step)?;
+        }
+        if seg.start == step && seg.spin.is_some() {
+            protocol::apply_spins(eng, e, step)?;
         }
         let mut next = seg.start + seg.steps;
         for every in [out.sample_every, out.snapshot_every, out.checkpoint_every] {

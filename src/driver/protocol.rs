@@ -17,12 +17,22 @@ pub struct Shake {
     pub seed: u64,
 }
 
-/// A stretch of steps the protocol runs without interruption, maybe preceded by a shake.
+/// A spin-up target at the start of a segment: the pile's spin rate about `axis` (unit) through
+/// its centre of mass becomes `omega` (analysis::spin).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Spin {
+    pub axis: DVec3,
+    pub omega: f64,
+}
+
+/// A stretch of steps the protocol runs without interruption, maybe preceded by a shake or a
+/// spin-up.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Segment {
     pub start: u64,
     pub steps: u64,
     pub shake: Option<Shake>,
+    pub spin: Option<Spin>,
 }
 
 pub fn schedule(scene: &Scene) -> Vec<Segment> {
@@ -35,6 +45,7 @@ pub fn schedule(scene: &Scene) -> Vec<Segment> {
                     start: t,
                     steps: s.steps,
                     shake: None,
+                    spin: None,
                 });
                 t += s.steps;
             }
@@ -48,8 +59,24 @@ pub fn schedule(scene: &Scene) -> Vec<Segment> {
                             v_max: s.v_max,
                             seed: s.seed,
                         }),
+                        spin: None,
                     });
                     t += s.settle_steps;
+                }
+            }
+            ProtocolStep::SpinUp(s) => {
+                let axis = DVec3::from_array(s.axis).normalize();
+                for period in &s.periods {
+                    out.push(Segment {
+                        start: t,
+                        steps: s.hold_steps,
+                        shake: None,
+                        spin: Some(Spin {
+                            axis,
+                            omega: 2.0 * std::f64::consts::PI / period,
+                        }),
+                    });
+                    t += s.hold_steps;
                 }
             }
         }
@@ -91,7 +118,10 @@ pub(super) fn common_schedule(scenes: &[Scene]) -> Result<Vec<Segment>> {
         let other = schedule(s);
         let same = other.len() == first.len()
             && other.iter().zip(&first).all(|(a, b)| {
-                a.start == b.start && a.steps == b.steps && a.shake.is_some() == b.shake.is_some()
+                a.start == b.start
+                    && a.steps == b.steps
+                    && a.shake.is_some() == b.shake.is_some()
+                    && a.spin.is_some() == b.spin.is_some()
             });
         if !same {
             bail!("scene \"{}\" has a different protocol shape from \"{}\"; scenes run together need the same step counts", s.name, scenes[0].name);
@@ -115,5 +145,32 @@ pub(super) fn apply_shakes(eng: &mut dyn Engine, e: &Ensemble, step: u64) -> Res
         vel.extend(shake_velocities(&s.particles, &shake));
     }
     eng.set_velocities(&vel)?;
+    Ok(())
+}
+
+/// The spin-ups of the segment starting at `step`: every scene is set to its own target.
+pub(super) fn apply_spins(eng: &mut dyn Engine, e: &Ensemble, step: u64) -> Result<()> {
+    let st = eng.state()?;
+    let (mut vel, mut spin) = (st.vel.clone(), st.spin.clone());
+    for (k, s) in e.scenes.iter().enumerate() {
+        let target = schedule(s)
+            .into_iter()
+            .find(|g| g.start == step)
+            .and_then(|g| g.spin)
+            .expect("schedules were checked to match");
+        let r = e.scene_range(k);
+        let (v, w) = crate::analysis::spin::set_spin_rate(
+            s,
+            &st.pos[r.clone()],
+            &st.vel[r.clone()],
+            &st.spin[r.clone()],
+            target.axis,
+            target.omega,
+        );
+        vel[r.clone()].copy_from_slice(&v);
+        spin[r].copy_from_slice(&w);
+    }
+    eng.set_velocities(&vel)?;
+    eng.set_spins(&spin)?;
     Ok(())
 }

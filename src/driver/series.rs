@@ -7,8 +7,24 @@ use anyhow::{Context, Result};
 
 pub const SERIES_HEADER: &str = "scene,name,step,time,kinetic_translational,kinetic_rotational,gravitational,spring,dissipated,total_energy,px,py,pz,lx,ly,lz,contacts,max_overlap_fraction,slot_overflows";
 
-pub(super) fn series_header() -> String {
-    format!("{SERIES_HEADER},{}", sorting::CSV_HEADER)
+/// The header; runs with a spin-up step add the spin columns (analysis::spin).
+pub(super) fn series_header(with_spin: bool) -> String {
+    let spin = if with_spin {
+        format!(",{}", crate::analysis::spin::CSV_HEADER)
+    } else {
+        String::new()
+    };
+    format!("{SERIES_HEADER},{}{spin}", sorting::CSV_HEADER)
+}
+
+/// The axis and shedding radius of a scene's first spin-up step: what its spin columns measure.
+pub(super) fn spin_columns(scene: &crate::scene::Scene) -> Option<(glam::DVec3, f64)> {
+    scene.protocol.iter().find_map(|p| match p {
+        crate::config::ProtocolStep::SpinUp(s) => {
+            Some((glam::DVec3::from_array(s.axis).normalize(), s.shed_radius))
+        }
+        _ => None,
+    })
 }
 
 pub(super) fn series_row(d: &Diagnostics, name: &str) -> String {

@@ -160,6 +160,8 @@ pub trait Engine {
     fn set_state(&mut self, state: &EngineState) -> Result<(), EngineError>;
     /// Replace the velocities of all particles (shakes); positions, spins and histories stay.
     fn set_velocities(&mut self, vel: &[DVec3]) -> Result<(), EngineError>;
+    /// Replace the spins of all particles (spin-up); positions, velocities and histories stay.
+    fn set_spins(&mut self, spin: &[DVec3]) -> Result<(), EngineError>;
     /// Forget peak overlaps (called after each sample so peaks are per sample interval).
     fn reset_peaks(&mut self) -> Result<(), EngineError>;
 

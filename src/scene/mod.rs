@@ -89,6 +89,7 @@ impl Scene {
             .map(|p| match p {
                 ProtocolStep::Settle(s) => s.steps,
                 ProtocolStep::Shake(s) => s.cycles * s.settle_steps,
+                ProtocolStep::SpinUp(s) => s.periods.len() as u64 * s.hold_steps,
             })
             .sum()
     }
@@ -342,6 +343,29 @@ fn check_protocol(ck: &Checker, protocol: &[ProtocolStep]) -> Result<(), ConfigE
                         "must be at least 1",
                     ));
                 }
+            }
+            ProtocolStep::SpinUp(s) => {
+                let at = |f: &str| format!("protocol[{i}].spin_up.{f}");
+                let axis = ck.finite3(&at("axis"), s.axis)?;
+                if axis.length() == 0.0 {
+                    return Err(ck.err(
+                        at("axis"),
+                        "must not be the zero vector; [0, 0, 1] spins about z",
+                    ));
+                }
+                if s.periods.is_empty() {
+                    return Err(ck.err(
+                        at("periods"),
+                        "lists no target period; give at least one, in s",
+                    ));
+                }
+                for (k, p) in s.periods.iter().enumerate() {
+                    ck.positive(&format!("{}[{k}]", at("periods")), *p, "a spin period")?;
+                }
+                if s.hold_steps == 0 {
+                    return Err(ck.err(at("hold_steps"), "must be at least 1"));
+                }
+                ck.positive(&at("shed_radius"), s.shed_radius, "the shedding radius")?;
             }
             _ => {}
         }

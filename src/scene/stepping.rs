@@ -131,6 +131,9 @@ pub(super) fn check_gravity_interval(
             ProtocolStep::Shake(s) => {
                 cadences.push((format!("protocol[{i}].shake.settle_steps"), s.settle_steps))
             }
+            ProtocolStep::SpinUp(s) => {
+                cadences.push((format!("protocol[{i}].spin_up.hold_steps"), s.hold_steps))
+            }
         }
     }
     if let Some((path, n)) = cadences.into_iter().find(|(_, n)| n % k != 0) {

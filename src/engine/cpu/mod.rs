@@ -424,6 +424,14 @@ impl Engine for CpuEngine {
         }
         Ok(())
     }
+    fn set_spins(&mut self, spin: &[DVec3]) -> Result<(), EngineError> {
+        for (i, w) in spin.iter().enumerate() {
+            if self.e.inv_mass[i] > 0.0 {
+                self.st.spin[i] = *w;
+            }
+        }
+        Ok(())
+    }
     fn reset_peaks(&mut self) -> Result<(), EngineError> {
         self.st.peak_overlap.fill(0.0);
         Ok(())

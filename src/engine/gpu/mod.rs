@@ -358,6 +358,23 @@ impl Engine for GpuEngine {
         Ok(())
     }
 
+    fn set_spins(&mut self, spin: &[DVec3]) -> Result<(), EngineError> {
+        let w: Vec<DVec3> = spin
+            .iter()
+            .enumerate()
+            .map(|(i, w)| {
+                if self.ensemble.inv_mass[i] > 0.0 {
+                    *w
+                } else {
+                    DVec3::ZERO
+                }
+            })
+            .collect();
+        self.queue
+            .write_buffer(&self.buffers.spin, 0, &buffers::vec4s(&w));
+        Ok(())
+    }
+
     fn reset_peaks(&mut self) -> Result<(), EngineError> {
         self.queue
             .write_buffer(&self.buffers.peak, 0, &vec![0u8; self.ensemble.len() * 4]);

@@ -152,6 +152,39 @@ fn a_region_too_small_for_its_counts_is_refused_at_once() {
 }
 
 #[test]
+fn spin_up_fields_are_checked() {
+    let spin = |f: &str, value: Value| {
+        let mut step =
+            json!({ "axis": [0, 0, 1], "periods": [21600], "hold_steps": 10, "shed_radius": 1000 });
+        step[f] = value;
+        let mut v = base();
+        v["protocol"] = json!([{ "spin_up": step }]);
+        v
+    };
+    expect_error(
+        &spin("axis", json!([0, 0, 0])),
+        &["protocol[0].spin_up.axis", "zero vector"],
+    );
+    expect_error(
+        &spin("periods", json!([])),
+        &["protocol[0].spin_up.periods", "at least one"],
+    );
+    expect_error(
+        &spin("periods", json!([3600, -1])),
+        &["protocol[0].spin_up.periods[1]"],
+    );
+    expect_error(
+        &spin("hold_steps", json!(0)),
+        &["protocol[0].spin_up.hold_steps"],
+    );
+    expect_error(
+        &spin("shed_radius", json!(0)),
+        &["protocol[0].spin_up.shed_radius"],
+    );
+    common::scene_from(&spin("axis", json!([1, 1, 0])).to_string()).expect("a tilted axis is fine");
+}
+
+#[test]
 fn unknown_species_is_named() {
     let v = list_scene(json!([ { "species": "medium", "pos": [0, 0, 0] } ]));
     expect_error(&v, &["particles.list[0].species", "medium", "small"]);

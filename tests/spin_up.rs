@@ -147,6 +147,24 @@ fn spin_up_runs_on_both_engines_to_the_same_bits() {
         let p = period_at(step);
         assert!(((p - target) / target).abs() < 0.01, "step {step}: {p}");
     }
+    let rep = Command::new(env!("CARGO_BIN_EXE_rubblepile"))
+        .arg("report")
+        .arg(d.join("cpu"))
+        .output()
+        .unwrap();
+    assert!(
+        rep.status.success(),
+        "{}",
+        String::from_utf8_lossy(&rep.stderr)
+    );
+    let fig = std::fs::read_to_string(d.join("cpu/report/spin-spin.svg")).unwrap();
+    for words in [
+        "spin: spin period",
+        "b / a",
+        "mass beyond the shedding radius",
+    ] {
+        assert!(fig.contains(words), "spin-spin.svg lacks {words:?}");
+    }
     if engines.len() > 1 {
         // Every column but the peak overlap, which the GPU keeps in f32.
         let peak = col("max_overlap_fraction");

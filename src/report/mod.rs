@@ -9,6 +9,7 @@ pub mod figures;
 pub mod pictures;
 pub mod render;
 pub mod shells;
+pub mod spin;
 
 pub use shells::{replica_table_markdown, shell_table_markdown, ShellRow};
 pub mod svg;
@@ -201,6 +202,9 @@ fn scene_outputs(
     ];
     for (what, text) in svgs {
         write(out.join(format!("{what}-{name}.svg")), &text, files)?;
+    }
+    if let Some(fig) = spin::spin_figure(name, &cols) {
+        write(out.join(format!("spin-{name}.svg")), &fig, files)?;
     }
     let all: Vec<Snap> = snaps
         .iter()

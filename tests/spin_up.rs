@@ -95,6 +95,42 @@ fn a_spin_below_failure_keeps_its_angular_momentum_and_shape() {
     );
 }
 
+/// The angular momentum audit of 1000 steps of the aggregate spinning at P = 6 h with
+/// mu_s = 0.7 and rolling friction mu_r = 0.1 in the given rolling model.
+fn spin_audit(rolling_model: &str) -> f64 {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&aggregate_spin_up(&[21600.0], 1000)).unwrap();
+    v["contact"]["mu_s"] = 0.7.into();
+    v["contact"]["mu_r"] = 0.1.into();
+    v["contact"]["rolling_model"] = rolling_model.into();
+    let s = common::scene_from(&v.to_string()).unwrap();
+    let mut eng = common::engine(EngineChoice::Cpu, vec![s.clone()]);
+    let st = eng.state().unwrap();
+    let omega = 2.0 * std::f64::consts::PI / 21600.0;
+    let (vel, w) = spin::set_spin_rate(&s, &st.pos, &st.vel, &st.spin, DVec3::Z, omega);
+    eng.set_velocities(&vel).unwrap();
+    eng.set_spins(&w).unwrap();
+    let l0 = DVec3::from_array(eng.diagnostics().unwrap()[0].angular_momentum);
+    eng.advance(1000).unwrap();
+    let l1 = DVec3::from_array(eng.diagnostics().unwrap()[0].angular_momentum);
+    (l1 - l0).length() / l0.length()
+}
+
+/// With friction the spring-dashpot-slider rolling model keeps a spinning pile's angular
+/// momentum; the constant-torque model (a torque of fixed size whenever grains roll on each
+/// other, with each grain's own lever arm) drains it: 0.16 % per 1000 steps at P = 6 h. Spin-up
+/// studies use the spring model (docs/MODEL.md sec. 9).
+#[test]
+fn rolling_friction_and_angular_momentum_under_spin() {
+    let spring = spin_audit("spring");
+    assert!(spring < 1e-9, "spring rolling: audit {spring:e}");
+    let constant = spin_audit("constant_torque");
+    assert!(
+        constant > 1e-4,
+        "constant-torque rolling: audit {constant:e}"
+    );
+}
+
 fn run_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("rubblepile-spin-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);

@@ -204,9 +204,10 @@ pub struct SettleStep {
 #[derive(Debug, Clone, Deserialize, serde::Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct SpinUpStep {
-    /// The spin axis (any length; normalised).
+    /// The spin axis: a vector (any length; normalised), or "largest_inertia" for the pile's
+    /// principal axis of largest moment of inertia, found anew at each target.
     #[serde(default = "z_axis")]
-    pub axis: [f64; 3],
+    pub axis: SpinAxis,
     /// Target spin periods (s), in order.
     pub periods: Vec<f64>,
     pub hold_steps: u64,
@@ -215,8 +216,16 @@ pub struct SpinUpStep {
     pub shed_radius: f64,
 }
 
-fn z_axis() -> [f64; 3] {
-    [0.0, 0.0, 1.0]
+#[derive(Debug, Clone, Deserialize, serde::Serialize, PartialEq)]
+#[serde(untagged)]
+pub enum SpinAxis {
+    Fixed([f64; 3]),
+    /// Only "largest_inertia" (checked when the scene is resolved).
+    Named(String),
+}
+
+fn z_axis() -> SpinAxis {
+    SpinAxis::Fixed([0.0, 0.0, 1.0])
 }
 
 #[derive(Debug, Clone, Deserialize, serde::Serialize, PartialEq)]

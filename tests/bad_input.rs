@@ -181,7 +181,13 @@ fn spin_up_fields_are_checked() {
         &spin("shed_radius", json!(0)),
         &["protocol[0].spin_up.shed_radius"],
     );
+    expect_error(
+        &spin("axis", json!("sideways")),
+        &["protocol[0].spin_up.axis", "largest_inertia"],
+    );
     common::scene_from(&spin("axis", json!([1, 1, 0])).to_string()).expect("a tilted axis is fine");
+    common::scene_from(&spin("axis", json!("largest_inertia")).to_string())
+        .expect("the principal axis");
 }
 
 #[test]

@@ -131,6 +131,37 @@ fn rolling_friction_and_angular_momentum_under_spin() {
     );
 }
 
+/// About its principal axis of largest inertia the aggregate takes each target as about z.
+#[test]
+fn spin_up_about_the_largest_inertia_axis() {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&aggregate_spin_up(&[21600.0], 500)).unwrap();
+    v["protocol"][0]["spin_up"]["axis"] = "largest_inertia".into();
+    let d = run_dir("principal");
+    let scene = d.join("principal.json");
+    std::fs::write(&scene, v.to_string()).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_rubblepile"))
+        .args(["run", scene.to_str().unwrap(), "--out"])
+        .arg(d.join("out"))
+        .args(["--engine", "cpu", "--quiet"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let series = std::fs::read_to_string(d.join("out/series.csv")).unwrap();
+    let header: Vec<&str> = series.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|h| *h == "spin_period").unwrap();
+    let last: f64 = series
+        .lines()
+        .last()
+        .unwrap()
+        .split(',')
+        .nth(col)
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(((last - 21600.0) / 21600.0).abs() < 0.01, "{last}");
+}
+
 fn run_dir(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("rubblepile-spin-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);

@@ -95,6 +95,53 @@ pub fn set_spin_rate(
     (v, w)
 }
 
+/// The axis a spin-up step names: Some(unit vector), or None for "largest_inertia".
+pub fn fixed_axis(a: &crate::config::SpinAxis) -> Option<DVec3> {
+    match a {
+        crate::config::SpinAxis::Fixed(v) => Some(DVec3::from_array(*v).normalize()),
+        crate::config::SpinAxis::Named(_) => None,
+    }
+}
+
+/// The pile's principal axis of largest moment of inertia (grain inertia included), pointing
+/// along its angular momentum (or, for a pile at rest, with its largest component positive).
+pub fn largest_inertia_axis(scene: &Scene, pos: &[DVec3], vel: &[DVec3], spin: &[DVec3]) -> DVec3 {
+    let (c, u) = centre(scene, pos, vel);
+    let mut t = DMat3::ZERO;
+    let mut l = DVec3::ZERO;
+    for i in (0..pos.len()).filter(|&i| !scene.particles.fixed[i]) {
+        let (m, r) = (scene.mass(i), scene.radius(i));
+        let d = pos[i] - c;
+        let own = 0.4 * m * r * r;
+        t += DMat3::from_diagonal(DVec3::splat(m * d.length_squared() + own))
+            - DMat3::from_cols(d * d.x, d * d.y, d * d.z) * m;
+        l += m * d.cross(vel[i] - u) + own * spin[i];
+    }
+    let largest = eigenvalues(t)[0];
+    let a = t - DMat3::from_diagonal(DVec3::splat(largest));
+    let rows = [a.row(0), a.row(1), a.row(2)];
+    let axis = [
+        rows[0].cross(rows[1]),
+        rows[0].cross(rows[2]),
+        rows[1].cross(rows[2]),
+    ]
+    .into_iter()
+    .max_by(|x, y| x.length_squared().total_cmp(&y.length_squared()))
+    .filter(|v| v.length_squared() > 0.0)
+    .map(|v| v.normalize())
+    .unwrap_or(DVec3::Z);
+    let along = if l.length_squared() > 0.0 {
+        l.dot(axis)
+    } else {
+        axis.max_element() + axis.min_element()
+    };
+    if along < 0.0 {
+        -axis
+    } else {
+        axis
+    }
+}
+
 /// Eigenvalues of a symmetric 3x3 matrix, largest first (the trigonometric closed form).
 fn eigenvalues(m: DMat3) -> [f64; 3] {
     let (a, b, c) = (m.x_axis, m.y_axis, m.z_axis);
@@ -152,6 +199,25 @@ pub fn sample(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// An elongated cloud (long along x, flat along z): the largest-inertia axis is z.
+    #[test]
+    fn the_largest_inertia_axis_of_a_flattened_cloud() {
+        let cfg = crate::config::parse_scene(
+            r#"{ "name": "t", "dt": 1e-4, "contact": { "k_n": 1e9, "eps_n": 0.5 },
+                 "species": [ { "name": "s", "radius": 1.0, "density": 1000.0 } ],
+                 "particles": { "list": [
+                   { "species": "s", "pos": [-30, 0, 0] }, { "species": "s", "pos": [30, 0, 0] },
+                   { "species": "s", "pos": [0, -10, 0] }, { "species": "s", "pos": [0, 10, 0] },
+                   { "species": "s", "pos": [0, 0, -3] }, { "species": "s", "pos": [0, 0, 3] } ] } }"#,
+            "t.json",
+        )
+        .unwrap();
+        let s = crate::scene::resolve(&cfg, std::path::Path::new("."), "t.json").unwrap();
+        let p = &s.particles;
+        let a = largest_inertia_axis(&s, &p.pos, &p.vel, &p.spin);
+        assert!((a - DVec3::Z).length() < 1e-12, "{a}");
+    }
 
     #[test]
     fn eigenvalues_of_a_rotated_diagonal_matrix() {

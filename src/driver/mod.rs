@@ -300,14 +300,12 @@ fn run_loop(
                     .map(|b| sorting::sample(scene, b, &pos[r.clone()]));
                 let spin = match (&st, spin_columns[d.scene]) {
                     (Some(st), Some((axis, shed))) => {
-                        let s = crate::analysis::spin::sample(
-                            scene,
-                            &st.pos[r.clone()],
-                            &st.vel[r.clone()],
-                            &st.spin[r.clone()],
-                            axis,
-                            shed,
-                        );
+                        let (p, v, w) =
+                            (&st.pos[r.clone()], &st.vel[r.clone()], &st.spin[r.clone()]);
+                        let axis = axis.unwrap_or_else(|| {
+                            crate::analysis::spin::largest_inertia_axis(scene, p, v, w)
+                        });
+                        let s = crate::analysis::spin::sample(scene, p, v, w, axis, shed);
                         format!(",{}", crate::analysis::spin::csv_fields(Some(&s)))
                     }
                     (Some(_), None) => format!(",{}", crate::analysis::spin::csv_fields(None)),

@@ -17,11 +17,12 @@ pub struct Shake {
     pub seed: u64,
 }
 
-/// A spin-up target at the start of a segment: the pile's spin rate about `axis` (unit) through
-/// its centre of mass becomes `omega` (analysis::spin).
+/// A spin-up target at the start of a segment: the pile's spin rate about `axis` (unit; None:
+/// its principal axis of largest inertia at that moment) through its centre of mass becomes
+/// `omega` (analysis::spin).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Spin {
-    pub axis: DVec3,
+    pub axis: Option<DVec3>,
     pub omega: f64,
 }
 
@@ -65,7 +66,7 @@ pub fn schedule(scene: &Scene) -> Vec<Segment> {
                 }
             }
             ProtocolStep::SpinUp(s) => {
-                let axis = DVec3::from_array(s.axis).normalize();
+                let axis = crate::analysis::spin::fixed_axis(&s.axis);
                 for period in &s.periods {
                     out.push(Segment {
                         start: t,
@@ -159,14 +160,11 @@ pub(super) fn apply_spins(eng: &mut dyn Engine, e: &Ensemble, step: u64) -> Resu
             .and_then(|g| g.spin)
             .expect("schedules were checked to match");
         let r = e.scene_range(k);
-        let (v, w) = crate::analysis::spin::set_spin_rate(
-            s,
-            &st.pos[r.clone()],
-            &st.vel[r.clone()],
-            &st.spin[r.clone()],
-            target.axis,
-            target.omega,
-        );
+        let (pos, v0, w0) = (&st.pos[r.clone()], &st.vel[r.clone()], &st.spin[r.clone()]);
+        let axis = target
+            .axis
+            .unwrap_or_else(|| crate::analysis::spin::largest_inertia_axis(s, pos, v0, w0));
+        let (v, w) = crate::analysis::spin::set_spin_rate(s, pos, v0, w0, axis, target.omega);
         vel[r.clone()].copy_from_slice(&v);
         spin[r].copy_from_slice(&w);
     }

@@ -17,11 +17,12 @@ pub(super) fn series_header(with_spin: bool) -> String {
     format!("{SERIES_HEADER},{}{spin}", sorting::CSV_HEADER)
 }
 
-/// The axis and shedding radius of a scene's first spin-up step: what its spin columns measure.
-pub(super) fn spin_columns(scene: &crate::scene::Scene) -> Option<(glam::DVec3, f64)> {
+/// The axis (None: the principal axis of largest inertia at each sample) and shedding radius of
+/// a scene's first spin-up step: what its spin columns measure.
+pub(super) fn spin_columns(scene: &crate::scene::Scene) -> Option<(Option<glam::DVec3>, f64)> {
     scene.protocol.iter().find_map(|p| match p {
         crate::config::ProtocolStep::SpinUp(s) => {
-            Some((glam::DVec3::from_array(s.axis).normalize(), s.shed_radius))
+            Some((crate::analysis::spin::fixed_axis(&s.axis), s.shed_radius))
         }
         _ => None,
     })

@@ -346,12 +346,22 @@ fn check_protocol(ck: &Checker, protocol: &[ProtocolStep]) -> Result<(), ConfigE
             }
             ProtocolStep::SpinUp(s) => {
                 let at = |f: &str| format!("protocol[{i}].spin_up.{f}");
-                let axis = ck.finite3(&at("axis"), s.axis)?;
-                if axis.length() == 0.0 {
-                    return Err(ck.err(
-                        at("axis"),
-                        "must not be the zero vector; [0, 0, 1] spins about z",
-                    ));
+                match &s.axis {
+                    crate::config::SpinAxis::Fixed(v) => {
+                        if ck.finite3(&at("axis"), *v)?.length() == 0.0 {
+                            return Err(ck.err(
+                                at("axis"),
+                                "must not be the zero vector; [0, 0, 1] spins about z",
+                            ));
+                        }
+                    }
+                    crate::config::SpinAxis::Named(n) if n == "largest_inertia" => {}
+                    crate::config::SpinAxis::Named(n) => {
+                        return Err(ck.err(
+                            at("axis"),
+                            format!("\"{n}\" is not an axis; give a vector such as [0, 0, 1] or \"largest_inertia\""),
+                        ));
+                    }
                 }
                 if s.periods.is_empty() {
                     return Err(ck.err(

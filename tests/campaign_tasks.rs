@@ -385,3 +385,45 @@ fn slurm_scripts_say_what_the_flags_say_and_nothing_more() {
         stderr(&bad_time)
     );
 }
+
+#[test]
+fn a_split_checks_all_scenes_together_and_never_takes_over_a_run() {
+    let d = scratch("together");
+    let c = write_campaign(&d);
+    // Another dt in one scene file: the single process refuses the campaign, so does a split.
+    let c2 = std::fs::read_to_string(d.join("c2.json"))
+        .unwrap()
+        .replace("\"dt\": 0.05", "\"dt\": 0.04");
+    std::fs::write(d.join("c2.json"), c2).unwrap();
+    let o = campaign(&c, &d.join("split"), &["--tasks", "3", "--task", "0"]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("an ensemble shares one dt"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!d.join("split/task-0").exists());
+
+    // A directory that holds a single-process run is not split into.
+    let d = scratch("takeover");
+    let c = write_campaign(&d);
+    let out = d.join("out");
+    let o = campaign(&c, &out, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = campaign(&c, &out, &["--tasks", "3", "--task", "0"]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("holds a run"), "{}", stderr(&o));
+    assert!(!out.join("tasks.json").exists());
+
+    // Killed before its first manifest (only the empty folders): --resume-or-start starts it.
+    let t = d.join("split2/task-1");
+    std::fs::create_dir_all(t.join("snapshots")).unwrap();
+    std::fs::create_dir_all(t.join("checkpoint")).unwrap();
+    let o = campaign(
+        &c,
+        &d.join("split2"),
+        &["--tasks", "3", "--task", "1", "--resume-or-start"],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(t.join("manifest.json").exists());
+}

@@ -121,7 +121,12 @@ fn merged_series(runs: &[TaskRun]) -> Result<(String, usize)> {
             ),
             _ => {}
         }
+        let columns = header.as_ref().map_or(0, |h| h.split(',').count());
         for line in lines {
+            // A task still running may have a row half written at the end: leave it out.
+            if line.split(',').count() != columns {
+                continue;
+            }
             let (scene, rest) = line.split_once(',').unwrap_or((line, ""));
             let bad = || {
                 anyhow!(

@@ -139,6 +139,17 @@ pub fn merge_script(c: &Campaign, jobs: &Jobs) -> String {
 /// with `submit` submit them.
 pub fn write(c: &Campaign, jobs: &Jobs, submit: bool) -> Result<()> {
     tasks::check(jobs.tasks, c.members.len())?;
+    // #SBATCH lines take no quotes, and SLURM reads % in a file name as a pattern.
+    let plain = |s: &str| !s.chars().any(|ch| ch.is_whitespace() || ch == '%');
+    if !plain(&c.name) {
+        bail!("the campaign name {:?} has a space or a %, which #SBATCH --job-name cannot take; rename it in the campaign file", c.name);
+    }
+    if !plain(&jobs.out.display().to_string()) {
+        bail!(
+            "--out {} has a space or a %, which #SBATCH --output cannot take; choose a plain path",
+            jobs.out.display()
+        );
+    }
     if let Some(t) = &jobs.time {
         if t.is_empty()
             || !t

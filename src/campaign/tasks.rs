@@ -154,12 +154,35 @@ pub fn write_or_check_plan(out: &Path, plan: &serde_json::Value) -> Result<()> {
         }
         return Ok(());
     }
+    if out.join("manifest.json").exists() && !out.join(PLAN_FILE).exists() {
+        let merged = std::fs::read_to_string(out.join("manifest.json"))
+            .is_ok_and(|t| t.contains("\"merged_from\""));
+        if !merged {
+            bail!(
+                "{} holds a run (its manifest.json); split the campaign into another --out",
+                out.display()
+            );
+        }
+    }
     std::fs::create_dir_all(out).with_context(|| format!("cannot create {}", out.display()))?;
-    // Tasks of one array start together: each writes its own temporary file, the rename is atomic.
-    let tmp = out.join(format!("{PLAN_FILE}.{}.tmp", std::process::id()));
+    // Tasks of one array start together, on several nodes: each writes its own temporary file
+    // (named by host and process), the rename is atomic, and a lost race is checked again.
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default();
+    let tmp = out.join(format!(
+        "{PLAN_FILE}.{}.{}.tmp",
+        host.trim(),
+        std::process::id()
+    ));
     let text = serde_json::to_string_pretty(plan).expect("json values serialize");
     std::fs::write(&tmp, text).with_context(|| format!("cannot write {}", tmp.display()))?;
-    std::fs::rename(&tmp, &path).with_context(|| format!("cannot write {}", path.display()))
+    if let Err(e) = std::fs::rename(&tmp, &path) {
+        let _ = std::fs::remove_file(&tmp);
+        if path.exists() {
+            return write_or_check_plan(out, plan);
+        }
+        return Err(e).with_context(|| format!("cannot write {}", path.display()));
+    }
+    Ok(())
 }
 
 /// The plan of a campaign directory, or an error saying what is wrong with it.

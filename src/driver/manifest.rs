@@ -71,6 +71,21 @@ impl ManifestWriter<'_> {
     }
 }
 
+/// Whether `out` holds nothing but the empty snapshot and checkpoint folders of a new run.
+fn only_empty_folders(out: &std::path::Path, d: &RunDir) -> bool {
+    let empty = |p: &std::path::Path| {
+        std::fs::read_dir(p)
+            .map(|mut r| r.next().is_none())
+            .unwrap_or(false)
+    };
+    std::fs::read_dir(out).is_ok_and(|entries| {
+        entries.filter_map(|e| e.ok()).all(|e| {
+            let p = e.path();
+            (p == d.snapshots() || p == d.checkpoints()) && empty(&p)
+        })
+    })
+}
+
 /// What `Start::ResumeOrStart` does with an existing directory.
 pub(super) enum Found {
     Complete(serde_json::Value),
@@ -83,6 +98,16 @@ pub(super) fn look_at(req: &RunRequest) -> Result<Found> {
         .map(|mut d| d.next().is_none())
         .unwrap_or(true);
     if empty {
+        return Ok(Found::Fresh);
+    }
+    // Killed between creating the folders and writing the first manifest: nothing to keep.
+    let skeleton = RunDir {
+        root: req.out.clone(),
+    };
+    if !skeleton.manifest().exists() && only_empty_folders(&req.out, &skeleton) {
+        for sub in [skeleton.snapshots(), skeleton.checkpoints()] {
+            let _ = std::fs::remove_dir(sub);
+        }
         return Ok(Found::Fresh);
     }
     let dir = RunDir::open(&req.out)?;

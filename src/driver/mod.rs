@@ -109,6 +109,15 @@ fn is_due(step: u64, every: u64) -> bool {
     every > 0 && step.is_multiple_of(every)
 }
 
+/// Whether `scenes` could run as one ensemble (same dt, gravity interval and split, protocol
+/// shape and output cadence): what a campaign split into tasks checks over all its scenes, so a
+/// split never runs what the single process would refuse.
+pub fn check_together(scenes: &[Scene]) -> Result<()> {
+    protocol::common_schedule(scenes)?;
+    Ensemble::new(scenes.to_vec())?;
+    Ok(())
+}
+
 pub fn run(req: RunRequest) -> Result<RunOutcome> {
     let segments = protocol::common_schedule(&req.scenes)?;
     let total: u64 = segments.iter().map(|s| s.steps).sum();
@@ -133,20 +142,20 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
             Found::Fresh => (false, true),
         },
     };
+    if resume {
+        let old = RunDir::open(&req.out)?.read_manifest()?;
+        if old["configs"] != serde_json::Value::Array(req.configs.clone()) {
+            bail!("the config differs from the one {} was started with; resume with the same config, or start anew with --force", req.out.display());
+        }
+    }
+    // The engine first: one that cannot start leaves no directory behind without a manifest.
+    let mut eng = engine::create(req.engine, ensemble.clone())?;
+    let label = eng.label();
     let dir = if resume {
         RunDir::open(&req.out)?
     } else {
         RunDir::create(&req.out, force)?
     };
-    if resume {
-        let old = dir.read_manifest()?;
-        if old["configs"] != serde_json::Value::Array(req.configs.clone()) {
-            bail!("the config differs from the one {} was started with; resume with the same config, or start anew with --force", req.out.display());
-        }
-    }
-
-    let mut eng = engine::create(req.engine, ensemble.clone())?;
-    let label = eng.label();
     let mut series;
     let mut skip_sample_at = None;
     if resume {
@@ -311,12 +320,13 @@ fn run_loop(
                     (Some(_), None) => format!(",{}", crate::analysis::spin::csv_fields(None)),
                     _ => String::new(),
                 };
-                writeln!(
-                    series,
-                    "{},{}{spin}",
+                // One write per row: a reader (a merge of a running task) never sees half of one.
+                let row = format!(
+                    "{},{}{spin}\n",
                     series::series_row(d, &scene.name),
                     sorting::csv_fields(sort.as_ref())
-                )?;
+                );
+                series.write_all(row.as_bytes())?;
             }
             series.flush()?;
         }

@@ -12,9 +12,12 @@ stop() {
   # Jobs first (their step daemons outlive slurmd), then the daemons.
   if [ -f "$dir/slurmctld.pid" ]; then
     SLURM_CONF="$dir/slurm.conf" scancel --quiet --user="$(id -un)" 2>/dev/null || true
-    sleep 2
+    # Wait (up to 20 s) for the jobs to leave, so no job step outlives the daemons.
+    for _ in $(seq 20); do
+      [ -z "$(SLURM_CONF="$dir/slurm.conf" squeue -h 2>/dev/null)" ] && break
+      sleep 1
+    done
   fi
-  pkill -9 -f "$dir/spool" 2>/dev/null || true
   for d in slurmd slurmctld munged; do
     if [ -f "$dir/$d.pid" ]; then
       kill "$(cat "$dir/$d.pid")" 2>/dev/null || true

@@ -58,6 +58,8 @@ pub fn choose(
         }
     };
     let array_id = slurm("SLURM_ARRAY_TASK_ID")?;
+    // Where each number came from, so an error names what the user can change.
+    let (mut task_from, mut tasks_from) = ("--task", "--tasks");
     let (task, tasks) = match (task, tasks, array_id) {
         (None, None, None) => return Ok(None),
         (Some(k), Some(m), _) => (k, m),
@@ -65,15 +67,21 @@ pub fn choose(
             let min = slurm("SLURM_ARRAY_TASK_MIN")?.unwrap_or(0);
             let k = match task {
                 Some(k) => k,
-                None => id.checked_sub(min).with_context(|| {
-                    format!("SLURM_ARRAY_TASK_ID={id} is below SLURM_ARRAY_TASK_MIN={min}")
-                })?,
+                None => {
+                    task_from = "SLURM_ARRAY_TASK_ID (less SLURM_ARRAY_TASK_MIN)";
+                    id.checked_sub(min).with_context(|| {
+                        format!("SLURM_ARRAY_TASK_ID={id} is below SLURM_ARRAY_TASK_MIN={min}")
+                    })?
+                }
             };
             let m = match tasks {
                 Some(m) => m,
-                None => slurm("SLURM_ARRAY_TASK_COUNT")?.context(
-                    "inside a SLURM array job without SLURM_ARRAY_TASK_COUNT; pass --tasks M",
-                )?,
+                None => {
+                    tasks_from = "SLURM_ARRAY_TASK_COUNT";
+                    slurm("SLURM_ARRAY_TASK_COUNT")?.context(
+                        "inside a SLURM array job without SLURM_ARRAY_TASK_COUNT; pass --tasks M",
+                    )?
+                }
             };
             (k, m)
         }
@@ -85,10 +93,11 @@ pub fn choose(
             m.saturating_sub(1)
         ),
     };
-    check(tasks, members)?;
+    check(tasks, members)
+        .with_context(|| format!("the number of tasks comes from {tasks_from}"))?;
     if task >= tasks {
         bail!(
-            "task {task} does not exist: the tasks of a campaign split into {tasks} are 0 to {}",
+            "task {task} (from {task_from}) does not exist: the tasks of a campaign split into {tasks} are 0 to {}",
             tasks - 1
         );
     }
@@ -271,8 +280,19 @@ mod tests {
         let e = |t, m| format!("{:#}", choose(t, m, 8, none).unwrap_err());
         assert!(e(Some(1), None).contains("needs --tasks"));
         assert!(e(None, Some(4)).contains("needs --task K (0 to 3)"));
-        assert!(e(Some(4), Some(4)).contains("task 4 does not exist"));
+        assert!(e(Some(4), Some(4)).contains("task 4 (from --task) does not exist"));
         assert!(e(Some(0), Some(9)).contains("more than the campaign's 8 scenes"));
+        // Numbers from the array are named as such.
+        let big = |name: &str| match name {
+            "SLURM_ARRAY_TASK_ID" => Some("3".to_string()),
+            "SLURM_ARRAY_TASK_COUNT" => Some("12".to_string()),
+            _ => None,
+        };
+        let why = format!("{:#}", choose(None, None, 8, big).unwrap_err());
+        assert!(
+            why.contains("SLURM_ARRAY_TASK_COUNT") && why.contains("8 scenes"),
+            "{why}"
+        );
         let bad = |name: &str| (name == "SLURM_ARRAY_TASK_ID").then(|| "x".to_string());
         assert!(format!("{:#}", choose(None, Some(2), 8, bad).unwrap_err())
             .contains("SLURM_ARRAY_TASK_ID=x"));

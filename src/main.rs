@@ -333,9 +333,7 @@ fn run_campaign(path: &std::path::Path, how: RunArgs, split: TaskArgs) -> Result
         };
         return campaign::slurm::write(&c, &jobs, split.submit);
     }
-    let all: Vec<scene::Scene> = c.members.iter().map(|m| m.scene.clone()).collect();
-    driver::check_together(&all)?;
-    drop(all);
+    driver::check_together(c.members.iter().map(|m| m.scene.clone()).collect())?;
     let env = |name: &str| std::env::var(name).ok();
     let choice = campaign::tasks::choose(split.task, split.tasks, c.members.len(), env)?;
     let Some(choice) = choice else {

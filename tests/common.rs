@@ -121,3 +121,23 @@ pub fn assert_same_state(a: &EngineState, b: &EngineState, what: &str) {
     assert_eq!(a.dissipated, b.dissipated, "{what}: dissipation");
     assert_eq!(a.overflow, b.overflow, "{what}: slot overflows");
 }
+
+/// Every file under `dir`, relative path -> bytes.
+pub fn files(dir: &std::path::Path) -> std::collections::BTreeMap<std::path::PathBuf, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.insert(
+                    p.strip_prefix(dir).unwrap().to_path_buf(),
+                    std::fs::read(&p).unwrap(),
+                );
+            }
+        }
+    }
+    out
+}

@@ -5,6 +5,9 @@
 //!
 //! Needs root and SLURM's daemons; without them it says it was skipped, unless
 //! RUBBLEPILE_REQUIRE_SLURM is set (CI sets it), when it fails.
+mod common;
+
+use common::files;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
@@ -147,24 +150,6 @@ fn write_campaign(d: &Path) -> PathBuf {
     )
     .unwrap();
     c
-}
-
-/// Every file under `dir`, relative path -> bytes.
-fn files(dir: &Path) -> std::collections::BTreeMap<PathBuf, Vec<u8>> {
-    let mut out = std::collections::BTreeMap::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                stack.push(p);
-            } else {
-                let rel = p.strip_prefix(dir).unwrap().to_path_buf();
-                out.insert(rel, std::fs::read(&p).unwrap());
-            }
-        }
-    }
-    out
 }
 
 #[test]

@@ -112,9 +112,9 @@ fn is_due(step: u64, every: u64) -> bool {
 /// Whether `scenes` could run as one ensemble (same dt, gravity interval and split, protocol
 /// shape and output cadence): what a campaign split into tasks checks over all its scenes, so a
 /// split never runs what the single process would refuse.
-pub fn check_together(scenes: &[Scene]) -> Result<()> {
-    protocol::common_schedule(scenes)?;
-    Ensemble::new(scenes.to_vec())?;
+pub fn check_together(scenes: Vec<Scene>) -> Result<()> {
+    protocol::common_schedule(&scenes)?;
+    Ensemble::new(scenes)?;
     Ok(())
 }
 

@@ -413,11 +413,7 @@ impl Engine for CpuEngine {
         Ok(())
     }
     fn set_velocities(&mut self, vel: &[DVec3]) -> Result<(), EngineError> {
-        for (i, v) in vel.iter().enumerate() {
-            if self.e.inv_mass[i] > 0.0 {
-                self.st.vel[i] = *v;
-            }
-        }
+        copy_free(&mut self.st.vel, vel, &self.e.inv_mass);
         // The measured error rate belongs to the motion before: back to the rigorous floor.
         for b in &mut self.st.gravity_budget {
             b.limit2 = b.floor2;
@@ -425,11 +421,7 @@ impl Engine for CpuEngine {
         Ok(())
     }
     fn set_spins(&mut self, spin: &[DVec3]) -> Result<(), EngineError> {
-        for (i, w) in spin.iter().enumerate() {
-            if self.e.inv_mass[i] > 0.0 {
-                self.st.spin[i] = *w;
-            }
-        }
+        copy_free(&mut self.st.spin, spin, &self.e.inv_mass);
         Ok(())
     }
     fn reset_peaks(&mut self) -> Result<(), EngineError> {
@@ -438,5 +430,14 @@ impl Engine for CpuEngine {
     }
     fn list_rebuilds(&self) -> Option<u64> {
         Some(self.lists.rebuilds)
+    }
+}
+
+/// Copy per-particle vectors (velocities, spins) into `to`, leaving fixed particles as they are.
+fn copy_free(to: &mut [DVec3], from: &[DVec3], inv_mass: &[f64]) {
+    for ((t, f), &inv) in to.iter_mut().zip(from).zip(inv_mass) {
+        if inv > 0.0 {
+            *t = *f;
+        }
     }
 }

@@ -75,6 +75,16 @@ fn gpu_err(e: impl std::fmt::Display) -> EngineError {
 }
 
 impl GpuEngine {
+    /// Upload per-particle vectors (velocities, spins), zero for fixed particles.
+    fn upload_free(&self, buffer: &wgpu::Buffer, v: &[DVec3]) {
+        let free: Vec<DVec3> = v
+            .iter()
+            .zip(&self.ensemble.inv_mass)
+            .map(|(v, &inv)| if inv > 0.0 { *v } else { DVec3::ZERO })
+            .collect();
+        self.queue.write_buffer(buffer, 0, &buffers::vec4s(&free));
+    }
+
     /// The default precision: f64 forces, so the GPU is held to the same validation tolerances
     /// as the CPU reference; see docs/PERFORMANCE.md for what f32 costs and saves.
     pub fn new(e: Ensemble, policy: AdapterPolicy) -> Result<Self, EngineError> {
@@ -334,19 +344,7 @@ impl Engine for GpuEngine {
     }
 
     fn set_velocities(&mut self, vel: &[DVec3]) -> Result<(), EngineError> {
-        let v: Vec<DVec3> = vel
-            .iter()
-            .enumerate()
-            .map(|(i, v)| {
-                if self.ensemble.inv_mass[i] > 0.0 {
-                    *v
-                } else {
-                    DVec3::ZERO
-                }
-            })
-            .collect();
-        self.queue
-            .write_buffer(&self.buffers.vel, 0, &buffers::vec4s(&v));
+        self.upload_free(&self.buffers.vel, vel);
         if let Some(reset) = &self.kernels.gravity_budget_reset {
             let mut enc = self.device.create_command_encoder(&Default::default());
             {
@@ -359,19 +357,7 @@ impl Engine for GpuEngine {
     }
 
     fn set_spins(&mut self, spin: &[DVec3]) -> Result<(), EngineError> {
-        let w: Vec<DVec3> = spin
-            .iter()
-            .enumerate()
-            .map(|(i, w)| {
-                if self.ensemble.inv_mass[i] > 0.0 {
-                    *w
-                } else {
-                    DVec3::ZERO
-                }
-            })
-            .collect();
-        self.queue
-            .write_buffer(&self.buffers.spin, 0, &buffers::vec4s(&w));
+        self.upload_free(&self.buffers.spin, spin);
         Ok(())
     }
 

@@ -119,6 +119,9 @@ pub struct ContactConfig {
     pub rolling_model: String,
     #[serde(default = "default_beta")]
     pub beta: f64,
+    /// Tensile strength of the bond between touching grains (Pa); 0: cohesionless.
+    #[serde(default)]
+    pub cohesion: f64,
     /// Verlet skin (m): contact candidates are listed within contact distance + skin and the
     /// grid is rebuilt only when a particle has moved half a skin. Exact (the same bits as
     /// rebuilding every step). Default: a tenth of the smallest radius; 0 rebuilds every step.

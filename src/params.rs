@@ -150,6 +150,9 @@ pub fn report(s: &Scene) -> String {
                 }
             }
             let _ = writeln!(o, "  (steps = damped contact duration / dt; undamped = pi sqrt(mu/k_n) / dt; S12 advises >= 12, ideally ~50)");
+            if m.has_cohesion() {
+                cohesion_lines(&mut o, s, m);
+            }
             if let (Some(_), Some(most)) = (s.gravity, crate::scene::max_gravity_interval(s)) {
                 let _ = writeln!(
                     o,
@@ -227,5 +230,33 @@ fn shaken_interval(s: &Scene, floor: f64) -> String {
             (floor / (v * s.dt)).floor().max(1.0)
         ),
         _ => "- (the protocol has no shake)".into(),
+    }
+}
+
+/// What a cohesive material means per pair of species: the bond's pull, the overlap at which
+/// it balances the spring, and its pull over the lighter grain's mass.
+fn cohesion_lines(o: &mut String, s: &Scene, m: &crate::physics::Material) {
+    let _ = writeln!(
+        o,
+        "  cohesion {} Pa: a touching pair pulls with F_c = cohesion pi (beta r*)^2 (docs/MODEL.md sec. 5c)",
+        m.cohesion
+    );
+    let _ = writeln!(
+        o,
+        "  {:<14} {:>12} {:>14} {:>16}",
+        "pair", "F_c (N)", "F_c/k_n (m)", "F_c/m_light (m/s^2)"
+    );
+    for (i, a) in s.species.iter().enumerate() {
+        for b in &s.species[i..] {
+            let f = m.cohesive_force(a.radius, b.radius);
+            let _ = writeln!(
+                o,
+                "  {:<14} {:>12.4e} {:>14.4e} {:>16.4e}",
+                format!("{}-{}", a.name, b.name),
+                f,
+                f / m.k_n,
+                f / a.mass.min(b.mass)
+            );
+        }
     }
 }

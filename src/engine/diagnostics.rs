@@ -3,7 +3,7 @@
 //! both engines are audited by the same arithmetic.
 
 use super::{EngineState, Ensemble, NO_PARTNER};
-use crate::physics::pair::history_energy;
+use crate::physics::pair::{history_energy, normal_energy};
 
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Diagnostics {
@@ -100,7 +100,7 @@ fn scene_diagnostics(e: &Ensemble, st: &EngineState, k: usize) -> Diagnostics {
                 let j = j as usize;
                 d.contacts += 1;
                 let x = (e.radius[i] + e.radius[j] - st.pos[i].distance(st.pos[j])).max(0.0);
-                d.spring += 0.5 * m.k_n * x * x
+                d.spring += normal_energy(pc, e.radius[i], e.radius[j], x)
                     + history_energy(m, e.radius[i], e.radius[j], &slot.history);
             }
         }

@@ -24,6 +24,10 @@ pub struct Material {
     pub mu_t: f64,
     pub rolling: RollingModel,
     pub beta: f64,
+    /// Tensile strength of a bond between touching grains (Pa); 0: cohesionless
+    /// (docs/MODEL.md sec. 5c).
+    #[serde(default)]
+    pub cohesion: f64,
 }
 
 impl Material {
@@ -40,6 +44,19 @@ impl Material {
     }
     pub fn has_rolling(&self) -> bool {
         self.mu_r > 0.0 || self.mu_t > 0.0
+    }
+    pub fn has_cohesion(&self) -> bool {
+        self.cohesion > 0.0
+    }
+    /// The cohesive force of a touching pair of radii s_1, s_2: the tensile strength times the
+    /// contact area pi (beta r*)^2, r* = s_1 s_2 / (s_1 + s_2) (docs/MODEL.md sec. 5c).
+    pub fn cohesive_force(&self, s_1: f64, s_2: f64) -> f64 {
+        let r_star = s_1 * s_2 / (s_1 + s_2);
+        self.cohesion_factor() * r_star * r_star
+    }
+    /// sigma pi beta^2: times r*^2 this is the cohesive force (computed once per scene).
+    pub fn cohesion_factor(&self) -> f64 {
+        self.cohesion * PI * self.beta * self.beta
     }
 }
 

@@ -13,6 +13,8 @@ pub struct PairConstants {
     /// C_n = cn_factor * sqrt(mu), C_t = ct_factor * sqrt(mu).
     pub cn_factor: f64,
     pub ct_factor: f64,
+    /// sigma pi beta^2 (0 without cohesion): the cohesive force is this times r*^2.
+    pub cohesion_factor: f64,
 }
 
 impl PairConstants {
@@ -22,6 +24,7 @@ impl PairConstants {
             dt,
             cn_factor: m.normal_damping_factor(),
             ct_factor: m.tangential_damping_factor(),
+            cohesion_factor: m.cohesion_factor(),
         }
     }
 }
@@ -56,13 +59,27 @@ pub struct PairResult {
     pub torque_p: DVec3,
     pub torque_n: DVec3,
     pub history: History,
-    /// The normal spring's part of `force_p`, the one conservative force. Everything else (the
+    /// The normal spring's part of `force_p` and the cohesive pull, the conservative forces
+    /// (potential 0.5 k_n x^2 - F_c x, `contact_energy`). Everything else (the
     /// normal dashpot, and all tangential and rolling forces and torques) is charged by the
     /// integrator: its work on the new velocities, less the history springs' gain, is dissipation.
     pub spring_force_p: DVec3,
     /// History-spring energy before this step minus after it (tangential, rolling, twisting).
     pub released: f64,
     pub overlap: f64,
+}
+
+/// Energy of the conservative normal forces of a contact with overlap x: the spring's
+/// 0.5 k_n x^2, less F_c x for a cohesive pair (the cohesive pull does F_c x of work as the
+/// overlap grows from 0 to x).
+pub fn normal_energy(c: &PairConstants, s_p: f64, s_n: f64, x: f64) -> f64 {
+    let e = 0.5 * c.m.k_n * x * x;
+    if c.cohesion_factor > 0.0 {
+        let r_star = s_p * s_n / (s_p + s_n);
+        e - c.cohesion_factor * r_star * r_star * x
+    } else {
+        e
+    }
 }
 
 /// Energy held by a contact's history springs (tangential, rolling, twisting) for radii s_p, s_n.
@@ -131,7 +148,7 @@ pub fn contact_pair(
 
     // Normal spring-dashpot; not clipped, friction limits use its magnitude.
     let c_n = c.cn_factor * mu.sqrt();
-    let f_spring = -m.k_n * x * nhat;
+    let mut f_spring = -m.k_n * x * nhat;
     let f_normal = f_spring + c_n * u_n;
     let f_n_mag = f_normal.length();
 
@@ -196,6 +213,15 @@ pub fn contact_pair(
                 torque_n -= r.torque;
             }
         }
+    }
+
+    // Cohesion: a constant pull towards the partner while the grains touch. It is added after
+    // the friction limits, which keep the repulsive normal force as their load.
+    if c.cohesion_factor > 0.0 {
+        let r_star = p.radius * n.radius / (p.radius + n.radius);
+        let f_c = c.cohesion_factor * r_star * r_star * nhat;
+        force += f_c;
+        f_spring += f_c;
     }
 
     let released = if has_past {
@@ -346,6 +372,7 @@ mod tests {
             mu_t: 0.1,
             rolling: crate::physics::RollingModel::Spring,
             beta: 0.5,
+            cohesion: 0.0,
         };
         let c = PairConstants::new(m, 0.08523);
         let body = |r: f64, v: DVec3, w: DVec3| PairBody {

@@ -15,7 +15,7 @@ use generators::build_particles;
 pub use generators::random_placement;
 pub use particles::{species_index, Particles, Species};
 pub use stepping::max_gravity_interval;
-use stepping::{check_dt, check_gravity_interval, resolve_gravity_budget};
+use stepping::{check_cohesion, check_dt, check_gravity_interval, resolve_gravity_budget};
 
 /// Fewer steps than this for the shortest contact is refused (unless `allow_coarse_dt`).
 pub const MIN_STEPS_PER_CONTACT: f64 = 8.0;
@@ -212,6 +212,7 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
     scene.particles = build_particles(&ck, cfg, &scene, dir)?;
     if let Some(m) = scene.material {
         check_dt(&ck, cfg, &m, &mut scene)?;
+        check_cohesion(&ck, &m, &scene)?;
     }
     check_gravity_interval(&ck, cfg, &scene)?;
     Ok(scene)
@@ -234,6 +235,11 @@ fn resolve_material(ck: &Checker, cfg: &SceneConfig) -> Result<Option<Material>,
     ck.non_negative("contact.mu_r", c.mu_r, "the rolling friction coefficient")?;
     ck.non_negative("contact.mu_t", c.mu_t, "the twisting friction coefficient")?;
     ck.positive("contact.beta", c.beta, "the rolling shape parameter")?;
+    ck.non_negative(
+        "contact.cohesion",
+        c.cohesion,
+        "the tensile strength between touching grains (Pa)",
+    )?;
     let rolling = match c.rolling_model.as_str() {
         "constant_torque" => RollingModel::ConstantTorque,
         "spring" => RollingModel::Spring,
@@ -260,6 +266,7 @@ fn resolve_material(ck: &Checker, cfg: &SceneConfig) -> Result<Option<Material>,
         mu_t: c.mu_t,
         rolling,
         beta: c.beta,
+        cohesion: c.cohesion,
     }))
 }
 

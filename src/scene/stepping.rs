@@ -175,3 +175,36 @@ pub(super) fn check_dt(
     }
     Ok(())
 }
+
+/// Largest overlap, as a fraction of the smaller radius, at which a bond's pull may balance the
+/// normal spring: beyond it the pair law's small-overlap premise fails.
+pub const MAX_COHESIVE_OVERLAP: f64 = 0.01;
+
+/// A cohesive pull must be small against the normal spring: F_c / k_n, the overlap at which the
+/// spring balances it, stays below MAX_COHESIVE_OVERLAP of the smaller radius for every pair.
+pub(super) fn check_cohesion(ck: &Checker, m: &Material, scene: &Scene) -> Result<(), ConfigError> {
+    if !m.has_cohesion() {
+        return Ok(());
+    }
+    for (i, a) in scene.species.iter().enumerate() {
+        for b in &scene.species[i..] {
+            let x = m.cohesive_force(a.radius, b.radius) / m.k_n;
+            let s = a.radius.min(b.radius);
+            if x > MAX_COHESIVE_OVERLAP * s {
+                return Err(ck.err(
+                    "contact.cohesion",
+                    format!(
+                        "{} Pa pulls a {}-{} pair {x:.3e} m into each other (F_c / k_n), more than {} of the smaller radius ({s} m); \
+                         use contact.cohesion <= {:.4e} Pa or a stiffer contact.k_n",
+                        m.cohesion,
+                        a.name,
+                        b.name,
+                        MAX_COHESIVE_OVERLAP,
+                        m.cohesion * MAX_COHESIVE_OVERLAP * s / x
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}

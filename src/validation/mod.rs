@@ -72,6 +72,7 @@ pub fn all_cases() -> Vec<(&'static str, CaseFn)> {
         ("kepler", cases::kepler),
         ("cold_collapse", cases::cold_collapse),
         ("energy_audit", cases::energy_audit),
+        ("cohesive_spin", cases::cohesive_spin),
         ("impulse_kepler", impulses::impulse_kepler),
         ("impulse_energy_audit", impulses::impulse_energy_audit),
     ]
@@ -93,6 +94,7 @@ pub(crate) fn base_config(name: &str) -> SceneConfig {
         "kepler" => include_str!("../../configs/validation/kepler.json"),
         "cold_collapse" => include_str!("../../configs/validation/cold_collapse.json"),
         "energy_audit" => include_str!("../../configs/validation/energy_audit.json"),
+        "cohesion" => include_str!("../../configs/validation/cohesion.json"),
         other => panic!("no compiled-in validation config {other}"),
     };
     parse_scene(text, &format!("configs/validation/{name}.json"))

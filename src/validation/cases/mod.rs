@@ -2,11 +2,13 @@
 //! analytic or the reference values docs/MODEL.md gives; each tolerance is stated beside its
 //! check and argued in a comment. Masses and radii come from the case's own config.
 
+mod cohesion;
 mod floor;
 mod gravity;
 mod objectivity;
 mod pair;
 
+pub use cohesion::cohesive_spin;
 pub use floor::{incline, rolling_friction, slide_to_roll, wall_angular_momentum};
 pub(crate) use gravity::{cold_collapse, energy_audit, energy_audit_of, kepler, kepler_orbit};
 pub use objectivity::objectivity;

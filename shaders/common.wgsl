@@ -6,7 +6,7 @@ alias real = f32;
 alias vr = vec3<real>;
 
 // Per-scene f64 parameters: scene_f[SCENE_F_STRIDE * k + index].
-const SCENE_F_STRIDE: u32 = 24u;
+const SCENE_F_STRIDE: u32 = 25u;
 const SF_KN: u32 = 0u;
 const SF_KT: u32 = 1u;
 const SF_CN_FACTOR: u32 = 2u;
@@ -37,6 +37,8 @@ const SF_GRAV_CAP2: u32 = 20u;
 const SF_GRAV_MAX_INTERVAL: u32 = 21u;
 const SF_GRAV_TOL2: u32 = 22u;
 const SF_GRAV_TARGET2: u32 = 23u;
+// Cohesion: tensile strength x pi beta^2 (0: cohesionless); times r*^2 it is a bond's pull.
+const SF_COHESION: u32 = 24u;
 
 // Per-scene gravity budget state, f64 words: grav_budget[BUDGET_STRIDE * k + index]: the squared
 // displacement that forces the next evaluation, the step at which the longest interval is up,
@@ -67,6 +69,7 @@ const FLAG_CONTACTS: u32 = 2u;
 const FLAG_TANGENTIAL: u32 = 4u;
 const FLAG_ROLLING: u32 = 8u;
 const FLAG_ROLLING_SPRING: u32 = 16u;
+const FLAG_COHESION: u32 = 32u;
 
 // Grid: GRID_DIM cells per axis per scene, wrapped; see src/engine/ensemble.rs.
 const GRID_DIM: u32 = 16u;

@@ -7,11 +7,13 @@ override MAX_SLOTS: u32 = 24u;
 override HAS_TANGENTIAL: bool = true;
 override HAS_ROLLING: bool = true;
 override HAS_SPRING_ROLLING: bool = true;
+// A cohesionless ensemble carries no cohesion code.
+override HAS_COHESION: bool = true;
 
 struct Material {
     k_n: real, k_t: real, cn: real, ct: real,
     mu_s: real, mu_r: real, mu_t: real, beta: real,
-    dt: real, flags: u32,
+    dt: real, coh: real, flags: u32,
 }
 
 struct Body {
@@ -33,7 +35,7 @@ fn load_material(k: u32) -> Material {
     return Material(real(scene_f[b + SF_KN]), real(scene_f[b + SF_KT]), real(scene_f[b + SF_CN_FACTOR]),
                     real(scene_f[b + SF_CT_FACTOR]), real(scene_f[b + SF_MU_S]), real(scene_f[b + SF_MU_R]),
                     real(scene_f[b + SF_MU_T]), real(scene_f[b + SF_BETA]), real(scene_f[b + SF_DT]),
-                    scene_u[SCENE_U_STRIDE * k + SU_FLAGS]);
+                    real(scene_f[b + SF_COHESION]), scene_u[SCENE_U_STRIDE * k + SU_FLAGS]);
 }
 
 fn load_body(j: u32) -> Body {
@@ -213,6 +215,14 @@ fn contact_pair(m: Material, nhat: vr, d: real, x: real, p: Body, n: Body, has_p
         } else {
             constant_torque_rolling(m, nhat, l_p, l_n, p, n, f_n, &out);
         }
+    }
+    // Cohesion: a constant pull towards the partner while the grains touch, added after the
+    // friction limits, which keep the repulsive normal force as their load.
+    if (HAS_COHESION && m.coh > 0.0) {
+        let r_star = p.radius * n.radius / (p.radius + n.radius);
+        let f_c = m.coh * r_star * r_star;
+        out.force += f_c * nhat;
+        out.spring = (f_c - m.k_n * x) * nhat;
     }
     var before = real(0.0);
     if (has_past) {

@@ -70,6 +70,7 @@ fn main(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wid: vec
     let k_n = scene_f[fb + SF_KN];
     let k_t = scene_f[fb + SF_KT];
     let beta = scene_f[fb + SF_BETA];
+    let cohesion = scene_f[fb + SF_COHESION];
 
     var ke_t: f64 = 0.0;
     var ke_r: f64 = 0.0;
@@ -123,7 +124,12 @@ fn main(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wid: vec
                 let ov_x = max(b.x + body[j].x - distance(x, pos[j].xyz), 0.0);
                 let base = SLOT_VEC4 * (MAX_SLOTS * i + sl);
                 let sv = vec3<f64>(slots[base].xyz);
-                spring += 0.5 * k_n * ov_x * ov_x + 0.5 * k_t * dot(sv, sv);
+                var normal = 0.5 * k_n * ov_x * ov_x;
+                if (cohesion > 0.0) {
+                    let rs = b.x * body[j].x / (b.x + body[j].x);
+                    normal -= cohesion * rs * rs * ov_x;
+                }
+                spring += normal + 0.5 * k_t * dot(sv, sv);
                 if (spring_rolling) {
                     let r_star = b.x * body[j].x / (b.x + body[j].x);
                     let br2 = (beta * r_star) * (beta * r_star);

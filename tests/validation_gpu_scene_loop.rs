@@ -3,4 +3,5 @@
 mod common;
 validation_tests!(rubblepile::engine::EngineChoice::GpuSceneLoop;
     head_on, oblique, wall_angular_momentum, slide_to_roll, rolling_friction, incline,
-    objectivity, kepler, cold_collapse, energy_audit, impulse_kepler, impulse_energy_audit);
+    objectivity, kepler, cold_collapse, energy_audit, cohesive_spin, impulse_kepler,
+    impulse_energy_audit);

@@ -219,9 +219,9 @@ pub fn contact_pair(
     // the friction limits, which keep the repulsive normal force as their load.
     if c.cohesion_factor > 0.0 {
         let r_star = p.radius * n.radius / (p.radius + n.radius);
-        let f_c = c.cohesion_factor * r_star * r_star * nhat;
-        force += f_c;
-        f_spring += f_c;
+        let f_c = c.cohesion_factor * r_star * r_star;
+        force += f_c * nhat;
+        f_spring = (f_c - m.k_n * x) * nhat;
     }
 
     let released = if has_past {
@@ -347,6 +347,52 @@ fn spring_rolling(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The conservative normal force is minus the gradient of `normal_energy`, the bond's pull
+    /// included: the audit counts the energy the forces exchange.
+    #[test]
+    fn the_normal_energy_is_the_potential_of_spring_and_bond() {
+        let mut m = crate::physics::Material {
+            k_n: 4.856e9,
+            k_t: 0.0,
+            eps_n: 0.2,
+            eps_t: 0.5,
+            mu_s: 0.0,
+            mu_r: 0.0,
+            mu_t: 0.0,
+            rolling: crate::physics::RollingModel::ConstantTorque,
+            beta: 0.5,
+            cohesion: 0.0,
+        };
+        for cohesion in [0.0, 1e3, 1e5] {
+            m.cohesion = cohesion;
+            let c = PairConstants::new(m, 0.08523);
+            let body = |r: f64| PairBody {
+                radius: r,
+                inv_mass: 1.0 / (r * r * r * 12566.0),
+                inv_inertia: 1.0 / (r.powi(5) * 5026.0),
+                vel: DVec3::ZERO,
+                spin: DVec3::ZERO,
+                spin_half: DVec3::ZERO,
+            };
+            let (p, n) = (body(40.0), body(80.0));
+            let x = 0.01;
+            let r = contact_pair(&c, DVec3::new(120.0 - x, 0.0, 0.0), &p, &n, None);
+            let h = 1e-4;
+            let slope = (normal_energy(&c, 40.0, 80.0, x + h)
+                - normal_energy(&c, 40.0, 80.0, x - h))
+                / (2.0 * h);
+            // Force on p along +x (towards n) is minus dU/dx: the overlap grows as p moves to n.
+            assert!(
+                (r.spring_force_p.x + slope).abs() <= 1e-9 * m.k_n * x,
+                "cohesion {cohesion}: force {} against -dU/dx {}",
+                r.spring_force_p.x,
+                -slope
+            );
+            let pull = m.cohesive_force(40.0, 80.0);
+            assert!((r.force_p.x - (pull - m.k_n * x)).abs() <= 1e-9 * m.k_n * x);
+        }
+    }
 
     #[test]
     fn twist_series_matches_libm_to_rounding() {

@@ -5,7 +5,7 @@ use super::Precision;
 use crate::engine::Ensemble;
 use crate::physics::RollingModel;
 
-pub const SCENE_F_STRIDE: usize = 24;
+pub const SCENE_F_STRIDE: usize = 25;
 pub const SF_KN: usize = 0;
 pub const SF_KT: usize = 1;
 pub const SF_CN_FACTOR: usize = 2;
@@ -30,6 +30,7 @@ pub const SF_GRAV_CAP2: usize = 20;
 pub const SF_GRAV_MAX_INTERVAL: usize = 21;
 pub const SF_GRAV_TOL2: usize = 22;
 pub const SF_GRAV_TARGET2: usize = 23;
+pub const SF_COHESION: usize = 24;
 pub const BUDGET_STRIDE: usize = 6;
 pub const B_LIMIT2: usize = 0;
 pub const B_DUE: usize = 1;
@@ -48,6 +49,7 @@ pub const FLAG_CONTACTS: u32 = 2;
 pub const FLAG_TANGENTIAL: u32 = 4;
 pub const FLAG_ROLLING: u32 = 8;
 pub const FLAG_ROLLING_SPRING: u32 = 16;
+pub const FLAG_COHESION: u32 = 32;
 
 pub const SLOT_VEC4: usize = 3;
 /// reduce.wgsl's per-scene output: f64 words per scene and their meaning.
@@ -116,6 +118,9 @@ pub fn scene_flags(e: &Ensemble, k: usize) -> u32 {
                 f |= FLAG_ROLLING_SPRING;
             }
         }
+        if m.has_cohesion() {
+            f |= FLAG_COHESION;
+        }
     }
     f
 }
@@ -136,6 +141,7 @@ pub fn scene_f(e: &Ensemble, pos: &[glam::DVec3]) -> Vec<f64> {
             w[SF_MU_R] = m.mu_r;
             w[SF_MU_T] = m.mu_t;
             w[SF_BETA] = m.beta;
+            w[SF_COHESION] = pc.cohesion_factor;
         }
         w[SF_G] = s.gravity.unwrap_or(0.0);
         w[SF_INV_CELL] = e.inv_cell[k];
@@ -234,6 +240,7 @@ mod tests {
             ("B_WORST2", B_WORST2 as u32),
             ("SF_GRAV_TOL2", SF_GRAV_TOL2 as u32),
             ("SF_GRAV_TARGET2", SF_GRAV_TARGET2 as u32),
+            ("SF_COHESION", SF_COHESION as u32),
             ("SCENE_U_STRIDE", SCENE_U_STRIDE as u32),
             ("SU_START", SU_START as u32),
             ("SU_END", SU_END as u32),
@@ -243,6 +250,7 @@ mod tests {
             ("FLAG_TANGENTIAL", FLAG_TANGENTIAL),
             ("FLAG_ROLLING", FLAG_ROLLING),
             ("FLAG_ROLLING_SPRING", FLAG_ROLLING_SPRING),
+            ("FLAG_COHESION", FLAG_COHESION),
             ("SLOT_VEC4", SLOT_VEC4 as u32),
             ("CONTACT_VEC4", CONTACT_VEC4 as u32),
             ("MAX_CANDIDATES", MAX_CANDIDATES as u32),

@@ -88,6 +88,8 @@ pub struct ModelNeeds {
     pub tangential: bool,
     pub rolling: bool,
     pub spring_rolling: bool,
+    /// Some scene's grains are cohesive.
+    pub cohesion: bool,
     /// Verlet lists replace the per-step grid (some scene with contacts has a skin).
     pub lists: bool,
 }
@@ -102,6 +104,7 @@ impl ModelNeeds {
             tangential: flags & super::layout::FLAG_TANGENTIAL != 0,
             rolling: flags & super::layout::FLAG_ROLLING != 0,
             spring_rolling: flags & super::layout::FLAG_ROLLING_SPRING != 0,
+            cohesion: flags & super::layout::FLAG_COHESION != 0,
             lists: e.uses_skin(),
         }
     }
@@ -217,6 +220,7 @@ impl Constants {
             ("HAS_TANGENTIAL", flag(need.tangential)),
             ("HAS_ROLLING", flag(need.rolling)),
             ("HAS_SPRING_ROLLING", flag(need.spring_rolling)),
+            ("HAS_COHESION", flag(need.cohesion)),
         ];
         let mut scene_loop = contact_law.clone();
         scene_loop[0] = ("WG", SCENE_LOOP_WG as f64);

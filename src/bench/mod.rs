@@ -5,6 +5,7 @@ mod cycles;
 mod levers;
 mod markdown;
 pub mod per_core;
+mod spin_up;
 mod throughput;
 
 pub use markdown::{markdown, per_core_markdown};
@@ -285,6 +286,7 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
     let mut rows = throughput::gravity_rows(&engines, quick, repeats, &mut log)?;
     rows.extend(throughput::design_rows(&engines, repeats, &mut log)?);
     rows.extend(throughput::pile_rows(&engines, quick, repeats, &mut log)?);
+    rows.extend(spin_up::spin_rows(&engines, quick, repeats, &mut log)?);
 
     let p16_projection_hours: Vec<(String, f64)> = rows
         .iter()

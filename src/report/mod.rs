@@ -203,8 +203,9 @@ fn scene_outputs(
     for (what, text) in svgs {
         write(out.join(format!("{what}-{name}.svg")), &text, files)?;
     }
-    if let Some(fig) = spin::spin_figure(name, &cols) {
-        write(out.join(format!("spin-{name}.svg")), &fig, files)?;
+    let spin_fig = spin::spin_figure(name, &cols);
+    if let Some(fig) = &spin_fig {
+        write(out.join(format!("spin-{name}.svg")), fig, files)?;
     }
     let all: Vec<Snap> = snaps
         .iter()
@@ -216,7 +217,9 @@ fn scene_outputs(
         files,
     )?;
     let views = [("start", &first), ("middle", &mid), ("end", &last)];
-    pictures::write_pictures(out, name, views, files)?;
+    // A spin-up run is also seen along and across its spin axis at the end.
+    let axis = spin_fig.and_then(|_| pictures::spin_axis(&last));
+    pictures::write_pictures(out, name, views, axis, files)?;
 
     // ParaView time series.
     let mut entries = Vec::new();

@@ -1,15 +1,20 @@
 //! PNG pictures of a scene's aggregate: the outside and a cut through the centre-of-mass plane
-//! (large red, small yellow), framed on the body rather than on the few escapers.
+//! (large red, small yellow), framed on the body rather than on the few escapers; for a spin-up
+//! run also the views along its spin axis (pole-on) and across it (edge-on, the axis up).
 
 use super::{render, Snap};
 use anyhow::Result;
+use glam::{DMat3, DVec3};
 use std::path::{Path, PathBuf};
 
-/// `NAME-LABEL-outside.png` and `NAME-LABEL-cut.png` for each (label, snapshot).
+/// `NAME-LABEL-outside.png` and `NAME-LABEL-cut.png` for each (label, snapshot), seen from +z;
+/// with a spin `axis` also `NAME-LABEL-pole.png` (seen along it) and `NAME-LABEL-edge.png`
+/// (seen across it, the axis pointing up).
 pub fn write_pictures(
     out: &Path,
     name: &str,
     views: [(&str, &Snap); 3],
+    axis: Option<DVec3>,
     files: &mut Vec<PathBuf>,
 ) -> Result<()> {
     for (label, s) in views {
@@ -22,12 +27,26 @@ pub fn write_pictures(
                 large: !small[i],
             })
             .collect();
-        // Frame the body, not the few escapers: the 98th percentile of the extent.
-        let mut ext: Vec<f64> = (0..s.pos.len())
-            .map(|i| (s.pos[i] - com).truncate().abs().max_element() + s.radius[i])
-            .collect();
-        ext.sort_by(f64::total_cmp);
-        let extent = ext[(ext.len() * 98 / 100).min(ext.len() - 1)] * 1.1;
+        if let Some(a) = axis {
+            for (view, frame) in [("pole", pole_on(a)), ("edge", edge_on(a))] {
+                let turned: Vec<render::Sphere> = spheres
+                    .iter()
+                    .map(|sp| render::Sphere {
+                        c: frame * (sp.c - com),
+                        ..*sp
+                    })
+                    .collect();
+                let path = out.join(format!("{name}-{label}-{view}.png"));
+                let extent = framing(&turned, DVec3::ZERO);
+                render::write_png(
+                    &path,
+                    &render::render(&turned, DVec3::ZERO, extent, 600, false),
+                    600,
+                )?;
+                files.push(path);
+            }
+        }
+        let extent = framing(&spheres, com);
         for (view, cut) in [("outside", false), ("cut", true)] {
             let path = out.join(format!("{name}-{label}-{view}.png"));
             render::write_png(&path, &render::render(&spheres, com, extent, 600, cut), 600)?;
@@ -35,4 +54,62 @@ pub fn write_pictures(
         }
     }
     Ok(())
+}
+
+/// Half the picture's width: the body, not the few escapers (the 98th percentile of the extent
+/// in the image plane, plus a tenth).
+fn framing(spheres: &[render::Sphere], com: DVec3) -> f64 {
+    let mut ext: Vec<f64> = spheres
+        .iter()
+        .map(|s| (s.c - com).truncate().abs().max_element() + s.r)
+        .collect();
+    ext.sort_by(f64::total_cmp);
+    ext[(ext.len() * 98 / 100).min(ext.len() - 1)] * 1.1
+}
+
+/// The rotation that takes the unit `axis` to +z (the viewer looks down it): rows e1, e2, axis.
+fn pole_on(axis: DVec3) -> DMat3 {
+    let a = axis.normalize();
+    let e1 = a.any_orthonormal_vector();
+    DMat3::from_cols(e1, a.cross(e1), a).transpose()
+}
+
+/// The rotation that puts the unit `axis` along +y (up in the picture), seen from the side.
+fn edge_on(axis: DVec3) -> DMat3 {
+    let a = axis.normalize();
+    let e1 = a.any_orthonormal_vector();
+    // Rows e1 (right), a (up), e1 x a (towards the viewer): a right-handed frame.
+    DMat3::from_cols(e1, a, e1.cross(a)).transpose()
+}
+
+/// The direction of a snapshot's orbital angular momentum about its centre of mass (the spin
+/// axis of a spinning pile), or None if it hardly turns.
+pub fn spin_axis(s: &Snap) -> Option<DVec3> {
+    let com = crate::analysis::radial::centre_of_mass(&s.mass, &s.pos);
+    let total: f64 = s.mass.iter().sum();
+    let v_com = (0..s.pos.len())
+        .map(|i| s.mass[i] * s.vel[i])
+        .sum::<DVec3>()
+        / total;
+    let l: DVec3 = (0..s.pos.len())
+        .map(|i| s.mass[i] * (s.pos[i] - com).cross(s.vel[i] - v_com))
+        .sum();
+    (l.length() > 0.0).then(|| l.normalize())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_view_frames_put_the_axis_where_they_say() {
+        for a in [DVec3::Z, DVec3::X, DVec3::new(0.3, -0.5, 0.8).normalize()] {
+            let p = pole_on(a);
+            assert!((p * a - DVec3::Z).length() < 1e-15, "{a}");
+            assert!((p.determinant() - 1.0).abs() < 1e-15);
+            let e = edge_on(a);
+            assert!((e * a - DVec3::Y).length() < 1e-15, "{a}");
+            assert!((e.determinant() - 1.0).abs() < 1e-15);
+        }
+    }
 }

@@ -3,6 +3,7 @@
 
 use glam::DVec3;
 
+#[derive(Clone, Copy)]
 pub struct Sphere {
     pub c: DVec3,
     pub r: f64,

@@ -1,0 +1,199 @@
+//! Tree gravity (`gravity.method = "tree"`, docs/MODEL.md sec. 6.4): a Barnes-Hut octree over one
+//! scene's particles with quadrupole cells, deterministic in every step so that the same input
+//! gives the same bits.
+//!
+//! Build: the particles' Morton keys in the scene's bounding cube, sorted by (key, id); each cell
+//! is a contiguous run of that order, split by the next three key bits, down to LEAF_SIZE
+//! particles (or the keys' last level, where coincident keys stay in one leaf). Cells are stored
+//! depth first, each with the index of the cell after its subtree (`next`), so a walk needs no
+//! stack: open a cell by stepping to the next index, skip it by jumping to `next`.
+//! Multipoles are summed from the children in octant order.
+//!
+//! Walk, for particle i: a cell is taken whole when it is far, |R| > b_max / theta with b_max the
+//! largest distance from its centre of mass to a member's surface, and no member can touch i
+//! (|R| - b_max > s_i + s_max); a leaf's members are summed one by one with the direct sum's
+//! softened law. Cells are visited in the fixed depth-first order, so each particle's sum is the
+//! same sequence of additions on every thread count.
+
+pub mod morton;
+pub mod multipole;
+
+use glam::DVec3;
+use multipole::Quadrupole;
+
+/// Most particles in a leaf (more only where keys coincide at the last level).
+pub const LEAF_SIZE: usize = 8;
+
+/// The tree's settings: the opening angle and whether cells carry a quadrupole.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TreeSettings {
+    pub theta: f64,
+    pub quadrupole: bool,
+}
+
+#[derive(Debug, Clone, Default)]
+struct Cell {
+    /// Its particles: order[first..first + count].
+    first: u32,
+    count: u32,
+    /// The cell after this one's subtree (u32::MAX: none).
+    next: u32,
+    leaf: bool,
+    mass: f64,
+    centre: DVec3,
+    quad: Quadrupole,
+    /// Largest |r_j - centre| + s_j over the members, and the largest radius.
+    b_max: f64,
+    s_max: f64,
+}
+
+/// One scene's tree, built from positions; `order` holds scene-local particle indices.
+#[derive(Debug, Clone, Default)]
+pub struct Tree {
+    cells: Vec<Cell>,
+    order: Vec<u32>,
+    keys: Vec<u64>,
+}
+
+/// The particles a tree is built on and walked for: one scene's positions, masses and radii.
+pub struct Bodies<'a> {
+    pub pos: &'a [DVec3],
+    pub mass: &'a [f64],
+    pub radius: &'a [f64],
+}
+
+impl Tree {
+    /// Build the tree of `b` (every particle of one scene), reusing this one's storage.
+    pub fn build(&mut self, b: &Bodies) {
+        let n = b.pos.len();
+        let (lo, hi) = b.pos.iter().fold(
+            (DVec3::splat(f64::INFINITY), DVec3::splat(f64::NEG_INFINITY)),
+            |(lo, hi), p| (lo.min(*p), hi.max(*p)),
+        );
+        // A cube a little larger than the box, so the top particles get keys inside it.
+        let side = match (hi - lo).max_element() {
+            s if s > 0.0 => s * (1.0 + 1e-9),
+            _ => 1.0,
+        };
+        let mut pairs: Vec<(u64, u32)> = (0..n)
+            .map(|i| (morton::key(b.pos[i], lo, side), i as u32))
+            .collect();
+        pairs.sort_unstable();
+        self.order.clear();
+        self.order.extend(pairs.iter().map(|p| p.1));
+        self.keys.clear();
+        self.keys.extend(pairs.iter().map(|p| p.0));
+        self.cells.clear();
+        if n > 0 {
+            self.build_cell(b, 0, n, 0);
+        }
+    }
+
+    /// Append the cell of order[lo..hi] at `level` and its subtree; returns its index.
+    fn build_cell(&mut self, b: &Bodies, lo: usize, hi: usize, level: u32) -> usize {
+        let at = self.cells.len();
+        let leaf = hi - lo <= LEAF_SIZE || level == morton::BITS;
+        self.cells.push(Cell {
+            first: lo as u32,
+            count: (hi - lo) as u32,
+            leaf,
+            ..Cell::default()
+        });
+        let mut children = Vec::new();
+        if !leaf {
+            let mut start = lo;
+            for o in 0..8 {
+                let end = start
+                    + self.keys[start..hi]
+                        .iter()
+                        .take_while(|&&k| morton::octant(k, level + 1) == o)
+                        .count();
+                if end > start {
+                    children.push(self.build_cell(b, start, end, level + 1));
+                }
+                start = end;
+            }
+        }
+        self.cells[at].next = self.cells.len() as u32;
+        self.moments(b, at, &children);
+        at
+    }
+
+    /// Mass, centre, quadrupole and extent of cell `at`: from its particles for a leaf, from its
+    /// children (in octant order) otherwise.
+    fn moments(&mut self, b: &Bodies, at: usize, children: &[usize]) {
+        let c = &self.cells[at];
+        let members = &self.order[c.first as usize..(c.first + c.count) as usize];
+        let (mut mass, mut weighted, mut s_max) = (0.0, DVec3::ZERO, 0.0f64);
+        for &j in members {
+            let j = j as usize;
+            mass += b.mass[j];
+            weighted += b.mass[j] * b.pos[j];
+            s_max = s_max.max(b.radius[j]);
+        }
+        let centre = weighted / mass;
+        let (mut quad, mut b_max) = ([0.0; 6], 0.0f64);
+        if children.is_empty() {
+            for &j in members {
+                let j = j as usize;
+                let x = b.pos[j] - centre;
+                multipole::add(&mut quad, &multipole::point_quadrupole(b.mass[j], x));
+                b_max = b_max.max(x.length() + b.radius[j]);
+            }
+        } else {
+            for &k in children {
+                let ch = &self.cells[k];
+                let d = ch.centre - centre;
+                multipole::add(&mut quad, &ch.quad);
+                multipole::add(&mut quad, &multipole::point_quadrupole(ch.mass, d));
+                b_max = b_max.max(d.length() + ch.b_max);
+            }
+        }
+        let c = &mut self.cells[at];
+        (c.mass, c.centre, c.quad, c.b_max, c.s_max) = (mass, centre, quad, b_max, s_max);
+    }
+
+    /// Acceleration over G of particle i (scene-local) from every other particle, and its tidal
+    /// coefficient (sum of m / d^3, the gravity budget's), walking the cells in order.
+    pub fn acceleration(&self, b: &Bodies, i: usize, t: &TreeSettings) -> (DVec3, f64) {
+        let (ri, si) = (b.pos[i], b.radius[i]);
+        let inv_theta2 = 1.0 / (t.theta * t.theta);
+        let (mut a, mut tidal) = (DVec3::ZERO, 0.0);
+        let mut at = 0;
+        while at < self.cells.len() {
+            let c = &self.cells[at];
+            let r = ri - c.centre;
+            let r2 = r.length_squared();
+            let far = r2 > c.b_max * c.b_max * inv_theta2 && r2.sqrt() - c.b_max > si + c.s_max;
+            if far {
+                let (da, dt) = multipole::field(c.mass, t.quadrupole.then_some(&c.quad), r);
+                a += da;
+                tidal += dt;
+                at = c.next as usize;
+            } else if c.leaf {
+                for &j in &self.order[c.first as usize..(c.first + c.count) as usize] {
+                    let j = j as usize;
+                    if j == i {
+                        continue;
+                    }
+                    let rho = b.pos[j] - ri;
+                    let d = rho.length().max(si + b.radius[j]);
+                    let w = b.mass[j] / (d * d * d);
+                    a += rho * w;
+                    tidal += w;
+                }
+                at = c.next as usize;
+            } else {
+                at += 1;
+            }
+        }
+        (a, tidal)
+    }
+
+    pub fn cells(&self) -> usize {
+        self.cells.len()
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,178 @@
+//! The tree against the exact direct sum: error falling with theta and with the quadrupole,
+//! the direct sum itself as theta -> 0, and the awkward inputs (coincident keys, a lone far
+//! particle, a scene that expands a hundredfold).
+
+use super::*;
+use rand::{Rng, SeedableRng};
+
+struct Cloud {
+    pos: Vec<DVec3>,
+    mass: Vec<f64>,
+    radius: Vec<f64>,
+}
+
+impl Cloud {
+    fn bodies(&self) -> Bodies<'_> {
+        Bodies {
+            pos: &self.pos,
+            mass: &self.mass,
+            radius: &self.radius,
+        }
+    }
+}
+
+/// n P16-like spheres (40 and 80 m, 3000 kg/m^3) uniform in a ball of radius `r`.
+fn ball(n: usize, r: f64, seed: u64) -> Cloud {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+    let mut pos = Vec::new();
+    while pos.len() < n {
+        let p = DVec3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        );
+        if p.length_squared() <= 1.0 {
+            pos.push(p * r);
+        }
+    }
+    let radius: Vec<f64> = (0..n)
+        .map(|i| if i % 2 == 0 { 40.0 } else { 80.0 })
+        .collect();
+    let mass = radius
+        .iter()
+        .map(|s| crate::physics::sphere_mass(*s, 3000.0))
+        .collect();
+    Cloud { pos, mass, radius }
+}
+
+fn direct(c: &Cloud, i: usize) -> DVec3 {
+    let mut a = DVec3::ZERO;
+    for j in 0..c.pos.len() {
+        if j != i {
+            let rho = c.pos[j] - c.pos[i];
+            let d = rho.length().max(c.radius[i] + c.radius[j]);
+            a += rho * (c.mass[j] / (d * d * d));
+        }
+    }
+    a
+}
+
+/// (rms, max) of |a_tree - a_direct| / a_rms over the particles, a_rms the rms of |a_direct|
+/// (the measure `gravity.tolerance` uses, docs/MODEL.md sec. 6.3).
+fn errors(c: &Cloud, t: &TreeSettings) -> (f64, f64) {
+    let mut tree = Tree::default();
+    tree.build(&c.bodies());
+    let n = c.pos.len() as f64;
+    let exact: Vec<DVec3> = (0..c.pos.len()).map(|i| direct(c, i)).collect();
+    let a_rms = (exact.iter().map(|a| a.length_squared()).sum::<f64>() / n).sqrt();
+    let (mut sum2, mut most) = (0.0, 0.0f64);
+    for (i, exact) in exact.iter().enumerate() {
+        let e = (tree.acceleration(&c.bodies(), i, t).0 - *exact).length() / a_rms;
+        sum2 += e * e;
+        most = most.max(e);
+    }
+    ((sum2 / n).sqrt(), most)
+}
+
+/// The theta = 0.5 envelope: rms below 3.9e-3, max below 5e-2 (measured 1.6e-2).
+fn within_envelope(e: (f64, f64)) {
+    assert!(e.0 < 3.9e-3 && e.1 < 5e-2, "rms {:e}, max {:e}", e.0, e.1);
+}
+
+fn quad(theta: f64) -> TreeSettings {
+    TreeSettings {
+        theta,
+        quadrupole: true,
+    }
+}
+
+#[test]
+fn the_error_falls_with_theta_and_with_the_quadrupole() {
+    let c = ball(2000, 5000.0, 1);
+    let (e3, e5, e7) = (
+        errors(&c, &quad(0.3)),
+        errors(&c, &quad(0.5)),
+        errors(&c, &quad(0.7)),
+    );
+    let mono = errors(
+        &c,
+        &TreeSettings {
+            theta: 0.5,
+            quadrupole: false,
+        },
+    );
+    assert!(e3.0 < e5.0 && e5.0 < e7.0, "{e3:?} {e5:?} {e7:?}");
+    assert!(e5.0 < 0.3 * mono.0, "quadrupole {e5:?}, monopole {mono:?}");
+    // At theta = 0.5 the rms error is below REBOUND's quadrupole tree's at the same angle
+    // (3.9e-3 on a 10^5-body cloud); measured 3.1e-3 here, 4.0e-4 at 0.3, 1.3e-2 at 0.7.
+    within_envelope(e5);
+}
+
+#[test]
+fn a_tiny_theta_is_the_direct_sum() {
+    let c = ball(500, 3000.0, 2);
+    let (rms, most) = errors(&c, &quad(1e-4));
+    assert!(most < 1e-13, "rms {rms:e}, max {most:e}");
+}
+
+#[test]
+fn the_same_input_gives_the_same_bits() {
+    let c = ball(1000, 4000.0, 3);
+    let (mut a, mut b) = (Tree::default(), Tree::default());
+    a.build(&c.bodies());
+    b.build(&ball(10, 1.0, 9).bodies()); // storage reused from another scene
+    b.build(&c.bodies());
+    for i in 0..c.pos.len() {
+        assert_eq!(
+            a.acceleration(&c.bodies(), i, &quad(0.5)),
+            b.acceleration(&c.bodies(), i, &quad(0.5))
+        );
+    }
+}
+
+/// 40 particles within a micrometre of each other (one key cell at the last level) beside a
+/// cloud: the leaf holds them all, and the errors are no worse than the cloud's alone.
+#[test]
+fn coincident_keys_stay_in_one_leaf() {
+    let alone = errors(&ball(300, 3000.0, 4), &quad(0.5));
+    let mut c = ball(300, 3000.0, 4);
+    for k in 0..40 {
+        c.pos
+            .push(DVec3::new(100.0, 200.0, 300.0) + DVec3::splat(1e-7 * k as f64));
+        c.radius.push(40.0);
+        c.mass.push(c.mass[0]);
+    }
+    let with = errors(&c, &quad(0.5));
+    assert!(
+        with.0 <= 1.5 * alone.0 && with.1 <= 1.5 * alone.1,
+        "{alone:?} then {with:?}"
+    );
+    let mut tree = Tree::default();
+    tree.build(&c.bodies());
+    assert!(tree.cells.iter().any(|cell| cell.leaf && cell.count >= 40));
+}
+
+/// One particle 10^4 radii away from a cloud: the cube is huge, the cloud sits in one deep
+/// cell, and both the cloud and the far particle get their accelerations.
+#[test]
+fn a_lone_far_particle() {
+    let mut c = ball(400, 2000.0, 5);
+    c.pos.push(DVec3::new(2e7, 0.0, 0.0));
+    c.radius.push(40.0);
+    c.mass.push(c.mass[0]);
+    within_envelope(errors(&c, &quad(0.5)));
+}
+
+/// The same cloud, then expanded a hundredfold (contacts gone, every pair far): the relative
+/// error stays where it was.
+#[test]
+fn a_scene_that_expands_a_hundredfold() {
+    let c = ball(1000, 3000.0, 6);
+    let mut wide = ball(1000, 3000.0, 6);
+    for p in &mut wide.pos {
+        *p *= 100.0;
+    }
+    let (near, far) = (errors(&c, &quad(0.5)), errors(&wide, &quad(0.5)));
+    assert!(far.0 < 2.0 * near.0, "{near:?} then {far:?}");
+    within_envelope(far);
+}

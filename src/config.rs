@@ -64,6 +64,16 @@ pub struct GravityConfig {
     /// With a tolerance: the most steps between two full evaluations.
     #[serde(default = "default_max_interval")]
     pub max_interval: u64,
+    /// "direct" (the exact sum), "tree" (Barnes-Hut with `theta` and `order`) or "auto" (the
+    /// tree from the measured crossover N up).
+    #[serde(default = "default_method")]
+    pub method: String,
+    /// The tree's opening angle.
+    #[serde(default = "default_theta")]
+    pub theta: f64,
+    /// The tree cells' multipoles: "quadrupole" or "monopole".
+    #[serde(default = "default_order")]
+    pub order: String,
 }
 
 impl Default for GravityConfig {
@@ -75,6 +85,9 @@ impl Default for GravityConfig {
             split: 1,
             tolerance: 0.0,
             max_interval: default_max_interval(),
+            method: default_method(),
+            theta: default_theta(),
+            order: default_order(),
         }
     }
 }
@@ -87,6 +100,15 @@ fn one_step() -> u64 {
 }
 fn one_chunk() -> u32 {
     1
+}
+fn default_method() -> String {
+    "direct".into()
+}
+fn default_theta() -> f64 {
+    0.5
+}
+fn default_order() -> String {
+    "quadrupole".into()
 }
 fn default_max_interval() -> u64 {
     1000

@@ -14,6 +14,9 @@ mod stepping;
 use generators::build_particles;
 pub use generators::random_placement;
 pub use particles::{species_index, Particles, Species};
+mod gravity_method;
+use gravity_method::resolve_gravity_method;
+pub use gravity_method::{GravityMethod, TREE_CROSSOVER};
 pub use stepping::max_gravity_interval;
 use stepping::{check_cohesion, check_dt, check_gravity_interval, resolve_gravity_budget};
 
@@ -46,6 +49,8 @@ pub struct Scene {
     pub gravity_split: u32,
     /// Held gravity re-evaluated within an error budget (None: the exact sum every step).
     pub gravity_budget: Option<GravityBudget>,
+    /// The direct sum, or a tree with its settings (`gravity.method`).
+    pub gravity_method: GravityMethod,
     pub external_acceleration: DVec3,
     /// None when contacts are off (particles pass through each other).
     pub material: Option<Material>,
@@ -198,6 +203,7 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
         gravity_interval: cfg.gravity.interval,
         gravity_split: cfg.gravity.split,
         gravity_budget: resolve_gravity_budget(&ck, cfg)?,
+        gravity_method: GravityMethod::Direct,
         external_acceleration,
         material,
         species,
@@ -210,6 +216,7 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
     };
     scene.skin = resolve_skin(&ck, cfg, &scene)?;
     scene.particles = build_particles(&ck, cfg, &scene, dir)?;
+    scene.gravity_method = resolve_gravity_method(&ck, cfg, scene.particles.len())?;
     if let Some(m) = scene.material {
         check_dt(&ck, cfg, &m, &mut scene)?;
         check_cohesion(&ck, &m, &scene)?;

@@ -11,6 +11,7 @@ pub mod workers;
 
 use super::gravity_budget::{BudgetConstants, Measured};
 use super::{Engine, EngineError, EngineState, Ensemble, Slot};
+use crate::scene::GravityMethod;
 use contacts::{gather_pass, link_lower, pair_pass, slots_in_use, ContactInputs};
 use contacts::{Evaluated, HalfContact, HalfCount, LowerLinks, ParticleContacts};
 use glam::DVec3;
@@ -40,6 +41,8 @@ pub struct CpuEngine {
     columns: gravity::Columns,
     blocks: Vec<usize>,
     grav_blocks: Vec<([DVec3; gravity::LANES], [f64; gravity::LANES])>,
+    /// Per scene, its gravity tree (empty for the direct sum), rebuilt at each evaluation.
+    trees: Vec<crate::engine::tree::Tree>,
     /// Per scene, what its evaluation in progress measures for the budget.
     measured: Vec<Measured>,
     /// Per scene: the budget's constants (None: the exact sum on the fixed schedule) and
@@ -104,6 +107,7 @@ impl CpuEngine {
             columns: gravity::Columns::default(),
             grav_blocks: vec![([DVec3::ZERO; gravity::LANES], [0.0; gravity::LANES]); blocks.len()],
             measured: vec![Measured::default(); e.scenes.len()],
+            trees: vec![Default::default(); e.scenes.len()],
             budget: (0..e.scenes.len())
                 .map(|k| BudgetConstants::of(&e, k))
                 .collect(),
@@ -234,18 +238,38 @@ impl CpuEngine {
         }
         let e = &self.e;
         self.columns.fill(e, &self.st.pos);
+        let pos = &self.st.pos;
+        let bodies = |k: usize| {
+            let r = e.scene_range(k);
+            crate::engine::tree::Bodies {
+                pos: &pos[r.clone()],
+                mass: &e.mass[r.clone()],
+                radius: &e.radius[r],
+            }
+        };
+        for k in 0..scenes.len() {
+            if let (true, GravityMethod::Tree(_)) = (self.refresh[k], scenes[k].gravity_method) {
+                self.trees[k].build(&bodies(k));
+            }
+        }
         let cols = &self.columns;
         let starts = &self.blocks;
-        let (refresh, budget) = (&self.refresh, &self.budget);
+        let (refresh, budget, trees) = (&self.refresh, &self.budget, &self.trees);
         let mut none = vec![(); self.grav_blocks.len()];
         let summed =
             self.workers
                 .for_each(true, &mut self.grav_blocks, 1, &mut none, |b, out, _| {
                     let k = e.scene_of[starts[b]] as usize;
-                    if refresh[k] {
-                        out[0] =
-                            gravity::acceleration_block(e, cols, starts[b], budget[k].is_some());
+                    if !refresh[k] {
+                        return Ok(());
                     }
+                    out[0] = match (scenes[k].gravity_method, scenes[k].gravity) {
+                        (GravityMethod::Tree(t), Some(g)) => {
+                            let start = e.scene_range(k).start;
+                            gravity::tree_block(&trees[k], &bodies(k), &t, g, start, starts[b])
+                        }
+                        _ => gravity::acceleration_block(e, cols, starts[b], budget[k].is_some()),
+                    };
                     Ok(())
                 });
         debug_assert!(summed.is_ok(), "gravity blocks cannot fail");

@@ -128,6 +128,16 @@ impl GpuEngine {
         precision: Precision,
         design: Design,
     ) -> Result<Self, EngineError> {
+        if let Some(s) = e
+            .scenes
+            .iter()
+            .find(|s| matches!(s.gravity_method, crate::scene::GravityMethod::Tree(_)))
+        {
+            return Err(EngineError::Gpu(format!(
+                "scene \"{}\" computes gravity with a tree (gravity.method), which the GPU engine does not have yet; run it with --engine cpu, or use gravity.method \"direct\"",
+                s.name
+            )));
+        }
         if design == Design::SceneLoop {
             if let Some(why) = Self::scene_loop_refusal(&e) {
                 return Err(EngineError::Gpu(why));

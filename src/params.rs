@@ -116,6 +116,19 @@ pub fn report(s: &Scene) -> String {
             b.rms_radius,
             (2.0 * g * b.mass / b.rms_radius).sqrt()
         );
+        let _ = match s.gravity_method {
+            crate::scene::GravityMethod::Direct => writeln!(
+                o,
+                "  gravity: the exact direct sum (gravity.method \"direct\"; \"auto\" takes the tree from {} particles)",
+                crate::scene::TREE_CROSSOVER
+            ),
+            crate::scene::GravityMethod::Tree(t) => writeln!(
+                o,
+                "  gravity: a Barnes-Hut tree, theta = {}, {} cells (rms error about 3e-3 of the rms acceleration at theta 0.5, 4e-4 at 0.3; docs/MODEL.md sec. 6.4)",
+                t.theta,
+                if t.quadrupole { "quadrupole" } else { "monopole" }
+            ),
+        };
         if let Some(budget) = s.gravity_budget {
             gravity_budget_lines(&mut o, s, budget);
         }

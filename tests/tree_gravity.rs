@@ -17,10 +17,13 @@ fn cloud(gravity: serde_json::Value) -> String {
     .to_string()
 }
 
+/// The accelerations at the initial positions (the engine evaluates them when it starts).
 fn accelerations(json: &str) -> Vec<glam::DVec3> {
-    let mut c = CpuEngine::new(common::ensemble(json)).unwrap();
-    c.advance(1).unwrap();
-    c.state().unwrap().acc
+    CpuEngine::new(common::ensemble(json))
+        .unwrap()
+        .state()
+        .unwrap()
+        .acc
 }
 
 #[test]

@@ -74,6 +74,7 @@ pub fn markdown(r: &Report) -> String {
         );
     }
     s += &per_core_markdown(&r.cpu_per_core);
+    s += &tree_markdown(&r.tree);
     s += "\n| lever | engine | steps/s | max position error (m) | energy audit error | shell count change | steps per list rebuild | gravity evaluations per step | realised gravity error / tolerance |\n|---|---|---|---|---|---|---|---|---|\n";
     let opt =
         |v: Option<f64>, digits: usize| v.map(|x| format!("{x:.digits$}")).unwrap_or("-".into());
@@ -110,6 +111,26 @@ pub fn per_core_markdown(rows: &[per_core::PerCoreRow]) -> String {
             x.pair_interactions_per_cpu_second
                 .map(|p| format!("{p:.3e}"))
                 .unwrap_or("-".into())
+        );
+    }
+    s
+}
+
+/// The tree table: error against the direct sum and cost beside it, per N and theta.
+pub fn tree_markdown(rows: &[super::tree::TreeRow]) -> String {
+    let mut s = String::from(
+        "\nTree gravity on the CPU engine (quadrupole cells; error over the rms acceleration, against the exact sum at the same positions; compare with benches/rebound_tree.py run beside it):\n\n| N | theta | rms error | max error | tree ms/step | direct ms/step | direct / tree |\n|---|---|---|---|---|---|---|\n",
+    );
+    for x in rows {
+        s += &format!(
+            "| {} | {} | {:.2e} | {:.2e} | {:.2} | {:.2} | {:.1}x |\n",
+            x.particles,
+            x.theta,
+            x.rms_error,
+            x.max_error,
+            1e3 * x.tree_seconds,
+            1e3 * x.direct_seconds,
+            x.direct_seconds / x.tree_seconds
         );
     }
     s

@@ -7,6 +7,7 @@ mod markdown;
 pub mod per_core;
 mod spin_up;
 mod throughput;
+pub mod tree;
 
 pub use markdown::{markdown, per_core_markdown};
 
@@ -77,6 +78,8 @@ pub struct Report {
     pub p16_cycle_projection_hours: Vec<(String, f64, f64)>,
     /// The CPU engine on one thread and on all, wall and CPU time per step.
     pub cpu_per_core: Vec<per_core::PerCoreRow>,
+    /// Tree gravity: force error and cost against the direct sum (CPU engine).
+    pub tree: Vec<tree::TreeRow>,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -305,6 +308,7 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
     let cpu_per_core = per_core::measure(quick, None, &mut log)?;
     let p16_cycles = cycles::measure(quick, &engines, &mut log)?;
     let p16_cycle_projection_hours = cycles::projection(&p16_cycles);
+    let tree = tree::measure(quick, &mut log)?;
     Ok(Report {
         machine: machine(),
         adapters,
@@ -314,6 +318,7 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
         p16_cycles,
         p16_cycle_projection_hours,
         cpu_per_core,
+        tree,
     })
 }
 

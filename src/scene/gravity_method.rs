@@ -14,7 +14,7 @@ pub enum GravityMethod {
 
 /// From this many particles "auto" uses the tree: where a theta = 0.5 quadrupole tree
 /// evaluation costs less than the direct sum on the CPU engine (docs/PERFORMANCE.md).
-pub const TREE_CROSSOVER: usize = 4096;
+pub const TREE_CROSSOVER: usize = 2048;
 
 pub(super) fn resolve_gravity_method(
     ck: &Checker,
@@ -32,17 +32,18 @@ pub(super) fn resolve_gravity_method(
                 ),
             ));
         }
-        let quadrupole =
-            match g.order.as_str() {
-                "quadrupole" => true,
-                "monopole" => false,
-                other => return Err(ck.err(
+        let quadrupole = match g.order.as_str() {
+            "quadrupole" => true,
+            "monopole" => false,
+            other => {
+                return Err(ck.err(
                     "gravity.order",
                     format!(
                         "unknown multipole order \"{other}\"; use \"quadrupole\" or \"monopole\""
                     ),
-                )),
-            };
+                ))
+            }
+        };
         if g.split > 1 {
             return Err(ck.err(
                 "gravity.split",

@@ -1,0 +1,89 @@
+//! The tree rows of `rubblepile bench`: the tree's force error against the exact direct sum at
+//! several N and opening angles, and what one evaluation costs beside the direct sum, on the CPU
+//! engine (the GPU engine has no tree yet).
+
+use crate::engine::cpu::CpuEngine;
+use crate::engine::Engine;
+use crate::engine::Ensemble;
+use anyhow::Result;
+use glam::DVec3;
+use std::time::Instant;
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct TreeRow {
+    pub particles: usize,
+    pub theta: f64,
+    /// rms and max of |a_tree - a_direct| over the rms |a_direct|.
+    pub rms_error: f64,
+    pub max_error: f64,
+    /// Median seconds per gravity-only step, the tree's and the direct sum's (same run).
+    pub tree_seconds: f64,
+    pub direct_seconds: f64,
+}
+
+/// N P16 spheres uniform in a ball of 1 km times N^(1/3) (a cloud as dense at every N).
+fn cloud(n: usize, method: &str, theta: f64) -> Result<Ensemble> {
+    let json = serde_json::json!({
+        "name": "tree", "dt": 10.0,
+        "gravity": { "method": method, "theta": theta }, "contact": { "enabled": false },
+        "species": [ { "name": "small", "count": n / 2, "radius": 40.0, "density": 3000.0 },
+                     { "name": "large", "count": n - n / 2, "radius": 80.0, "density": 3000.0 } ],
+        "particles": { "generator": "random_ball", "radius": 1000.0 * (n as f64).cbrt(), "seed": 11 }
+    });
+    Ok(Ensemble::new(vec![super::scene_from(&json.to_string())?])?)
+}
+
+/// Median seconds per step over `repeats` runs of `steps` steps, and the step-0 accelerations.
+fn timed(e: Ensemble, steps: u64, repeats: usize) -> Result<(f64, Vec<DVec3>)> {
+    let mut eng = CpuEngine::new(e)?;
+    let acc = eng.state()?.acc;
+    let mut t = Vec::new();
+    for _ in 0..repeats {
+        let t0 = Instant::now();
+        eng.advance(steps)?;
+        t.push(t0.elapsed().as_secs_f64() / steps as f64);
+    }
+    Ok((super::median(t), acc))
+}
+
+pub fn measure(quick: bool, log: &mut impl FnMut(&str)) -> Result<Vec<TreeRow>> {
+    let sizes: &[usize] = if quick {
+        &[1000, 10000]
+    } else {
+        &[1000, 10000, 100000]
+    };
+    let mut rows = Vec::new();
+    for &n in sizes {
+        // Direct: a few steps at 10^4, one at 10^5 (27 s on 2 cores).
+        let direct_steps = ((4e7 / (n * n) as f64).ceil() as u64).clamp(1, 20);
+        let direct_repeats = if n >= 100000 { 1 } else { 3 };
+        let (direct_seconds, exact) =
+            timed(cloud(n, "direct", 0.5)?, direct_steps, direct_repeats)?;
+        let a_rms = (exact.iter().map(|a| a.length_squared()).sum::<f64>() / n as f64).sqrt();
+        for theta in [0.3, 0.5, 0.7] {
+            let steps = if n >= 100000 { 2 } else { 5 };
+            let (tree_seconds, acc) = timed(cloud(n, "tree", theta)?, steps, 3)?;
+            let errors: Vec<f64> = acc
+                .iter()
+                .zip(&exact)
+                .map(|(a, b)| (*a - *b).length() / a_rms)
+                .collect();
+            let rms_error = (errors.iter().map(|e| e * e).sum::<f64>() / n as f64).sqrt();
+            let max_error = errors.iter().copied().fold(0.0, f64::max);
+            log(&format!(
+                "cpu      tree N = {n:<6} theta {theta}: rms error {rms_error:.2e}, max {max_error:.2e}, {:.2} ms/step (direct {:.2} ms)",
+                1e3 * tree_seconds,
+                1e3 * direct_seconds
+            ));
+            rows.push(TreeRow {
+                particles: n,
+                theta,
+                rms_error,
+                max_error,
+                tree_seconds,
+                direct_seconds,
+            });
+        }
+    }
+    Ok(rows)
+}

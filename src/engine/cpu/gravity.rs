@@ -66,21 +66,20 @@ pub fn acceleration(e: &Ensemble, pos: &[DVec3], i: usize) -> DVec3 {
     total * g
 }
 
-/// As `acceleration_block`, for a scene whose gravity is a tree (`gravity.method`): each lane
-/// walks the scene's tree, built on this scene's slice `b` that starts at ensemble id `start`.
+/// As `acceleration_block`, for a scene whose gravity is a tree (`gravity.method`): the lanes
+/// read the tree's field over G of the scene (`field`, by scene-local id; the scene starts at
+/// ensemble id `start`).
 pub fn tree_block(
-    tree: &crate::engine::tree::Tree,
-    b: &crate::engine::tree::Bodies,
-    settings: &crate::engine::tree::TreeSettings,
+    field: &[(DVec3, f64)],
     g: f64,
     start: usize,
     i0: usize,
 ) -> ([DVec3; LANES], [f64; LANES]) {
-    let last = b.pos.len() - 1;
+    let last = field.len() - 1;
     let mut a = [DVec3::ZERO; LANES];
     let mut tidal = [0.0; LANES];
     for l in 0..LANES {
-        let (al, tl) = tree.acceleration(b, (i0 - start + l).min(last), settings);
+        let (al, tl) = field[(i0 - start + l).min(last)];
         (a[l], tidal[l]) = (al * g, tl * g);
     }
     (a, tidal)

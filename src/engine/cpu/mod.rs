@@ -41,8 +41,11 @@ pub struct CpuEngine {
     columns: gravity::Columns,
     blocks: Vec<usize>,
     grav_blocks: Vec<([DVec3; gravity::LANES], [f64; gravity::LANES])>,
-    /// Per scene, its gravity tree (empty for the direct sum), rebuilt at each evaluation.
+    /// Per scene, its gravity tree (empty for the direct sum), rebuilt at each evaluation, and
+    /// the field it gives (by scene-local id); per leaf, the walk's output.
     trees: Vec<crate::engine::tree::Tree>,
+    tree_field: Vec<Vec<(DVec3, f64)>>,
+    leaf_out: Vec<Vec<(u32, DVec3, f64)>>,
     /// Per scene, what its evaluation in progress measures for the budget.
     measured: Vec<Measured>,
     /// Per scene: the budget's constants (None: the exact sum on the fixed schedule) and
@@ -108,6 +111,8 @@ impl CpuEngine {
             grav_blocks: vec![([DVec3::ZERO; gravity::LANES], [0.0; gravity::LANES]); blocks.len()],
             measured: vec![Measured::default(); e.scenes.len()],
             trees: vec![Default::default(); e.scenes.len()],
+            tree_field: vec![Vec::new(); e.scenes.len()],
+            leaf_out: Vec::new(),
             budget: (0..e.scenes.len())
                 .map(|k| BudgetConstants::of(&e, k))
                 .collect(),
@@ -248,13 +253,40 @@ impl CpuEngine {
             }
         };
         for k in 0..scenes.len() {
-            if let (true, GravityMethod::Tree(_)) = (self.refresh[k], scenes[k].gravity_method) {
-                self.trees[k].build(&bodies(k));
+            let on = self.refresh[k] && scenes[k].gravity.is_some();
+            if let (true, GravityMethod::Tree(t)) = (on, scenes[k].gravity_method) {
+                let tree = &mut self.trees[k];
+                tree.build(&bodies(k));
+                // One walk per leaf, the leaves over the threads; then each particle's result
+                // to its place.
+                let leaves = tree.leaves();
+                self.leaf_out
+                    .resize_with(leaves.max(self.leaf_out.len()), Vec::new);
+                let mut none = vec![(); leaves];
+                let tree = &self.trees[k];
+                let walked = self.workers.for_each(
+                    true,
+                    &mut self.leaf_out[..leaves],
+                    1,
+                    &mut none,
+                    |leaf, out, _| {
+                        tree.leaf_field(&bodies(k), leaf, &t, &mut out[0]);
+                        Ok(())
+                    },
+                );
+                debug_assert!(walked.is_ok(), "tree walks cannot fail");
+                let field = &mut self.tree_field[k];
+                field.resize(e.scene_range(k).len(), (DVec3::ZERO, 0.0));
+                for out in &self.leaf_out[..leaves] {
+                    for &(i, a, tidal) in out {
+                        field[i as usize] = (a, tidal);
+                    }
+                }
             }
         }
         let cols = &self.columns;
         let starts = &self.blocks;
-        let (refresh, budget, trees) = (&self.refresh, &self.budget, &self.trees);
+        let (refresh, budget, tree_field) = (&self.refresh, &self.budget, &self.tree_field);
         let mut none = vec![(); self.grav_blocks.len()];
         let summed =
             self.workers
@@ -264,9 +296,9 @@ impl CpuEngine {
                         return Ok(());
                     }
                     out[0] = match (scenes[k].gravity_method, scenes[k].gravity) {
-                        (GravityMethod::Tree(t), Some(g)) => {
+                        (GravityMethod::Tree(_), Some(g)) => {
                             let start = e.scene_range(k).start;
-                            gravity::tree_block(&trees[k], &bodies(k), &t, g, start, starts[b])
+                            gravity::tree_block(&tree_field[k], g, start, starts[b])
                         }
                         _ => gravity::acceleration_block(e, cols, starts[b], budget[k].is_some()),
                     };

@@ -9,11 +9,12 @@
 //! stack: open a cell by stepping to the next index, skip it by jumping to `next`.
 //! Multipoles are summed from the children in octant order.
 //!
-//! Walk, for particle i: a cell is taken whole when it is far, |R| > b_max / theta with b_max the
-//! largest distance from its centre of mass to a member's surface, and no member can touch i
-//! (|R| - b_max > s_i + s_max); a leaf's members are summed one by one with the direct sum's
-//! softened law. Cells are visited in the fixed depth-first order, so each particle's sum is the
-//! same sequence of additions on every thread count.
+//! Walk, once per leaf for all its members: a cell is taken whole when it is far from every
+//! member, D > b_max / theta with b_max the largest distance from its centre of mass to a member's
+//! surface and D the nearest a member of the leaf can be to that centre, and no member can touch
+//! any of the leaf's (D - b_max > s_max + the leaf's s_max); a leaf's members are summed one by
+//! one with the direct sum's softened law. Cells are visited in the fixed depth-first order, so
+//! each particle's sum is the same sequence of additions on every thread count.
 
 pub mod morton;
 pub mod multipole;
@@ -53,6 +54,8 @@ pub struct Tree {
     cells: Vec<Cell>,
     order: Vec<u32>,
     keys: Vec<u64>,
+    /// Indices of the leaf cells, in storage order.
+    leaves: Vec<u32>,
 }
 
 /// The particles a tree is built on and walked for: one scene's positions, masses and radii.
@@ -87,6 +90,9 @@ impl Tree {
         if n > 0 {
             self.build_cell(b, 0, n, 0);
         }
+        self.leaves.clear();
+        let leaves = self.cells.iter().enumerate().filter(|(_, c)| c.leaf);
+        self.leaves.extend(leaves.map(|(k, _)| k as u32));
     }
 
     /// Append the cell of order[lo..hi] at `level` and its subtree; returns its index.
@@ -153,41 +159,79 @@ impl Tree {
         (c.mass, c.centre, c.quad, c.b_max, c.s_max) = (mass, centre, quad, b_max, s_max);
     }
 
-    /// Acceleration over G of particle i (scene-local) from every other particle, and its tidal
-    /// coefficient (sum of m / d^3, the gravity budget's), walking the cells in order.
-    pub fn acceleration(&self, b: &Bodies, i: usize, t: &TreeSettings) -> (DVec3, f64) {
-        let (ri, si) = (b.pos[i], b.radius[i]);
+    /// The leaves in storage order: the groups a walk serves at once.
+    pub fn leaves(&self) -> usize {
+        self.leaves.len()
+    }
+
+    /// Accelerations over G and tidal coefficients (sum of m / d^3, the gravity budget's) of the
+    /// members of leaf `leaf`, as (scene-local id, acceleration, tidal) into `out`: one walk for
+    /// the group, which takes a cell whole only if it is far from, and cannot touch, every
+    /// member (the leaf's sphere of radius b_max about its centre holds them all).
+    pub fn leaf_field(
+        &self,
+        b: &Bodies,
+        leaf: usize,
+        t: &TreeSettings,
+        out: &mut Vec<(u32, DVec3, f64)>,
+    ) {
+        let group = &self.cells[self.leaves[leaf] as usize];
+        let members = &self.order[group.first as usize..(group.first + group.count) as usize];
+        out.clear();
+        out.extend(members.iter().map(|&j| (j, DVec3::ZERO, 0.0)));
         let inv_theta2 = 1.0 / (t.theta * t.theta);
-        let (mut a, mut tidal) = (DVec3::ZERO, 0.0);
         let mut at = 0;
         while at < self.cells.len() {
             let c = &self.cells[at];
-            let r = ri - c.centre;
-            let r2 = r.length_squared();
-            let far = r2 > c.b_max * c.b_max * inv_theta2 && r2.sqrt() - c.b_max > si + c.s_max;
+            // The nearest any member can be to c's centre.
+            let reach = (group.centre - c.centre).length() - group.b_max;
+            let far = reach > 0.0
+                && reach * reach > c.b_max * c.b_max * inv_theta2
+                && reach - c.b_max > group.s_max + c.s_max;
             if far {
-                let (da, dt) = multipole::field(c.mass, t.quadrupole.then_some(&c.quad), r);
-                a += da;
-                tidal += dt;
+                let q = t.quadrupole.then_some(&c.quad);
+                for (i, a, tidal) in out.iter_mut() {
+                    let (da, dt) = multipole::field(c.mass, q, b.pos[*i as usize] - c.centre);
+                    *a += da;
+                    *tidal += dt;
+                }
                 at = c.next as usize;
             } else if c.leaf {
-                for &j in &self.order[c.first as usize..(c.first + c.count) as usize] {
-                    let j = j as usize;
-                    if j == i {
-                        continue;
+                let others = &self.order[c.first as usize..(c.first + c.count) as usize];
+                for (i, a, tidal) in out.iter_mut() {
+                    let i = *i as usize;
+                    let (ri, si) = (b.pos[i], b.radius[i]);
+                    for &j in others {
+                        let j = j as usize;
+                        if j == i {
+                            continue;
+                        }
+                        let rho = b.pos[j] - ri;
+                        let d = rho.length().max(si + b.radius[j]);
+                        let w = b.mass[j] / (d * d * d);
+                        *a += rho * w;
+                        *tidal += w;
                     }
-                    let rho = b.pos[j] - ri;
-                    let d = rho.length().max(si + b.radius[j]);
-                    let w = b.mass[j] / (d * d * d);
-                    a += rho * w;
-                    tidal += w;
                 }
                 at = c.next as usize;
             } else {
                 at += 1;
             }
         }
-        (a, tidal)
+    }
+
+    /// Every particle's (acceleration over G, tidal coefficient), by scene-local id: the leaves
+    /// one after the other (the engines run them in parallel; each leaf's numbers are the same).
+    pub fn field(&self, b: &Bodies, t: &TreeSettings) -> Vec<(DVec3, f64)> {
+        let mut all = vec![(DVec3::ZERO, 0.0); b.pos.len()];
+        let mut out = Vec::new();
+        for leaf in 0..self.leaves() {
+            self.leaf_field(b, leaf, t, &mut out);
+            for &(i, a, tidal) in &out {
+                all[i as usize] = (a, tidal);
+            }
+        }
+        all
     }
 
     pub fn cells(&self) -> usize {

@@ -66,8 +66,9 @@ fn errors(c: &Cloud, t: &TreeSettings) -> (f64, f64) {
     let exact: Vec<DVec3> = (0..c.pos.len()).map(|i| direct(c, i)).collect();
     let a_rms = (exact.iter().map(|a| a.length_squared()).sum::<f64>() / n).sqrt();
     let (mut sum2, mut most) = (0.0, 0.0f64);
+    let field = tree.field(&c.bodies(), t);
     for (i, exact) in exact.iter().enumerate() {
-        let e = (tree.acceleration(&c.bodies(), i, t).0 - *exact).length() / a_rms;
+        let e = (field[i].0 - *exact).length() / a_rms;
         sum2 += e * e;
         most = most.max(e);
     }
@@ -122,12 +123,10 @@ fn the_same_input_gives_the_same_bits() {
     a.build(&c.bodies());
     b.build(&ball(10, 1.0, 9).bodies()); // storage reused from another scene
     b.build(&c.bodies());
-    for i in 0..c.pos.len() {
-        assert_eq!(
-            a.acceleration(&c.bodies(), i, &quad(0.5)),
-            b.acceleration(&c.bodies(), i, &quad(0.5))
-        );
-    }
+    assert_eq!(
+        a.field(&c.bodies(), &quad(0.5)),
+        b.field(&c.bodies(), &quad(0.5))
+    );
 }
 
 /// 40 particles within a micrometre of each other (one key cell at the last level) beside a

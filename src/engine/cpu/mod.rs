@@ -252,9 +252,9 @@ impl CpuEngine {
                 radius: &e.radius[r],
             }
         };
-        for k in 0..scenes.len() {
-            let on = self.refresh[k] && scenes[k].gravity.is_some();
-            if let (true, GravityMethod::Tree(t)) = (on, scenes[k].gravity_method) {
+        for (k, scene) in scenes.iter().enumerate() {
+            let on = self.refresh[k] && scene.gravity.is_some();
+            if let (true, GravityMethod::Tree(t)) = (on, scene.gravity_method) {
                 let tree = &mut self.trees[k];
                 tree.build(&bodies(k));
                 // One walk per leaf, the leaves over the threads; then each particle's result

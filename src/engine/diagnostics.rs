@@ -4,6 +4,7 @@
 
 use super::{EngineState, Ensemble, NO_PARTNER};
 use crate::physics::pair::{history_energy, normal_energy};
+use crate::scene::GravityMethod;
 
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct Diagnostics {
@@ -83,7 +84,7 @@ fn scene_diagnostics(e: &Ensemble, st: &EngineState, k: usize) -> Diagnostics {
         d.dissipated += st.dissipated[i];
         d.max_overlap_fraction = d.max_overlap_fraction.max(st.peak_overlap[i]);
         d.slot_overflows += st.overflow[i] as u64;
-        if let Some(g) = scene.gravity {
+        if let (Some(g), GravityMethod::Direct) = (scene.gravity, scene.gravity_method) {
             for j in i + 1..range.end {
                 let dist = st.pos[i].distance(st.pos[j]);
                 d.gravitational +=
@@ -104,6 +105,18 @@ fn scene_diagnostics(e: &Ensemble, st: &EngineState, k: usize) -> Diagnostics {
                     + history_energy(m, e.radius[i], e.radius[j], &slot.history);
             }
         }
+    }
+    // A tree scene's potential comes from a tree of the same settings (the pair sum is O(N^2)).
+    if let (Some(g), GravityMethod::Tree(t)) = (scene.gravity, scene.gravity_method) {
+        let r = range.clone();
+        let b = crate::engine::tree::Bodies {
+            pos: &st.pos[r.clone()],
+            mass: &e.mass[r.clone()],
+            radius: &e.radius[r],
+        };
+        let mut tree = crate::engine::tree::Tree::default();
+        tree.build(&b);
+        d.gravitational += g * tree.potential(&b, &t);
     }
     d.momentum = p.to_array();
     d.angular_momentum = l.to_array();

@@ -164,10 +164,46 @@ impl Tree {
         self.leaves.len()
     }
 
+    /// The members of leaf `leaf` and, in walk order, what acts on them: `far(cell)` for each
+    /// cell taken whole, `near(others)` for each leaf summed member by member (the group's own
+    /// leaf included). A cell is taken whole only if it is far from, and cannot touch, every
+    /// member: the leaf's sphere of radius b_max about its centre holds them all.
+    fn walk(
+        &self,
+        leaf: usize,
+        t: &TreeSettings,
+        mut far: impl FnMut(&Cell),
+        mut near: impl FnMut(&[u32]),
+    ) {
+        let group = &self.cells[self.leaves[leaf] as usize];
+        let inv_theta2 = 1.0 / (t.theta * t.theta);
+        let mut at = 0;
+        while at < self.cells.len() {
+            let c = &self.cells[at];
+            // The nearest any member can be to c's centre.
+            let reach = (group.centre - c.centre).length() - group.b_max;
+            let whole = reach > 0.0
+                && reach * reach > c.b_max * c.b_max * inv_theta2
+                && reach - c.b_max > group.s_max + c.s_max;
+            if whole {
+                far(c);
+                at = c.next as usize;
+            } else if c.leaf {
+                near(&self.order[c.first as usize..(c.first + c.count) as usize]);
+                at = c.next as usize;
+            } else {
+                at += 1;
+            }
+        }
+    }
+
+    fn members(&self, leaf: usize) -> &[u32] {
+        let c = &self.cells[self.leaves[leaf] as usize];
+        &self.order[c.first as usize..(c.first + c.count) as usize]
+    }
+
     /// Accelerations over G and tidal coefficients (sum of m / d^3, the gravity budget's) of the
-    /// members of leaf `leaf`, as (scene-local id, acceleration, tidal) into `out`: one walk for
-    /// the group, which takes a cell whole only if it is far from, and cannot touch, every
-    /// member (the leaf's sphere of radius b_max about its centre holds them all).
+    /// members of leaf `leaf`, as (scene-local id, acceleration, tidal) into `out`.
     pub fn leaf_field(
         &self,
         b: &Bodies,
@@ -175,30 +211,24 @@ impl Tree {
         t: &TreeSettings,
         out: &mut Vec<(u32, DVec3, f64)>,
     ) {
-        let group = &self.cells[self.leaves[leaf] as usize];
-        let members = &self.order[group.first as usize..(group.first + group.count) as usize];
         out.clear();
-        out.extend(members.iter().map(|&j| (j, DVec3::ZERO, 0.0)));
-        let inv_theta2 = 1.0 / (t.theta * t.theta);
-        let mut at = 0;
-        while at < self.cells.len() {
-            let c = &self.cells[at];
-            // The nearest any member can be to c's centre.
-            let reach = (group.centre - c.centre).length() - group.b_max;
-            let far = reach > 0.0
-                && reach * reach > c.b_max * c.b_max * inv_theta2
-                && reach - c.b_max > group.s_max + c.s_max;
-            if far {
-                let q = t.quadrupole.then_some(&c.quad);
-                for (i, a, tidal) in out.iter_mut() {
-                    let (da, dt) = multipole::field(c.mass, q, b.pos[*i as usize] - c.centre);
+        out.extend(self.members(leaf).iter().map(|&j| (j, DVec3::ZERO, 0.0)));
+        let q = |c: &Cell| t.quadrupole.then_some(c.quad);
+        let cell = std::cell::RefCell::new(out);
+        self.walk(
+            leaf,
+            t,
+            |c| {
+                let quad = q(c);
+                for (i, a, tidal) in cell.borrow_mut().iter_mut() {
+                    let (da, dt) =
+                        multipole::field(c.mass, quad.as_ref(), b.pos[*i as usize] - c.centre);
                     *a += da;
                     *tidal += dt;
                 }
-                at = c.next as usize;
-            } else if c.leaf {
-                let others = &self.order[c.first as usize..(c.first + c.count) as usize];
-                for (i, a, tidal) in out.iter_mut() {
+            },
+            |others| {
+                for (i, a, tidal) in cell.borrow_mut().iter_mut() {
                     let i = *i as usize;
                     let (ri, si) = (b.pos[i], b.radius[i]);
                     for &j in others {
@@ -213,11 +243,53 @@ impl Tree {
                         *tidal += w;
                     }
                 }
-                at = c.next as usize;
-            } else {
-                at += 1;
+            },
+        );
+    }
+
+    /// The scene's gravitational potential energy over G, sum over pairs of U_ij / G (the
+    /// direct sum's pair potential, linear inside contact, for leaves summed member by member;
+    /// the cells' multipoles, -M / |R| - (R . Q R) / (2 |R|^5), for cells taken whole), as half
+    /// the sum of m_i phi_i.
+    pub fn potential(&self, b: &Bodies, t: &TreeSettings) -> f64 {
+        let mut total = 0.0;
+        for leaf in 0..self.leaves() {
+            let members = self.members(leaf);
+            let mut phi = vec![0.0; members.len()];
+            let cell = std::cell::RefCell::new(&mut phi);
+            self.walk(
+                leaf,
+                t,
+                |c| {
+                    for (k, &i) in members.iter().enumerate() {
+                        cell.borrow_mut()[k] += multipole::potential(
+                            c.mass,
+                            t.quadrupole.then_some(&c.quad),
+                            b.pos[i as usize] - c.centre,
+                        );
+                    }
+                },
+                |others| {
+                    for (k, &i) in members.iter().enumerate() {
+                        let i = i as usize;
+                        for &j in others {
+                            let j = j as usize;
+                            if j != i {
+                                let d = b.pos[i].distance(b.pos[j]);
+                                let s = b.radius[i] + b.radius[j];
+                                cell.borrow_mut()[k] += crate::engine::diagnostics::pair_potential(
+                                    1.0, 1.0, b.mass[j], d, s,
+                                );
+                            }
+                        }
+                    }
+                },
+            );
+            for (k, &i) in members.iter().enumerate() {
+                total += 0.5 * b.mass[i as usize] * phi[k];
             }
         }
+        total
     }
 
     /// Every particle's (acceleration over G, tidal coefficient), by scene-local id: the leaves

@@ -50,6 +50,17 @@ pub fn field(m: f64, q: Option<&Quadrupole>, r: DVec3) -> (DVec3, f64) {
     (a, m * inv3)
 }
 
+/// Potential over G at offset `r` from a cell: -m / |r| - (r . Q r) / (2 |r|^5).
+pub fn potential(m: f64, q: Option<&Quadrupole>, r: DVec3) -> f64 {
+    let inv = 1.0 / r.length();
+    let mut phi = -m * inv;
+    if let Some(q) = q {
+        let inv5 = inv * inv * inv * inv * inv;
+        phi -= 0.5 * r.dot(times(q, r)) * inv5;
+    }
+    phi
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -175,3 +175,22 @@ fn a_scene_that_expands_a_hundredfold() {
     assert!(far.0 < 2.0 * near.0, "{near:?} then {far:?}");
     within_envelope(far);
 }
+
+/// The tree's potential energy against the exact pair sum: within the force's error level at
+/// theta 0.5, to round-off as theta -> 0.
+#[test]
+fn the_potential_matches_the_pair_sum() {
+    let c = ball(800, 3000.0, 8);
+    let mut exact = 0.0;
+    for i in 0..c.pos.len() {
+        for j in i + 1..c.pos.len() {
+            let (d, s) = (c.pos[i].distance(c.pos[j]), c.radius[i] + c.radius[j]);
+            exact += crate::engine::diagnostics::pair_potential(1.0, c.mass[i], c.mass[j], d, s);
+        }
+    }
+    let mut tree = Tree::default();
+    tree.build(&c.bodies());
+    let rel = |theta: f64| (tree.potential(&c.bodies(), &quad(theta)) - exact).abs() / exact.abs();
+    assert!(rel(1e-4) < 1e-12, "{:e}", rel(1e-4));
+    assert!(rel(0.5) < 1e-3 && rel(0.5) > 0.0, "{:e}", rel(0.5));
+}

@@ -252,44 +252,53 @@ impl Tree {
     /// the cells' multipoles, -M / |R| - (R . Q R) / (2 |R|^5), for cells taken whole), as half
     /// the sum of m_i phi_i.
     pub fn potential(&self, b: &Bodies, t: &TreeSettings) -> f64 {
-        let mut total = 0.0;
-        for leaf in 0..self.leaves() {
-            let members = self.members(leaf);
-            let mut phi = vec![0.0; members.len()];
-            let cell = std::cell::RefCell::new(&mut phi);
-            self.walk(
-                leaf,
-                t,
-                |c| {
-                    for (k, &i) in members.iter().enumerate() {
-                        cell.borrow_mut()[k] += multipole::potential(
-                            c.mass,
-                            t.quadrupole.then_some(&c.quad),
-                            b.pos[i as usize] - c.centre,
-                        );
-                    }
-                },
-                |others| {
-                    for (k, &i) in members.iter().enumerate() {
-                        let i = i as usize;
-                        for &j in others {
-                            let j = j as usize;
-                            if j != i {
-                                let d = b.pos[i].distance(b.pos[j]);
-                                let s = b.radius[i] + b.radius[j];
-                                cell.borrow_mut()[k] += crate::engine::diagnostics::pair_potential(
-                                    1.0, 1.0, b.mass[j], d, s,
-                                );
-                            }
+        use rayon::prelude::*;
+        // Leaves in parallel, their sums added in leaf order: the same bits on any threads.
+        let per_leaf: Vec<f64> = (0..self.leaves())
+            .into_par_iter()
+            .map(|leaf| self.leaf_potential(b, leaf, t))
+            .collect();
+        per_leaf.iter().sum()
+    }
+
+    /// Half of sum m_i phi_i / G over the members of leaf `leaf`.
+    fn leaf_potential(&self, b: &Bodies, leaf: usize, t: &TreeSettings) -> f64 {
+        let members = self.members(leaf);
+        let mut phi = vec![0.0; members.len()];
+        let cell = std::cell::RefCell::new(&mut phi);
+        self.walk(
+            leaf,
+            t,
+            |c| {
+                for (k, &i) in members.iter().enumerate() {
+                    cell.borrow_mut()[k] += multipole::potential(
+                        c.mass,
+                        t.quadrupole.then_some(&c.quad),
+                        b.pos[i as usize] - c.centre,
+                    );
+                }
+            },
+            |others| {
+                for (k, &i) in members.iter().enumerate() {
+                    let i = i as usize;
+                    for &j in others {
+                        let j = j as usize;
+                        if j != i {
+                            let d = b.pos[i].distance(b.pos[j]);
+                            let s = b.radius[i] + b.radius[j];
+                            cell.borrow_mut()[k] += crate::engine::diagnostics::pair_potential(
+                                1.0, 1.0, b.mass[j], d, s,
+                            );
                         }
                     }
-                },
-            );
-            for (k, &i) in members.iter().enumerate() {
-                total += 0.5 * b.mass[i as usize] * phi[k];
-            }
-        }
-        total
+                }
+            },
+        );
+        members
+            .iter()
+            .zip(&phi)
+            .map(|(&i, p)| 0.5 * b.mass[i as usize] * p)
+            .sum()
     }
 
     /// Every particle's (acceleration over G, tidal coefficient), by scene-local id: the leaves

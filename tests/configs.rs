@@ -25,6 +25,8 @@ fn every_shipped_scene_resolves() {
         "configs/perera2016/threshold",
         "configs/perera2016/tolerance",
         "configs/quick",
+        "configs/spinup",
+        "configs/large",
         "configs/validation",
         "configs/bench",
         "tests/data",

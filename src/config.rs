@@ -272,6 +272,13 @@ pub struct OutputConfig {
     pub snapshot_every: u64,
     #[serde(default)]
     pub checkpoint_every: u64,
+    /// "csv" (default) or "npy" (NumPy structured array, the same columns).
+    #[serde(default = "default_snapshot_format")]
+    pub snapshot_format: String,
+}
+
+fn default_snapshot_format() -> String {
+    "csv".into()
 }
 
 fn default_sample() -> u64 {
@@ -284,6 +291,7 @@ impl Default for OutputConfig {
             sample_every: default_sample(),
             snapshot_every: 0,
             checkpoint_every: 0,
+            snapshot_format: default_snapshot_format(),
         }
     }
 }

@@ -394,9 +394,13 @@ fn write_snapshots(eng: &mut dyn Engine, e: &Ensemble, dir: &RunDir) -> Result<(
             spin: st.spin[r].to_vec(),
             fixed: s.particles.fixed.clone(),
         };
-        let path = dir.snapshot_path(&s.name, st.step);
-        std::fs::write(&path, snapshot::to_csv(&s.species, &p))
-            .with_context(|| format!("cannot write {}", path.display()))?;
+        let format = s.output.snapshot_format.as_str();
+        let path = dir.snapshot_path(&s.name, st.step, format);
+        let bytes = match format {
+            "npy" => crate::io::npy::to_npy(&s.species, &p),
+            _ => snapshot::to_csv(&s.species, &p).into_bytes(),
+        };
+        std::fs::write(&path, bytes).with_context(|| format!("cannot write {}", path.display()))?;
     }
     Ok(())
 }

@@ -62,6 +62,8 @@ pub enum SnapshotError {
     },
     #[error("cannot read the particle file ({0})")]
     Read(String),
+    #[error("{0}")]
+    Npy(String),
 }
 
 /// Parse snapshot CSV into rows: the header must match and every number be finite. Errors name
@@ -113,8 +115,13 @@ pub fn parse_rows(text: &str) -> Result<Vec<Row>, SnapshotError> {
 
 /// Parse snapshot CSV against a scene's species; radii must agree with the species table.
 pub fn parse_particles(text: &str, species: &[Species]) -> Result<Particles, SnapshotError> {
+    particles_of(parse_rows(text)?, species)
+}
+
+/// Rows checked against a scene's species; radii must agree with the species table.
+fn particles_of(rows: Vec<Row>, species: &[Species]) -> Result<Particles, SnapshotError> {
     let mut out = Particles::default();
-    for r in parse_rows(text)? {
+    for r in rows {
         let line = r.line;
         let sp =
             species_index(species, &r.species).ok_or_else(|| SnapshotError::UnknownSpecies {
@@ -136,6 +143,17 @@ pub fn parse_particles(text: &str, species: &[Species]) -> Result<Particles, Sna
 }
 
 pub fn read_particles(path: &Path, species: &[Species]) -> Result<Particles, SnapshotError> {
-    let text = std::fs::read_to_string(path).map_err(|e| SnapshotError::Read(e.to_string()))?;
-    parse_particles(&text, species)
+    let rows = read_rows(path)?;
+    particles_of(rows, species)
+}
+
+/// The rows of a snapshot file, CSV or (by its `.npy` extension) NumPy.
+pub fn read_rows(path: &Path) -> Result<Vec<Row>, SnapshotError> {
+    if path.extension().is_some_and(|x| x == "npy") {
+        let bytes = std::fs::read(path).map_err(|e| SnapshotError::Read(e.to_string()))?;
+        super::npy::parse_rows(&bytes)
+    } else {
+        let text = std::fs::read_to_string(path).map_err(|e| SnapshotError::Read(e.to_string()))?;
+        parse_rows(&text)
+    }
 }

@@ -46,10 +46,8 @@ impl Snap {
 }
 
 pub fn read_snapshot(path: &Path, step: u64) -> Result<Snap> {
-    let text =
-        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
     let rows =
-        crate::io::snapshot::parse_rows(&text).map_err(|e| anyhow!("{}: {e}", path.display()))?;
+        crate::io::snapshot::read_rows(path).map_err(|e| anyhow!("{}: {e}", path.display()))?;
     Ok(Snap {
         step,
         species: rows.iter().map(|r| r.species.clone()).collect(),

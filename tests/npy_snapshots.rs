@@ -14,19 +14,35 @@ fn scratch(name: &str) -> PathBuf {
 }
 
 fn rubblepile(args: &[&str]) {
-    let o = Command::new(env!("CARGO_BIN_EXE_rubblepile")).args(args).output().unwrap();
-    assert!(o.status.success(), "{args:?}: {}", String::from_utf8_lossy(&o.stderr));
+    let o = Command::new(env!("CARGO_BIN_EXE_rubblepile"))
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
 }
 
 /// A 200-particle collapse of 600 steps, snapshots every 200, in `format`.
 fn run(dir: &Path, format: &str) -> PathBuf {
-    let mut v: serde_json::Value = serde_json::from_str(&common::small_cloud(200, 1500.0, 3)).unwrap();
+    let mut v: serde_json::Value =
+        serde_json::from_str(&common::small_cloud(200, 1500.0, 3)).unwrap();
     v["protocol"] = serde_json::json!([{ "settle": { "steps": 600 } }]);
     v["output"] = serde_json::json!({ "sample_every": 100, "snapshot_every": 200, "snapshot_format": format });
     let scene = dir.join(format!("{format}.json"));
     std::fs::write(&scene, v.to_string()).unwrap();
     let out = dir.join(format!("run-{format}"));
-    rubblepile(&["run", scene.to_str().unwrap(), "--out", out.to_str().unwrap(), "--engine", "cpu", "--quiet"]);
+    rubblepile(&[
+        "run",
+        scene.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--engine",
+        "cpu",
+        "--quiet",
+    ]);
     out
 }
 
@@ -40,8 +56,15 @@ fn npy_snapshots_hold_the_csv_numbers_and_feed_the_report_and_new_scenes() {
         let b = read_rows(&npy.join(name("npy"))).unwrap();
         assert_eq!(a.len(), 200);
         for (x, y) in a.iter().zip(&b) {
-            assert_eq!((&x.species, x.radius, x.mass), (&y.species, y.radius, y.mass));
-            assert_eq!((x.pos, x.vel, x.spin), (y.pos, y.vel, y.spin), "step {step}");
+            assert_eq!(
+                (&x.species, x.radius, x.mass),
+                (&y.species, y.radius, y.mass)
+            );
+            assert_eq!(
+                (x.pos, x.vel, x.spin),
+                (y.pos, y.vel, y.spin),
+                "step {step}"
+            );
         }
     }
     // The series does not depend on the snapshot format.
@@ -52,7 +75,8 @@ fn npy_snapshots_hold_the_csv_numbers_and_feed_the_report_and_new_scenes() {
     rubblepile(&["report", npy.to_str().unwrap()]);
     assert!(npy.join("report/shells.csv").exists());
     // A scene that starts from the last .npy snapshot.
-    let mut v: serde_json::Value = serde_json::from_str(&common::small_cloud(200, 1500.0, 3)).unwrap();
+    let mut v: serde_json::Value =
+        serde_json::from_str(&common::small_cloud(200, 1500.0, 3)).unwrap();
     v["particles"] = serde_json::json!({ "file": npy.join("snapshots/cloud3-0000000600.npy") });
     let s = common::scene_from(&v.to_string()).unwrap();
     assert_eq!(s.particles.len(), 200);
@@ -60,8 +84,12 @@ fn npy_snapshots_hold_the_csv_numbers_and_feed_the_report_and_new_scenes() {
 
 #[test]
 fn an_unknown_snapshot_format_names_the_field() {
-    let mut v: serde_json::Value = serde_json::from_str(&common::small_cloud(20, 1500.0, 3)).unwrap();
+    let mut v: serde_json::Value =
+        serde_json::from_str(&common::small_cloud(20, 1500.0, 3)).unwrap();
     v["output"] = serde_json::json!({ "snapshot_format": "hdf5" });
     let err = common::scene_from(&v.to_string()).unwrap_err();
-    assert!(err.contains("output.snapshot_format") && err.contains("npy"), "{err}");
+    assert!(
+        err.contains("output.snapshot_format") && err.contains("npy"),
+        "{err}"
+    );
 }

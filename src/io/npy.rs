@@ -23,7 +23,12 @@ fn descr(width: usize) -> String {
 
 /// One scene's particles as a .npy file's bytes.
 pub fn to_npy(species: &[Species], p: &Particles) -> Vec<u8> {
-    let width = species.iter().map(|s| s.name.len()).max().unwrap_or(1).max(1);
+    let width = species
+        .iter()
+        .map(|s| s.name.len())
+        .max()
+        .unwrap_or(1)
+        .max(1);
     let mut header = format!(
         "{{'descr': {}, 'fortran_order': False, 'shape': ({},), }}",
         descr(width),
@@ -47,7 +52,9 @@ pub fn to_npy(species: &[Species], p: &Particles) -> Vec<u8> {
         name.resize(width, 0);
         out.extend_from_slice(&name);
         let (x, v, w) = (p.pos[i], p.vel[i], p.spin[i]);
-        for f in [sp.radius, sp.mass, x.x, x.y, x.z, v.x, v.y, v.z, w.x, w.y, w.z] {
+        for f in [
+            sp.radius, sp.mass, x.x, x.y, x.z, v.x, v.y, v.z, w.x, w.y, w.z,
+        ] {
             out.extend_from_slice(&f.to_le_bytes());
         }
     }
@@ -65,7 +72,10 @@ pub fn parse_rows(bytes: &[u8]) -> Result<Vec<Row>, SnapshotError> {
         return Err(bad("not a .npy file (no \\x93NUMPY magic)"));
     }
     if bytes[6] != 1 {
-        return Err(bad(format!("format version {}.{}; this reads 1.0", bytes[6], bytes[7])));
+        return Err(bad(format!(
+            "format version {}.{}; this reads 1.0",
+            bytes[6], bytes[7]
+        )));
     }
     let len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
     let header = bytes
@@ -112,7 +122,11 @@ pub fn parse_rows(bytes: &[u8]) -> Result<Vec<Row>, SnapshotError> {
         };
         let v: Vec<f64> = (0..FLOATS.len()).map(f).collect();
         if let Some(i) = v.iter().position(|x| !x.is_finite()) {
-            return Err(bad(format!("record {}: {} is not finite", k + 1, FLOATS[i])));
+            return Err(bad(format!(
+                "record {}: {} is not finite",
+                k + 1,
+                FLOATS[i]
+            )));
         }
         rows.push(Row {
             line: k + 1,
@@ -133,12 +147,36 @@ mod tests {
 
     fn particles() -> (Vec<Species>, Particles) {
         let species = vec![
-            Species { name: "small".into(), radius: 40.0, density: 3000.0, mass: 8.04e8, inertia: 1.0 },
-            Species { name: "large".into(), radius: 80.0, density: 3000.0, mass: 6.43e9, inertia: 1.0 },
+            Species {
+                name: "small".into(),
+                radius: 40.0,
+                density: 3000.0,
+                mass: 8.04e8,
+                inertia: 1.0,
+            },
+            Species {
+                name: "large".into(),
+                radius: 80.0,
+                density: 3000.0,
+                mass: 6.43e9,
+                inertia: 1.0,
+            },
         ];
         let mut p = Particles::default();
-        p.push(0, DVec3::new(1.5, -2.0, 1e-300), DVec3::new(0.1, 0.2, 0.3), DVec3::ZERO, false);
-        p.push(1, DVec3::new(-7.0, 3.25, 9.0), DVec3::ZERO, DVec3::new(1e-4, 0.0, -2e-4), false);
+        p.push(
+            0,
+            DVec3::new(1.5, -2.0, 1e-300),
+            DVec3::new(0.1, 0.2, 0.3),
+            DVec3::ZERO,
+            false,
+        );
+        p.push(
+            1,
+            DVec3::new(-7.0, 3.25, 9.0),
+            DVec3::ZERO,
+            DVec3::new(1e-4, 0.0, -2e-4),
+            false,
+        );
         (species, p)
     }
 
@@ -160,7 +198,9 @@ mod tests {
     fn damaged_files_say_what_is_wrong() {
         let (species, p) = particles();
         let bytes = to_npy(&species, &p);
-        let err = parse_rows(&bytes[..bytes.len() - 3]).unwrap_err().to_string();
+        let err = parse_rows(&bytes[..bytes.len() - 3])
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("bytes of data"), "{err}");
         let err = parse_rows(b"id,species\n").unwrap_err().to_string();
         assert!(err.contains("magic"), "{err}");

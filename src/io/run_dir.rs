@@ -99,7 +99,8 @@ impl RunDir {
     }
     /// A scene's snapshot at `step`; `format` is its extension ("csv" or "npy").
     pub fn snapshot_path(&self, scene: &str, step: u64, format: &str) -> PathBuf {
-        self.snapshots().join(format!("{scene}-{step:010}.{format}"))
+        self.snapshots()
+            .join(format!("{scene}-{step:010}.{format}"))
     }
     pub fn checkpoint_path(&self, step: u64) -> PathBuf {
         self.checkpoints().join(format!("step-{step:012}.ckpt"))

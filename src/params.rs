@@ -124,7 +124,7 @@ pub fn report(s: &Scene) -> String {
             ),
             crate::scene::GravityMethod::Tree(t) => writeln!(
                 o,
-                "  gravity: a Barnes-Hut tree, theta = {}, {} cells (rms error about 3e-3 of the rms acceleration at theta 0.5, 4e-4 at 0.3; docs/MODEL.md sec. 6.4)",
+                "  gravity: a Barnes-Hut tree, theta = {}, {} cells (rms error about 1e-3 of the rms acceleration at theta 0.5, 2e-4 at 0.3; docs/MODEL.md sec. 6.4)",
                 t.theta,
                 if t.quadrupole { "quadrupole" } else { "monopole" }
             ),

@@ -9,7 +9,7 @@ mod spin_up;
 mod throughput;
 pub mod tree;
 
-pub use markdown::{markdown, per_core_markdown};
+pub use markdown::{markdown, per_core_markdown, tree_markdown};
 
 use crate::config::parse_scene;
 use crate::engine::cpu::CpuEngine;

@@ -75,7 +75,7 @@ fn errors(c: &Cloud, t: &TreeSettings) -> (f64, f64) {
     ((sum2 / n).sqrt(), most)
 }
 
-/// The theta = 0.5 envelope: rms below 3.9e-3, max below 5e-2 (measured 1.6e-2).
+/// The theta = 0.5 envelope: rms below REBOUND's 3.9e-3, max below 5e-2 (measured 8.8e-3).
 fn within_envelope(e: (f64, f64)) {
     assert!(e.0 < 3.9e-3 && e.1 < 5e-2, "rms {:e}, max {:e}", e.0, e.1);
 }
@@ -105,7 +105,8 @@ fn the_error_falls_with_theta_and_with_the_quadrupole() {
     assert!(e3.0 < e5.0 && e5.0 < e7.0, "{e3:?} {e5:?} {e7:?}");
     assert!(e5.0 < 0.3 * mono.0, "quadrupole {e5:?}, monopole {mono:?}");
     // At theta = 0.5 the rms error is below REBOUND's quadrupole tree's at the same angle
-    // (3.9e-3 on a 10^5-body cloud); measured 3.1e-3 here, 4.0e-4 at 0.3, 1.3e-2 at 0.7.
+    // (3.9e-3 on a 10^5-body cloud); measured 1.4e-3 here, 2.1e-4 at 0.3, 5.0e-3 at 0.7,
+    // monopole 7.0e-3.
     within_envelope(e5);
 }
 

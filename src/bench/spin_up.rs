@@ -61,6 +61,8 @@ pub fn spin_rows(
         ),
     ];
     let mut rows = Vec::new();
+    // --quick times these on the CPU engine only (a software GPU spends its time on gravity).
+    let engines = if quick { &engines[..1] } else { engines };
     for (case, scene) in cases {
         let e = Ensemble::new(vec![scene])?;
         for &w in engines {

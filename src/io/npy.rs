@@ -35,7 +35,7 @@ pub fn to_npy(species: &[Species], p: &Particles) -> Vec<u8> {
         p.len()
     );
     // Magic, version, length, header and its newline together a multiple of 64 bytes.
-    while (MAGIC.len() + 4 + header.len() + 1) % 64 != 0 {
+    while !(MAGIC.len() + 4 + header.len() + 1).is_multiple_of(64) {
         header.push(' ');
     }
     header.push('\n');

@@ -108,12 +108,7 @@ fn scene_diagnostics(e: &Ensemble, st: &EngineState, k: usize) -> Diagnostics {
     }
     // A tree scene's potential comes from a tree of the same settings (the pair sum is O(N^2)).
     if let (Some(g), GravityMethod::Tree(t)) = (scene.gravity, scene.gravity_method) {
-        let r = range.clone();
-        let b = crate::engine::tree::Bodies {
-            pos: &st.pos[r.clone()],
-            mass: &e.mass[r.clone()],
-            radius: &e.radius[r],
-        };
+        let b = crate::engine::tree::Bodies::of_scene(e, &st.pos, k);
         let mut tree = crate::engine::tree::Tree::default();
         tree.build(&b);
         d.gravitational += g * tree.potential(&b, &t);

@@ -244,14 +244,7 @@ impl CpuEngine {
         let e = &self.e;
         self.columns.fill(e, &self.st.pos);
         let pos = &self.st.pos;
-        let bodies = |k: usize| {
-            let r = e.scene_range(k);
-            crate::engine::tree::Bodies {
-                pos: &pos[r.clone()],
-                mass: &e.mass[r.clone()],
-                radius: &e.radius[r],
-            }
-        };
+        let bodies = |k: usize| crate::engine::tree::Bodies::of_scene(e, pos, k);
         for (k, scene) in scenes.iter().enumerate() {
             let on = self.refresh[k] && scene.gravity.is_some();
             if let (true, GravityMethod::Tree(t)) = (on, scene.gravity_method) {

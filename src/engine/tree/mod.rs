@@ -37,7 +37,7 @@ struct Cell {
     /// Its particles: order[first..first + count].
     first: u32,
     count: u32,
-    /// The cell after this one's subtree (u32::MAX: none).
+    /// The cell after this one's subtree (the number of cells after the last subtree).
     next: u32,
     leaf: bool,
     mass: f64,
@@ -63,6 +63,25 @@ pub struct Bodies<'a> {
     pub pos: &'a [DVec3],
     pub mass: &'a [f64],
     pub radius: &'a [f64],
+}
+
+impl<'a> Bodies<'a> {
+    /// Scene k of ensemble `e` at the positions `pos` (the whole ensemble's).
+    pub fn of_scene(e: &'a crate::engine::Ensemble, pos: &'a [DVec3], k: usize) -> Self {
+        let r = e.scene_range(k);
+        Bodies {
+            pos: &pos[r.clone()],
+            mass: &e.mass[r.clone()],
+            radius: &e.radius[r],
+        }
+    }
+}
+
+/// What acts on a leaf's members, in walk order: a cell taken whole, or another leaf's members
+/// (the group's own leaf included) summed one by one.
+enum Act<'t> {
+    Far(&'t Cell),
+    Near(&'t [u32]),
 }
 
 impl Tree {
@@ -125,8 +144,8 @@ impl Tree {
         at
     }
 
-    /// Mass, centre, quadrupole and extent of cell `at`: from its particles for a leaf, from its
-    /// children (in octant order) otherwise.
+    /// Mass, centre and largest radius of cell `at` from its particles; quadrupole and extent
+    /// from its particles for a leaf, from its children (in octant order) otherwise.
     fn moments(&mut self, b: &Bodies, at: usize, children: &[usize]) {
         let c = &self.cells[at];
         let members = &self.order[c.first as usize..(c.first + c.count) as usize];
@@ -164,17 +183,10 @@ impl Tree {
         self.leaves.len()
     }
 
-    /// The members of leaf `leaf` and, in walk order, what acts on them: `far(cell)` for each
-    /// cell taken whole, `near(others)` for each leaf summed member by member (the group's own
-    /// leaf included). A cell is taken whole only if it is far from, and cannot touch, every
-    /// member: the leaf's sphere of radius b_max about its centre holds them all.
-    fn walk(
-        &self,
-        leaf: usize,
-        t: &TreeSettings,
-        mut far: impl FnMut(&Cell),
-        mut near: impl FnMut(&[u32]),
-    ) {
+    /// What acts on the members of leaf `leaf`, in walk order, handed to `act`. A cell is taken
+    /// whole only if it is far from, and cannot touch, every member: the leaf's sphere of radius
+    /// b_max about its centre holds them all.
+    fn walk(&self, leaf: usize, t: &TreeSettings, mut act: impl FnMut(Act)) {
         let group = &self.cells[self.leaves[leaf] as usize];
         let inv_theta2 = 1.0 / (t.theta * t.theta);
         let mut at = 0;
@@ -186,10 +198,12 @@ impl Tree {
                 && reach * reach > c.b_max * c.b_max * inv_theta2
                 && reach - c.b_max > group.s_max + c.s_max;
             if whole {
-                far(c);
+                act(Act::Far(c));
                 at = c.next as usize;
             } else if c.leaf {
-                near(&self.order[c.first as usize..(c.first + c.count) as usize]);
+                act(Act::Near(
+                    &self.order[c.first as usize..(c.first + c.count) as usize],
+                ));
                 at = c.next as usize;
             } else {
                 at += 1;
@@ -213,22 +227,17 @@ impl Tree {
     ) {
         out.clear();
         out.extend(self.members(leaf).iter().map(|&j| (j, DVec3::ZERO, 0.0)));
-        let q = |c: &Cell| t.quadrupole.then_some(c.quad);
-        let cell = std::cell::RefCell::new(out);
-        self.walk(
-            leaf,
-            t,
-            |c| {
-                let quad = q(c);
-                for (i, a, tidal) in cell.borrow_mut().iter_mut() {
-                    let (da, dt) =
-                        multipole::field(c.mass, quad.as_ref(), b.pos[*i as usize] - c.centre);
+        self.walk(leaf, t, |act| match act {
+            Act::Far(c) => {
+                let quad = t.quadrupole.then_some(&c.quad);
+                for (i, a, tidal) in out.iter_mut() {
+                    let (da, dt) = multipole::field(c.mass, quad, b.pos[*i as usize] - c.centre);
                     *a += da;
                     *tidal += dt;
                 }
-            },
-            |others| {
-                for (i, a, tidal) in cell.borrow_mut().iter_mut() {
+            }
+            Act::Near(others) => {
+                for (i, a, tidal) in out.iter_mut() {
                     let i = *i as usize;
                     let (ri, si) = (b.pos[i], b.radius[i]);
                     for &j in others {
@@ -243,8 +252,8 @@ impl Tree {
                         *tidal += w;
                     }
                 }
-            },
-        );
+            }
+        });
     }
 
     /// The scene's gravitational potential energy over G, sum over pairs of U_ij / G (the
@@ -265,20 +274,14 @@ impl Tree {
     fn leaf_potential(&self, b: &Bodies, leaf: usize, t: &TreeSettings) -> f64 {
         let members = self.members(leaf);
         let mut phi = vec![0.0; members.len()];
-        let cell = std::cell::RefCell::new(&mut phi);
-        self.walk(
-            leaf,
-            t,
-            |c| {
+        self.walk(leaf, t, |act| match act {
+            Act::Far(c) => {
+                let quad = t.quadrupole.then_some(&c.quad);
                 for (k, &i) in members.iter().enumerate() {
-                    cell.borrow_mut()[k] += multipole::potential(
-                        c.mass,
-                        t.quadrupole.then_some(&c.quad),
-                        b.pos[i as usize] - c.centre,
-                    );
+                    phi[k] += multipole::potential(c.mass, quad, b.pos[i as usize] - c.centre);
                 }
-            },
-            |others| {
+            }
+            Act::Near(others) => {
                 for (k, &i) in members.iter().enumerate() {
                     let i = i as usize;
                     for &j in others {
@@ -286,14 +289,14 @@ impl Tree {
                         if j != i {
                             let d = b.pos[i].distance(b.pos[j]);
                             let s = b.radius[i] + b.radius[j];
-                            cell.borrow_mut()[k] += crate::engine::diagnostics::pair_potential(
+                            phi[k] += crate::engine::diagnostics::pair_potential(
                                 1.0, 1.0, b.mass[j], d, s,
                             );
                         }
                     }
                 }
-            },
-        );
+            }
+        });
         members
             .iter()
             .zip(&phi)
@@ -313,10 +316,6 @@ impl Tree {
             }
         }
         all
-    }
-
-    pub fn cells(&self) -> usize {
-        self.cells.len()
     }
 }
 

@@ -51,13 +51,18 @@ impl Material {
     /// The cohesive force of a touching pair of radii s_1, s_2: the tensile strength times the
     /// contact area pi (beta r*)^2, r* = s_1 s_2 / (s_1 + s_2) (docs/MODEL.md sec. 5c).
     pub fn cohesive_force(&self, s_1: f64, s_2: f64) -> f64 {
-        let r_star = s_1 * s_2 / (s_1 + s_2);
-        self.cohesion_factor() * r_star * r_star
+        cohesive_force(self.cohesion_factor(), s_1, s_2)
     }
     /// sigma pi beta^2: times r*^2 this is the cohesive force (computed once per scene).
     pub fn cohesion_factor(&self) -> f64 {
         self.cohesion * PI * self.beta * self.beta
     }
+}
+
+/// A bond's pull for radii s_1, s_2: `factor` (sigma pi beta^2) times r*^2.
+pub fn cohesive_force(factor: f64, s_1: f64, s_2: f64) -> f64 {
+    let r_star = s_1 * s_2 / (s_1 + s_2);
+    factor * r_star * r_star
 }
 
 /// -2 ln(eps) sqrt(k / (pi^2 + ln^2 eps)); times sqrt(mu) this is the dashpot coefficient.

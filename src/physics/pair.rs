@@ -60,7 +60,7 @@ pub struct PairResult {
     pub torque_n: DVec3,
     pub history: History,
     /// The normal spring's part of `force_p` and the cohesive pull, the conservative forces
-    /// (potential 0.5 k_n x^2 - F_c x, `contact_energy`). Everything else (the
+    /// (potential 0.5 k_n x^2 - F_c x, `normal_energy`). Everything else (the
     /// normal dashpot, and all tangential and rolling forces and torques) is charged by the
     /// integrator: its work on the new velocities, less the history springs' gain, is dissipation.
     pub spring_force_p: DVec3,
@@ -75,8 +75,7 @@ pub struct PairResult {
 pub fn normal_energy(c: &PairConstants, s_p: f64, s_n: f64, x: f64) -> f64 {
     let e = 0.5 * c.m.k_n * x * x;
     if c.cohesion_factor > 0.0 {
-        let r_star = s_p * s_n / (s_p + s_n);
-        e - c.cohesion_factor * r_star * r_star * x
+        e - super::cohesive_force(c.cohesion_factor, s_p, s_n) * x
     } else {
         e
     }
@@ -218,8 +217,7 @@ pub fn contact_pair(
     // Cohesion: a constant pull towards the partner while the grains touch. It is added after
     // the friction limits, which keep the repulsive normal force as their load.
     if c.cohesion_factor > 0.0 {
-        let r_star = p.radius * n.radius / (p.radius + n.radius);
-        let f_c = c.cohesion_factor * r_star * r_star;
+        let f_c = super::cohesive_force(c.cohesion_factor, p.radius, n.radius);
         force += f_c * nhat;
         f_spring = (f_c - m.k_n * x) * nhat;
     }

@@ -273,12 +273,26 @@ pub struct OutputConfig {
     #[serde(default)]
     pub checkpoint_every: u64,
     /// "csv" (default) or "npy" (NumPy structured array, the same columns).
-    #[serde(default = "default_snapshot_format")]
-    pub snapshot_format: String,
+    #[serde(default)]
+    pub snapshot_format: SnapshotFormat,
 }
 
-fn default_snapshot_format() -> String {
-    "csv".into()
+/// How snapshots are written; the name is also the file's extension.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SnapshotFormat {
+    #[default]
+    Csv,
+    Npy,
+}
+
+impl SnapshotFormat {
+    pub fn extension(self) -> &'static str {
+        match self {
+            SnapshotFormat::Csv => "csv",
+            SnapshotFormat::Npy => "npy",
+        }
+    }
 }
 
 fn default_sample() -> u64 {
@@ -291,7 +305,7 @@ impl Default for OutputConfig {
             sample_every: default_sample(),
             snapshot_every: 0,
             checkpoint_every: 0,
-            snapshot_format: default_snapshot_format(),
+            snapshot_format: SnapshotFormat::Csv,
         }
     }
 }

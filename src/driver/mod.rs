@@ -10,6 +10,7 @@ pub use protocol::{schedule, shake_velocities, Segment, Shake};
 pub use series::SERIES_HEADER;
 
 use crate::analysis::sorting;
+use crate::config::SnapshotFormat;
 use crate::engine::{self, Diagnostics, Engine, EngineChoice, Ensemble};
 use crate::io::{checkpoint, run_dir::RunDir, snapshot};
 use crate::progress::Progress;
@@ -394,11 +395,11 @@ fn write_snapshots(eng: &mut dyn Engine, e: &Ensemble, dir: &RunDir) -> Result<(
             spin: st.spin[r].to_vec(),
             fixed: s.particles.fixed.clone(),
         };
-        let format = s.output.snapshot_format.as_str();
+        let format = s.output.snapshot_format;
         let path = dir.snapshot_path(&s.name, st.step, format);
         let bytes = match format {
-            "npy" => crate::io::npy::to_npy(&s.species, &p),
-            _ => snapshot::to_csv(&s.species, &p).into_bytes(),
+            SnapshotFormat::Npy => crate::io::npy::to_npy(&s.species, &p),
+            SnapshotFormat::Csv => snapshot::to_csv(&s.species, &p).into_bytes(),
         };
         std::fs::write(&path, bytes).with_context(|| format!("cannot write {}", path.display()))?;
     }

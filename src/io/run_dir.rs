@@ -97,10 +97,15 @@ impl RunDir {
     pub fn report(&self) -> PathBuf {
         self.root.join("report")
     }
-    /// A scene's snapshot at `step`; `format` is its extension ("csv" or "npy").
-    pub fn snapshot_path(&self, scene: &str, step: u64, format: &str) -> PathBuf {
-        self.snapshots()
-            .join(format!("{scene}-{step:010}.{format}"))
+    /// A scene's snapshot at `step`, with its format's extension.
+    pub fn snapshot_path(
+        &self,
+        scene: &str,
+        step: u64,
+        format: crate::config::SnapshotFormat,
+    ) -> PathBuf {
+        let ext = format.extension();
+        self.snapshots().join(format!("{scene}-{step:010}.{ext}"))
     }
     pub fn checkpoint_path(&self, step: u64) -> PathBuf {
         self.checkpoints().join(format!("step-{step:012}.ckpt"))

@@ -192,15 +192,6 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
         ));
     }
     check_protocol(&ck, &cfg.protocol)?;
-    if !["csv", "npy"].contains(&cfg.output.snapshot_format.as_str()) {
-        return Err(ck.err(
-            "output.snapshot_format",
-            format!(
-                "unknown format \"{}\"; use \"csv\" (text) or \"npy\" (NumPy, numpy.load reads it)",
-                cfg.output.snapshot_format
-            ),
-        ));
-    }
     if cfg.output.sample_every == 0 {
         return Err(ck.err("output.sample_every", "must be at least 1 step"));
     }

@@ -20,48 +20,45 @@ pub fn write_pictures(
     for (label, s) in views {
         let com = crate::analysis::radial::centre_of_mass(&s.mass, &s.pos);
         let small = s.is_small();
-        let spheres: Vec<render::Sphere> = (0..s.pos.len())
+        // About the centre of mass, so that a view's rotation turns the body in place.
+        let centred: Vec<render::Sphere> = (0..s.pos.len())
             .map(|i| render::Sphere {
-                c: s.pos[i],
+                c: s.pos[i] - com,
                 r: s.radius[i],
                 large: !small[i],
             })
             .collect();
+        let mut looks = vec![("outside", None, false), ("cut", None, true)];
         if let Some(a) = axis {
-            for (view, frame) in [("pole", pole_on(a)), ("edge", edge_on(a))] {
-                let turned: Vec<render::Sphere> = spheres
-                    .iter()
-                    .map(|sp| render::Sphere {
-                        c: frame * (sp.c - com),
-                        ..*sp
-                    })
-                    .collect();
-                let path = out.join(format!("{name}-{label}-{view}.png"));
-                let extent = framing(&turned, DVec3::ZERO);
-                render::write_png(
-                    &path,
-                    &render::render(&turned, DVec3::ZERO, extent, 600, false),
-                    600,
-                )?;
-                files.push(path);
-            }
+            looks.extend([
+                ("pole", Some(pole_on(a)), false),
+                ("edge", Some(edge_on(a)), false),
+            ]);
         }
-        let extent = framing(&spheres, com);
-        for (view, cut) in [("outside", false), ("cut", true)] {
+        for (view, frame, cut) in looks {
+            let spheres: Vec<render::Sphere> = match frame {
+                Some(f) => centred
+                    .iter()
+                    .map(|sp| render::Sphere { c: f * sp.c, ..*sp })
+                    .collect(),
+                None => centred.clone(),
+            };
             let path = out.join(format!("{name}-{label}-{view}.png"));
-            render::write_png(&path, &render::render(&spheres, com, extent, 600, cut), 600)?;
+            let extent = framing(&spheres);
+            let image = render::render(&spheres, DVec3::ZERO, extent, 600, cut);
+            render::write_png(&path, &image, 600)?;
             files.push(path);
         }
     }
     Ok(())
 }
 
-/// Half the picture's width: the body, not the few escapers (the 98th percentile of the extent
-/// in the image plane, plus a tenth).
-fn framing(spheres: &[render::Sphere], com: DVec3) -> f64 {
+/// Half the picture's width for spheres about the centre: the body, not the few escapers (the
+/// 98th percentile of the extent in the image plane, plus a tenth).
+fn framing(spheres: &[render::Sphere]) -> f64 {
     let mut ext: Vec<f64> = spheres
         .iter()
-        .map(|s| (s.c - com).truncate().abs().max_element() + s.r)
+        .map(|s| s.c.truncate().abs().max_element() + s.r)
         .collect();
     ext.sort_by(f64::total_cmp);
     ext[(ext.len() * 98 / 100).min(ext.len() - 1)] * 1.1

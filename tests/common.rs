@@ -141,3 +141,11 @@ pub fn files(dir: &std::path::Path) -> std::collections::BTreeMap<std::path::Pat
     }
     out
 }
+
+/// A fresh empty folder for test `name` of the test file `tag`, unique to this process.
+pub fn scratch(tag: &str, name: &str) -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!("rubblepile-{tag}-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}

@@ -163,10 +163,7 @@ fn spin_up_about_the_largest_inertia_axis() {
 }
 
 fn run_dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("rubblepile-spin-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).unwrap();
-    d
+    common::scratch("spin", name)
 }
 
 /// Through the command line: a two-period spin-up (6 h, then 4 h) on the CPU and the GPU

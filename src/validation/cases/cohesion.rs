@@ -60,9 +60,6 @@ fn parting_spin(choice: EngineChoice, cfg: &SceneConfig) -> Result<(f64, f64)> {
     let (m_s, s_s) = species(cfg, "small");
     let mu = m_l * m_s / (m_l + m_s);
     let d = s_l + s_s;
-    let f_c = resolve(cfg)?
-        .material
-        .map_or(0.0, |m| m.cohesive_force(s_l, s_s));
     let f_g = if cfg.gravity.enabled {
         cfg.gravity.g * m_l * m_s / (d * d)
     } else {
@@ -89,8 +86,9 @@ fn parting_spin(choice: EngineChoice, cfg: &SceneConfig) -> Result<(f64, f64)> {
             false,
         ),
     ]);
-    let predicted = ((f_c + f_g) / (mu * d)).sqrt();
     let scene = resolve(&cfg)?;
+    let f_c = scene.material.map_or(0.0, |m| m.cohesive_force(s_l, s_s));
+    let predicted = ((f_c + f_g) / (mu * d)).sqrt();
     let mut eng = engine_for(choice, scene.clone())?;
     let spin_to = |eng: &mut dyn crate::engine::Engine, w: f64| -> Result<()> {
         let st = eng.state()?;

@@ -167,6 +167,10 @@ enum Cmd {
         /// REBOUND. Cases whose name contains the word given, if one is.
         #[arg(long, value_name = "WORD", num_args = 0..=1, default_missing_value = "")]
         per_core: Option<String>,
+        /// Only the P16 shake-and-settle cycles with a gravity tolerance, on each engine beside
+        /// the exact sum, and the twelve runs projected from them.
+        #[arg(long, conflicts_with = "per_core")]
+        cycles: bool,
     },
     /// Adapters found, the one chosen and why.
     Info,
@@ -249,7 +253,18 @@ fn real_main() -> Result<()> {
         Cmd::Bench {
             quick,
             json,
+            per_core: None,
+            cycles: true,
+        } => {
+            let (rows, text) = rubblepile::bench::cycles_report(quick, |line| eprintln!("{line}"))?;
+            print!("{text}");
+            write_json(json, &rows)
+        }
+        Cmd::Bench {
+            quick,
+            json,
             per_core: Some(word),
+            ..
         } => {
             let only = (!word.is_empty()).then_some(word.as_str());
             let rows =
@@ -266,6 +281,7 @@ fn real_main() -> Result<()> {
             quick,
             json,
             per_core: None,
+            cycles: false,
         } => {
             // Each line with the seconds since the start: where a long bench spends its time.
             let t0 = std::time::Instant::now();

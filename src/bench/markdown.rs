@@ -52,27 +52,7 @@ pub fn markdown(r: &Report) -> String {
     for (e, h) in &r.p16_projection_hours {
         s += &format!("- {e}: {h:.1} h\n");
     }
-    s += &format!("\nP16 cycles with gravity.tolerance {GRAVITY_TOLERANCE:e} (frictionless aggregate, one shake):\n\n| engine | amplitude (% v_esc) | steps | gravity evaluations per step | ms/step | exact ms/step | speed-up | how |\n|---|---|---|---|---|---|---|---|\n");
-    for c in &r.p16_cycles {
-        s += &format!(
-            "| {} | {:.2} | {} | {:.4} | {:.3} | {:.3} | {:.1}x | {} |\n",
-            c.engine,
-            c.amplitude_percent,
-            c.steps,
-            c.gravity_evaluations_per_step,
-            1e3 * c.seconds_per_step,
-            1e3 * c.exact_seconds_per_step,
-            c.exact_seconds_per_step / c.seconds_per_step,
-            c.method
-        );
-    }
-    s += "\nProjected wall time for the 12 P16 runs from these cycles (each run at the mean of the two amplitudes' step cost):\n\n";
-    for (e, tol, exact) in &r.p16_cycle_projection_hours {
-        s += &format!(
-            "- {e}: {tol:.1} h with the tolerance, {exact:.1} h exact ({:.1}x)\n",
-            exact / tol
-        );
-    }
+    s += &cycles_markdown(&r.p16_cycles, &r.p16_cycle_projection_hours);
     s += &per_core_markdown(&r.cpu_per_core);
     s += &tree_markdown(&r.tree);
     s += "\n| lever | engine | steps/s | max position error (m) | energy audit error | shell count change | steps per list rebuild | gravity evaluations per step | realised gravity error / tolerance |\n|---|---|---|---|---|---|---|---|---|\n";
@@ -96,6 +76,36 @@ pub fn markdown(r: &Report) -> String {
 }
 
 /// The per-core table; the peers' figures come from the scripts in benches/, run beside it.
+/// The P16 cycles with a gravity tolerance and the twelve runs projected from them.
+pub fn cycles_markdown(
+    cycles: &[super::cycles::CycleRow],
+    projection: &[(String, f64, f64)],
+) -> String {
+    let mut s = String::new();
+    s += &format!("\nP16 cycles with gravity.tolerance {GRAVITY_TOLERANCE:e} (frictionless aggregate, one shake):\n\n| engine | amplitude (% v_esc) | steps | gravity evaluations per step | ms/step | exact ms/step | speed-up | how |\n|---|---|---|---|---|---|---|---|\n");
+    for c in cycles {
+        s += &format!(
+            "| {} | {:.2} | {} | {:.4} | {:.3} | {:.3} | {:.1}x | {} |\n",
+            c.engine,
+            c.amplitude_percent,
+            c.steps,
+            c.gravity_evaluations_per_step,
+            1e3 * c.seconds_per_step,
+            1e3 * c.exact_seconds_per_step,
+            c.exact_seconds_per_step / c.seconds_per_step,
+            c.method
+        );
+    }
+    s += "\nProjected wall time for the 12 P16 runs from these cycles (each run at the mean of the two amplitudes' step cost):\n\n";
+    for (e, tol, exact) in projection {
+        s += &format!(
+            "- {e}: {tol:.1} h with the tolerance, {exact:.1} h exact ({:.1}x)\n",
+            exact / tol
+        );
+    }
+    s
+}
+
 pub fn per_core_markdown(rows: &[per_core::PerCoreRow]) -> String {
     let mut s = String::from(
         "\nCPU engine on one thread and on all (P16 aggregate; compare with benches/lammps_contacts.sh and benches/rebound_gravity.py run beside it):\n\n| case | threads | steps | us/step wall | us/step CPU | pair interactions per CPU second |\n|---|---|---|---|---|---|\n",

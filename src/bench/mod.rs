@@ -9,7 +9,7 @@ mod spin_up;
 mod throughput;
 pub mod tree;
 
-pub use markdown::{markdown, per_core_markdown, tree_markdown};
+pub use markdown::{cycles_markdown, markdown, per_core_markdown, tree_markdown};
 
 use crate::config::parse_scene;
 use crate::engine::cpu::CpuEngine;
@@ -275,16 +275,32 @@ pub fn small_per_shell(scene: &Scene, pos: &[glam::DVec3]) -> Vec<u64> {
     radial::count_per_shell(&shells, &scene.particles.species, small).to_vec()
 }
 
-pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
-    let adapters: Vec<String> = crate::engine::gpu::context::adapters()
-        .iter()
-        .map(|a| crate::engine::gpu::context::describe(&a.get_info()))
-        .collect();
+/// The engines the bench measures: the CPU's, and the GPU's where an adapter is found.
+fn engines() -> Vec<Which> {
     let mut engines = vec![Which::Cpu];
     if crate::engine::gpu::context::choose_adapter(AdapterPolicy::Any).is_ok() {
         engines.push(GPU_F32);
         engines.push(GPU);
     }
+    engines
+}
+
+/// The P16 cycles alone (`bench --cycles`): the rows and their markdown with the projection.
+pub fn cycles_report(
+    quick: bool,
+    log: impl FnMut(&str),
+) -> Result<(Vec<cycles::CycleRow>, String)> {
+    let rows = cycles::measure(quick, &engines(), log)?;
+    let text = cycles_markdown(&rows, &cycles::projection(&rows));
+    Ok((rows, text))
+}
+
+pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
+    let adapters: Vec<String> = crate::engine::gpu::context::adapters()
+        .iter()
+        .map(|a| crate::engine::gpu::context::describe(&a.get_info()))
+        .collect();
+    let engines = engines();
     let repeats = if quick { 3 } else { 5 };
     let mut rows = throughput::gravity_rows(&engines, quick, repeats, &mut log)?;
     rows.extend(throughput::design_rows(&engines, repeats, &mut log)?);

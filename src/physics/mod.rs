@@ -1,6 +1,8 @@
 //! The contact model's constants (docs/MODEL.md sec. 3-5, 8) and the f64 pair law both engines follow.
 
+pub mod lanes;
 pub mod pair;
+pub mod pair_lanes;
 
 use std::f64::consts::PI;
 

@@ -11,7 +11,11 @@
 use super::neighbours::NeighbourLists;
 use crate::engine::ensemble::DEEP_OVERLAP;
 use crate::engine::{EngineError, Ensemble, Slot, NO_PARTNER};
-use crate::physics::pair::{contact_pair, history_energy, PairBody, PairResult};
+use crate::physics::lanes::{each, F, LANES, V};
+use crate::physics::pair::{
+    contact_pair, history_energy, History, PairBody, PairConstants, PairResult,
+};
+use crate::physics::pair_lanes::{self, Side};
 use glam::DVec3;
 
 /// Inputs to the contact stage, all at the new positions.
@@ -82,7 +86,36 @@ fn old_of<'a>(c: &ContactInputs<'a>, i: usize) -> &'a [Slot] {
 /// (p, n > p), in (p, n) order, into p's part of `half` (up to the slot count; p's part is as
 /// long as its list of candidate pairs, so the results lie dense and in order); `counts` are per
 /// particle. Stops at the first coincident pair and returns its p with the error.
+///
+/// The pairs go to the pair law LANES at a time (`pair_lanes`, the scalar law's bits), compiled
+/// for AVX2 where the processor has it.
 pub fn pair_pass(
+    c: &ContactInputs,
+    first: usize,
+    half: &mut [HalfContact],
+    counts: &mut [HalfCount],
+) -> Option<(usize, EngineError)> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has the feature the function is compiled for.
+        return unsafe { pair_pass_avx2(c, first, half, counts) };
+    }
+    pair_pass_lanes(c, first, half, counts)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn pair_pass_avx2(
+    c: &ContactInputs,
+    first: usize,
+    half: &mut [HalfContact],
+    counts: &mut [HalfCount],
+) -> Option<(usize, EngineError)> {
+    pair_pass_lanes(c, first, half, counts)
+}
+
+#[inline(always)]
+fn pair_pass_lanes(
     c: &ContactInputs,
     first: usize,
     half: &mut [HalfContact],
@@ -92,6 +125,8 @@ pub fn pair_pass(
     let ms = e.max_slots;
     let base = c.lists.pair_start(first);
     counts.fill(HalfCount::default());
+    let mut batch = Batch::default();
+    let mut old = OldCursor::default();
     // One flat loop over the candidates: no per-particle loop whose exit the processor must guess.
     for pair in c.lists.pairs_of(first, counts.len()) {
         let (p, n) = (pair.p as usize, pair.n as usize);
@@ -114,22 +149,125 @@ pub fn pair_pass(
         let count = &mut counts[p - first];
         count.total += 1;
         if (count.kept as usize) < ms {
-            let Some(pc) = &e.pair[e.scene_of[p] as usize] else {
+            let k = e.scene_of[p] as usize;
+            let Some(pc) = &e.pair[k] else {
                 continue;
             };
-            let prev = old_of(c, p)
-                .iter()
-                .find(|s| s.partner == n as u32)
-                .map(|s| &s.history);
-            half[c.lists.pair_start(p) - base + count.kept as usize] = HalfContact {
-                owner: p as u32,
-                partner: n as u32,
-                r: contact_pair(pc, rho, &body(c, p), &body(c, n), prev),
-            };
+            let prev = old.find(c, p, n);
+            let at = c.lists.pair_start(p) - base + count.kept as usize;
             count.kept += 1;
+            if !pair_lanes::serves(pc) {
+                half[at] = HalfContact {
+                    owner: p as u32,
+                    partner: n as u32,
+                    r: contact_pair(pc, rho, &body(c, p), &body(c, n), prev),
+                };
+                continue;
+            }
+            if batch.len > 0 && batch.scene != k {
+                batch.flush(c, half);
+            }
+            batch.push(k, pc, at, p, n, rho, prev);
+            if batch.len == LANES {
+                batch.flush(c, half);
+            }
         }
     }
+    batch.flush(c, half);
     None
+}
+
+/// Finds a pair's history in p's old slots. The slots are sorted by partner and p's pairs come
+/// in partner order, so one walk along them serves all of p's pairs.
+#[derive(Default)]
+struct OldCursor {
+    p: Option<usize>,
+    at: usize,
+}
+
+impl OldCursor {
+    #[inline(always)]
+    fn find<'a>(&mut self, c: &ContactInputs<'a>, p: usize, n: usize) -> Option<&'a History> {
+        if self.p != Some(p) {
+            (self.p, self.at) = (Some(p), 0);
+        }
+        let old = old_of(c, p);
+        while self.at < old.len() && old[self.at].partner < n as u32 {
+            self.at += 1;
+        }
+        old.get(self.at)
+            .filter(|s| s.partner == n as u32)
+            .map(|s| &s.history)
+    }
+}
+
+/// Pairs waiting for the lane law: all of one scene, with where their results go in `half`.
+#[derive(Default)]
+struct Batch<'a> {
+    len: usize,
+    scene: usize,
+    pc: Option<&'a PairConstants>,
+    at: [usize; LANES],
+    p: [usize; LANES],
+    n: [usize; LANES],
+    rho: [DVec3; LANES],
+    old: [Option<&'a History>; LANES],
+}
+
+impl<'a> Batch<'a> {
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    fn push(
+        &mut self,
+        scene: usize,
+        pc: &'a PairConstants,
+        at: usize,
+        p: usize,
+        n: usize,
+        rho: DVec3,
+        old: Option<&'a History>,
+    ) {
+        let l = self.len;
+        (self.scene, self.pc) = (scene, Some(pc));
+        (self.at[l], self.p[l], self.n[l], self.rho[l], self.old[l]) = (at, p, n, rho, old);
+        self.len += 1;
+    }
+
+    /// Evaluate the waiting pairs (a short batch repeats its first pair in the empty lanes, whose
+    /// results are dropped) and store their results.
+    #[inline(always)]
+    fn flush(&mut self, c: &ContactInputs, half: &mut [HalfContact]) {
+        let Some(pc) = self.pc.filter(|_| self.len > 0) else {
+            return;
+        };
+        let len = self.len;
+        let lane = |l: usize| if l < len { l } else { 0 };
+        let (p, n) = (each!(l => self.p[lane(l)]), each!(l => self.n[lane(l)]));
+        let rho = V::from_fn(|l| self.rho[lane(l)]);
+        let old = each!(l => self.old[lane(l)]);
+        let results = pair_lanes::contact_pairs(pc, rho, &side(c, p), &side(c, n), &old);
+        for (l, r) in results.into_iter().take(len).enumerate() {
+            half[self.at[l]] = HalfContact {
+                owner: self.p[l] as u32,
+                partner: self.n[l] as u32,
+                r,
+            };
+        }
+        self.len = 0;
+    }
+}
+
+/// Particles `i` as one side of a batch.
+#[inline(always)]
+fn side(c: &ContactInputs, i: [usize; LANES]) -> Side {
+    Side {
+        radius: F::from_fn(|l| c.e.radius[i[l]]),
+        inv_mass: F::from_fn(|l| c.e.inv_mass[i[l]]),
+        inv_inertia: F::from_fn(|l| c.e.inv_inertia[i[l]]),
+        vel: V::from_fn(|l| c.vel_pred[i[l]]),
+        spin: V::from_fn(|l| c.spin_pred[i[l]]),
+        spin_half: V::from_fn(|l| c.spin_half[i[l]]),
+    }
 }
 
 /// Contacts each particle has with lower partners: where their results lie in `half`.

@@ -77,6 +77,11 @@ impl F {
     pub fn sqrt(self) -> F {
         self.map(f64::sqrt)
     }
+    /// `f64::powi(x, 2)` lane by lane.
+    #[inline(always)]
+    pub fn squared(self) -> F {
+        self.map(|a| a.powi(2))
+    }
     #[inline(always)]
     pub fn abs(self) -> F {
         self.map(f64::abs)

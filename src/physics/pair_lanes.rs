@@ -4,18 +4,10 @@
 //! below holds it to them), and the divisions and square roots that bound the scalar law run
 //! four to a vector instruction.
 //!
-//! It serves the tangential spring, the constant-torque rolling and twisting friction and
-//! cohesion; a scene with the spring rolling model keeps the scalar law (`serves`).
 
 use super::lanes::{each, F, LANES, M, V};
 use super::pair::{history_energy, History, PairBody, PairConstants, PairResult};
 use super::RollingModel;
-use glam::DVec3;
-
-/// Does this law cover the material (everything but the spring rolling model)?
-pub fn serves(c: &PairConstants) -> bool {
-    !(c.m.has_rolling() && c.m.rolling == RollingModel::Spring)
-}
 
 /// One side of LANES pairs (`PairBody` by lane).
 pub struct Side {
@@ -150,32 +142,26 @@ pub fn contact_pairs(
         torque_n = torque_n + nhat.cross(f_t) * l_n;
     }
 
+    let mut theta_r = V::ZERO;
+    let mut theta_t = k(0.0);
     if m.has_rolling() {
-        // The constant-torque model (`serves` leaves the spring model to the scalar law).
-        let mut tp = V::ZERO;
-        let mut tn = V::ZERO;
-        let v_rot = p.spin.cross(nhat) * l_p - n.spin.cross(nhat) * l_n;
-        let v_rot_len = v_rot.length();
-        if m.mu_r > 0.0 {
-            let rolls = v_rot_len.gt(k(0.0));
-            let mut f_r = (v_rot / v_rot_len).cross(nhat) * (k(m.mu_r) * f_n_mag);
-            let denom = k(c.dt) * (l_p * l_p * p.inv_inertia + l_n * l_n * n.inv_inertia);
-            let f_r_len = f_r.length();
-            let limited = f_r_len.gt(k(0.0)).and(v_rot_len.lt(f_r_len * denom));
-            let limit = (p.spin.length() * l_p + n.spin.length() * l_n) / denom;
-            f_r = limited.select_v(f_r * (limit / f_r_len), f_r);
-            tp = rolls.select_v(tp + f_r * l_p, tp);
-            tn = rolls.select_v(tn - f_r * l_n, tn);
+        match m.rolling {
+            RollingModel::ConstantTorque => {
+                let (tp, tn) = constant_torque_rolling(c, nhat, l_p, l_n, &p, &n, f_n_mag);
+                torque_p = torque_p + tp;
+                torque_n = torque_n + tn;
+            }
+            RollingModel::Spring => {
+                let carried =
+                    carry_into_frame(V::from_fn(|l| prev[l].theta_r), prev_n_old, nhat, twist, mhat);
+                let theta_prev = has_past.select_v(carried, V::ZERO);
+                let prev_t = has_past.select(F::from_fn(|l| prev[l].theta_t), k(0.0));
+                let r = spring_rolling(c, nhat, l_p, l_n, &p, &n, u, f_n_mag, mu, theta_prev, prev_t);
+                (theta_r, theta_t) = (r.theta_r, r.theta_t);
+                torque_p = torque_p + r.torque;
+                torque_n = torque_n - r.torque;
+            }
         }
-        if m.mu_t > 0.0 {
-            let r_c = ((p.radius - l_p) * (p.radius + l_p)).max(k(0.0)).sqrt();
-            let sign = signum0((n.spin - p.spin).dot(nhat));
-            let t = nhat * (k(m.mu_t) * r_c * f_n_mag * sign);
-            tp = tp + t;
-            tn = tn - t;
-        }
-        torque_p = torque_p + tp;
-        torque_n = torque_n + tn;
     }
 
     if c.cohesion_factor > 0.0 {
@@ -189,8 +175,8 @@ pub fn contact_pairs(
         let history = History {
             s: s_new.lane(l),
             n_old: nhat.lane(l),
-            theta_r: DVec3::ZERO,
-            theta_t: 0.0,
+            theta_r: theta_r.lane(l),
+            theta_t: theta_t.0[l],
         };
         let (s_p, s_n) = (p.radius.0[l], n.radius.0[l]);
         let before = if has_past.get(l) {
@@ -210,14 +196,123 @@ pub fn contact_pairs(
     })
 }
 
+/// `pair::constant_torque_rolling` by lane.
+#[inline(always)]
+fn constant_torque_rolling(
+    c: &PairConstants,
+    nhat: V,
+    l_p: F,
+    l_n: F,
+    p: &Side,
+    n: &Side,
+    f_n_mag: F,
+) -> (V, V) {
+    let m = &c.m;
+    let k = F::splat;
+    let mut tp = V::ZERO;
+    let mut tn = V::ZERO;
+    let v_rot = p.spin.cross(nhat) * l_p - n.spin.cross(nhat) * l_n;
+    let v_rot_len = v_rot.length();
+    if m.mu_r > 0.0 {
+        let rolls = v_rot_len.gt(k(0.0));
+        let mut f_r = (v_rot / v_rot_len).cross(nhat) * (k(m.mu_r) * f_n_mag);
+        let denom = k(c.dt) * (l_p * l_p * p.inv_inertia + l_n * l_n * n.inv_inertia);
+        let f_r_len = f_r.length();
+        let limited = f_r_len.gt(k(0.0)).and(v_rot_len.lt(f_r_len * denom));
+        let limit = (p.spin.length() * l_p + n.spin.length() * l_n) / denom;
+        f_r = limited.select_v(f_r * (limit / f_r_len), f_r);
+        tp = rolls.select_v(tp + f_r * l_p, tp);
+        tn = rolls.select_v(tn - f_r * l_n, tn);
+    }
+    if m.mu_t > 0.0 {
+        let r_c = ((p.radius - l_p) * (p.radius + l_p)).max(k(0.0)).sqrt();
+        let sign = signum0((n.spin - p.spin).dot(nhat));
+        let t = nhat * (k(m.mu_t) * r_c * f_n_mag * sign);
+        tp = tp + t;
+        tn = tn - t;
+    }
+    (tp, tn)
+}
+
+struct SpringRolling {
+    torque: V,
+    theta_r: V,
+    theta_t: F,
+}
+
+/// `pair::spring_rolling` by lane.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn spring_rolling(
+    c: &PairConstants,
+    nhat: V,
+    l_p: F,
+    l_n: F,
+    p: &Side,
+    n: &Side,
+    u: V,
+    f_n_mag: F,
+    mu: F,
+    theta_prev: V,
+    theta_t_prev: F,
+) -> SpringRolling {
+    let m = &c.m;
+    let k = F::splat;
+    let dt = k(c.dt);
+    let r_star = p.radius * n.radius / (p.radius + n.radius);
+    let br2 = (k(m.beta) * r_star).squared();
+    let k_r = k(m.k_n) * br2;
+    let c_r = k(c.cn_factor) * mu.sqrt() * br2;
+    let k_q = k(2.0 * m.k_t) * br2;
+    let c_q = k(2.0 * c.ct_factor) * mu.sqrt() * br2;
+
+    let dw = n.spin - p.spin;
+    let w_tw = nhat.dot(dw);
+    let w_roll = dw - nhat * w_tw + nhat.cross(u) * ((l_n - l_p) / (k(2.0) * l_p * l_n));
+
+    let theta_r = theta_prev + w_roll * dt;
+    let theta_t = theta_t_prev + w_tw * dt;
+
+    let m_r_crit = k(m.mu_r * m.beta) * r_star * f_n_mag;
+    let sticks_r = (theta_r * k_r).length().le(m_r_crit);
+    let slipped_r = theta_r - w_roll * dt;
+    let m_r = sticks_r.select_v(
+        theta_r * k_r + w_roll * c_r,
+        slipped_r.normalize_or_zero() * m_r_crit,
+    );
+    let theta_r = sticks_r.select_v(theta_r, slipped_r);
+
+    let m_t_crit = k(m.mu_t * m.mu_s * m.beta) * r_star * f_n_mag;
+    let sticks_t = (k_q * theta_t).abs().le(m_t_crit);
+    let slipped_t = theta_t - w_tw * dt;
+    let m_t = nhat * sticks_t.select(k_q * theta_t + c_q * w_tw, m_t_crit * signum0(slipped_t));
+    let theta_t = sticks_t.select(theta_t, slipped_t);
+    SpringRolling {
+        torque: m_r + m_t,
+        theta_r,
+        theta_t,
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::pair::contact_pair;
     use super::super::Material;
     use super::*;
+    use glam::DVec3;
     use rand::{Rng, SeedableRng};
 
     fn material(mu_s: f64, mu_r: f64, mu_t: f64, cohesion: f64) -> Material {
+        with_rolling(mu_s, mu_r, mu_t, cohesion, RollingModel::ConstantTorque)
+    }
+
+    fn with_rolling(
+        mu_s: f64,
+        mu_r: f64,
+        mu_t: f64,
+        cohesion: f64,
+        rolling: RollingModel,
+    ) -> Material {
         Material {
             k_n: 4.856e9,
             k_t: 4.856e9 * 2.0 / 7.0,
@@ -226,7 +321,7 @@ mod tests {
             mu_s,
             mu_r,
             mu_t,
-            rolling: RollingModel::ConstantTorque,
+            rolling,
             beta: 0.5,
             cohesion,
         }
@@ -265,7 +360,7 @@ mod tests {
     }
 
     /// Random pairs covering every branch (no past, sticking and slipping, rolling under and
-    /// at its one-step limit, twists beyond the series, a fixed partner, zero spins): each lane
+    /// at its one-step limit, rolling and twisting springs sticking and slipping, twists beyond the series, a fixed partner, zero spins): each lane
     /// equals the scalar law bit for bit.
     #[test]
     fn every_lane_is_the_scalar_law() {
@@ -277,6 +372,9 @@ mod tests {
             material(0.7, 0.1, 0.1, 0.0),
             material(0.0, 0.0, 0.2, 0.0),
             material(0.7, 0.1, 0.0, 2e4),
+            with_rolling(0.7, 0.1, 0.0, 0.0, RollingModel::Spring),
+            with_rolling(0.7, 1.0, 0.3, 0.0, RollingModel::Spring),
+            with_rolling(0.7, 0.1, 0.1, 1e3, RollingModel::Spring),
         ];
         let mut lanes_seen = [0usize; 4];
         for m in materials {
@@ -285,8 +383,8 @@ mod tests {
                 let pasts: [History; LANES] = std::array::from_fn(|_| History {
                     s: v_log(&mut rng, -6.0..0.0),
                     n_old: v(&mut rng, 1.0).normalize_or_zero(),
-                    theta_r: DVec3::ZERO,
-                    theta_t: 0.0,
+                    theta_r: v_log(&mut rng, -8.0..-1.0),
+                    theta_t: rng.random_range(-1e-3..1e-3),
                 });
                 let body = |rng: &mut rand_chacha::ChaCha8Rng| {
                     let fixed = rng.random_bool(0.05);
@@ -341,6 +439,7 @@ mod tests {
                     lanes_seen[0] += usize::from(want.history.s == DVec3::ZERO && past[l]);
                     lanes_seen[1] += usize::from(want.history.s != DVec3::ZERO);
                     lanes_seen[2] += usize::from(!past[l]);
+                    lanes_seen[3] += usize::from(want.history.theta_r != DVec3::ZERO);
                 }
             }
         }

@@ -13,7 +13,7 @@ use crate::engine::ensemble::DEEP_OVERLAP;
 use crate::engine::{EngineError, Ensemble, Slot, NO_PARTNER};
 use crate::physics::lanes::{each, F, LANES, V};
 use crate::physics::pair::{
-    contact_pair, history_energy, History, PairBody, PairConstants, PairResult,
+    history_energy, History, PairConstants, PairResult,
 };
 use crate::physics::pair_lanes::{self, Side};
 use glam::DVec3;
@@ -63,17 +63,6 @@ pub struct ParticleContacts {
     pub overflow: usize,
     /// Slots written (the contacts kept).
     pub slots_used: u32,
-}
-
-fn body(c: &ContactInputs, i: usize) -> PairBody {
-    PairBody {
-        radius: c.e.radius[i],
-        inv_mass: c.e.inv_mass[i],
-        inv_inertia: c.e.inv_inertia[i],
-        vel: c.vel_pred[i],
-        spin: c.spin_pred[i],
-        spin_half: c.spin_half[i],
-    }
 }
 
 /// The slots particle i used last step.
@@ -156,14 +145,6 @@ fn pair_pass_lanes(
             let prev = old.find(c, p, n);
             let at = c.lists.pair_start(p) - base + count.kept as usize;
             count.kept += 1;
-            if !pair_lanes::serves(pc) {
-                half[at] = HalfContact {
-                    owner: p as u32,
-                    partner: n as u32,
-                    r: contact_pair(pc, rho, &body(c, p), &body(c, n), prev),
-                };
-                continue;
-            }
             if batch.len > 0 && batch.scene != k {
                 batch.flush(c, half);
             }

@@ -147,16 +147,23 @@ pub fn contact_pairs(
     if m.has_rolling() {
         match m.rolling {
             RollingModel::ConstantTorque => {
-                let (tp, tn) = constant_torque_rolling(c, nhat, l_p, l_n, &p, &n, f_n_mag);
+                let (tp, tn) = constant_torque_rolling(c, nhat, l_p, l_n, p, n, f_n_mag);
                 torque_p = torque_p + tp;
                 torque_n = torque_n + tn;
             }
             RollingModel::Spring => {
-                let carried =
-                    carry_into_frame(V::from_fn(|l| prev[l].theta_r), prev_n_old, nhat, twist, mhat);
+                let carried = carry_into_frame(
+                    V::from_fn(|l| prev[l].theta_r),
+                    prev_n_old,
+                    nhat,
+                    twist,
+                    mhat,
+                );
                 let theta_prev = has_past.select_v(carried, V::ZERO);
                 let prev_t = has_past.select(F::from_fn(|l| prev[l].theta_t), k(0.0));
-                let r = spring_rolling(c, nhat, l_p, l_n, &p, &n, u, f_n_mag, mu, theta_prev, prev_t);
+                let r = spring_rolling(
+                    c, nhat, l_p, l_n, p, n, u, f_n_mag, mu, theta_prev, prev_t,
+                );
                 (theta_r, theta_t) = (r.theta_r, r.theta_t);
                 torque_p = torque_p + r.torque;
                 torque_n = torque_n - r.torque;

@@ -12,9 +12,7 @@ use super::neighbours::NeighbourLists;
 use crate::engine::ensemble::DEEP_OVERLAP;
 use crate::engine::{EngineError, Ensemble, Slot, NO_PARTNER};
 use crate::physics::lanes::{each, F, LANES, V};
-use crate::physics::pair::{
-    history_energy, History, PairConstants, PairResult,
-};
+use crate::physics::pair::{history_energy, History, PairConstants, PairResult};
 use crate::physics::pair_lanes::{self, Side};
 use glam::DVec3;
 

@@ -217,6 +217,39 @@ fn coarse_dt_is_refused_unless_allowed() {
     );
 }
 
+/// A size range whose largest spheres could have more contacts than the slots hold warns before
+/// the run, naming the fix; P16's 1:2 and a fixed floor sphere do not.
+#[test]
+fn a_wide_size_range_warns_about_the_slots() {
+    let slot_warning = |v: &Value| {
+        let s = common::scene_from(&v.to_string()).unwrap();
+        s.warnings
+            .into_iter()
+            .find(|w| w.contains("max_contacts_per_particle"))
+    };
+    let fine = with(&["dt"], json!(0.05));
+    assert_eq!(slot_warning(&fine), None, "1:2 with 24 slots");
+    let mut wide = fine.clone();
+    wide["species"][0]["radius"] = json!(20.0);
+    wide["dt"] = json!(0.02);
+    let w = slot_warning(&wide).expect("1:4 with 24 slots warns");
+    assert!(w.contains("about 50") && w.contains("20 m"), "{w}");
+    wide["max_contacts_per_particle"] = json!(50);
+    assert_eq!(slot_warning(&wide), None, "1:4 with 50 slots");
+    wide["species"][0]["radius"] = json!(8.0);
+    wide["dt"] = json!(0.005);
+    wide["max_contacts_per_particle"] = json!(64);
+    let w = slot_warning(&wide).expect("1:10 cannot be held");
+    assert!(w.contains("narrow the size range"), "{w}");
+    let mut floor = fine;
+    floor["species"][1]["radius"] = json!(1.0e6);
+    floor["species"][1]["count"] = json!(0);
+    floor["particles"] = json!({ "list": [
+        { "species": "large", "pos": [0.0, 0.0, -1.0e6], "fixed": true },
+        { "species": "small", "pos": [0.0, 0.0, 40.0] } ] });
+    assert_eq!(slot_warning(&floor), None, "a fixed floor is no packing");
+}
+
 #[test]
 fn dt_between_8_and_12_steps_warns() {
     let s = common::scene_from(&base().to_string()).unwrap();

@@ -2,8 +2,8 @@
 //! operation is the scalar law's, in its order, lane by lane; each branch becomes a choice per
 //! lane between both sides, computed in full. So every lane gets the scalar law's bits (the test
 //! below holds it to them), and the divisions and square roots that bound the scalar law run
-//! four to a vector instruction.
-//!
+//! four to a vector instruction. Every model of the scalar law is here (tangential spring,
+//! constant-torque and spring rolling with twisting, cohesion).
 
 use super::lanes::{each, F, LANES, M, V};
 use super::pair::{history_energy, History, PairBody, PairConstants, PairResult};
@@ -161,9 +161,7 @@ pub fn contact_pairs(
                 );
                 let theta_prev = has_past.select_v(carried, V::ZERO);
                 let prev_t = has_past.select(F::from_fn(|l| prev[l].theta_t), k(0.0));
-                let r = spring_rolling(
-                    c, nhat, l_p, l_n, p, n, u, f_n_mag, mu, theta_prev, prev_t,
-                );
+                let r = spring_rolling(c, nhat, l_p, l_n, p, n, u, f_n_mag, mu, theta_prev, prev_t);
                 (theta_r, theta_t) = (r.theta_r, r.theta_t);
                 torque_p = torque_p + r.torque;
                 torque_n = torque_n - r.torque;

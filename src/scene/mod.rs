@@ -9,6 +9,7 @@ use std::path::Path;
 mod generators;
 pub mod memory;
 pub mod particles;
+mod slots;
 mod sphere_grid;
 mod stepping;
 use generators::build_particles;
@@ -182,11 +183,12 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
     };
     let material = resolve_material(&ck, cfg)?;
     let species = resolve_species(&ck, cfg)?;
-    if !(1..=64).contains(&cfg.max_contacts_per_particle) {
+    if !(1..=slots::MAX_SLOTS).contains(&cfg.max_contacts_per_particle) {
         return Err(ck.err(
             "max_contacts_per_particle",
             format!(
-                "must be between 1 and 64, got {}; 24 suits a 1:2 size ratio",
+                "must be between 1 and {}, got {}; 24 suits a 1:2 size ratio",
+                slots::MAX_SLOTS,
                 cfg.max_contacts_per_particle
             ),
         ));
@@ -221,6 +223,7 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
         check_dt(&ck, cfg, &m, &mut scene)?;
         check_cohesion(&ck, &m, &scene)?;
     }
+    scene.warnings.extend(slots::slot_warning(&scene));
     check_gravity_interval(&ck, cfg, &scene)?;
     Ok(scene)
 }

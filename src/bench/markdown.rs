@@ -75,7 +75,6 @@ pub fn markdown(r: &Report) -> String {
     s
 }
 
-/// The per-core table; the peers' figures come from the scripts in benches/, run beside it.
 /// The P16 cycles with a gravity tolerance and the twelve runs projected from them.
 pub fn cycles_markdown(
     cycles: &[super::cycles::CycleRow],
@@ -106,6 +105,7 @@ pub fn cycles_markdown(
     s
 }
 
+/// The per-core table; the peers' figures come from the scripts in benches/, run beside it.
 pub fn per_core_markdown(rows: &[per_core::PerCoreRow]) -> String {
     let mut s = String::from(
         "\nCPU engine on one thread and on all (P16 aggregate; compare with benches/lammps_contacts.sh and benches/rebound_gravity.py run beside it):\n\n| case | threads | steps | us/step wall | us/step CPU | pair interactions per CPU second |\n|---|---|---|---|---|---|\n",

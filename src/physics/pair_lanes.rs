@@ -6,10 +6,10 @@
 //! constant-torque and spring rolling with twisting, cohesion).
 
 use super::lanes::{each, F, LANES, M, V};
-use super::pair::{history_energy, History, PairBody, PairConstants, PairResult};
+use super::pair::{history_energy, History, PairConstants, PairResult};
 use super::RollingModel;
 
-/// One side of LANES pairs (`PairBody` by lane).
+/// One side of LANES pairs (`pair::PairBody` by lane).
 pub struct Side {
     pub radius: F,
     pub inv_mass: F,
@@ -17,20 +17,6 @@ pub struct Side {
     pub vel: V,
     pub spin: V,
     pub spin_half: V,
-}
-
-impl Side {
-    #[inline(always)]
-    pub fn of(b: &[PairBody; LANES]) -> Side {
-        Side {
-            radius: F::from_fn(|l| b[l].radius),
-            inv_mass: F::from_fn(|l| b[l].inv_mass),
-            inv_inertia: F::from_fn(|l| b[l].inv_inertia),
-            vel: V::from_fn(|l| b[l].vel),
-            spin: V::from_fn(|l| b[l].spin),
-            spin_half: V::from_fn(|l| b[l].spin_half),
-        }
-    }
 }
 
 /// `pair::cos_sin` by lane: the series, and libm in the (rare) lanes beyond it.
@@ -301,11 +287,23 @@ fn spring_rolling(
 
 #[cfg(test)]
 mod tests {
-    use super::super::pair::contact_pair;
+    use super::super::pair::{contact_pair, PairBody};
     use super::super::Material;
     use super::*;
     use glam::DVec3;
     use rand::{Rng, SeedableRng};
+
+    /// One side of a batch from four `PairBody`s.
+    fn side_of(b: &[PairBody; LANES]) -> Side {
+        Side {
+            radius: F::from_fn(|l| b[l].radius),
+            inv_mass: F::from_fn(|l| b[l].inv_mass),
+            inv_inertia: F::from_fn(|l| b[l].inv_inertia),
+            vel: V::from_fn(|l| b[l].vel),
+            spin: V::from_fn(|l| b[l].spin),
+            spin_half: V::from_fn(|l| b[l].spin_half),
+        }
+    }
 
     fn material(mu_s: f64, mu_r: f64, mu_t: f64, cohesion: f64) -> Material {
         with_rolling(mu_s, mu_r, mu_t, cohesion, RollingModel::ConstantTorque)
@@ -436,7 +434,7 @@ mod tests {
                 let past: [bool; LANES] = std::array::from_fn(|_| rng.random_bool(0.8));
                 let old: [Option<&History>; LANES] =
                     std::array::from_fn(|l| past[l].then_some(&pasts[l]));
-                let (sp, sn) = (Side::of(&p), Side::of(&n));
+                let (sp, sn) = (side_of(&p), side_of(&n));
                 let got = contact_pairs(&c, V::from_fn(|l| rho[l]), &sp, &sn, &old);
                 for l in 0..LANES {
                     let want = contact_pair(&c, rho[l], &p[l], &n[l], old[l]);

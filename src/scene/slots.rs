@@ -59,18 +59,11 @@ pub fn slot_warning(scene: &Scene) -> Option<String> {
     ))
 }
 
-/// The largest size ratio R / r whose packed contacts (half the kissing bound) fit in `slots`.
+/// The largest size ratio R / r whose packed contacts (half the kissing bound) fit in `slots`:
+/// 2 / (1 - cos) = 2 slots gives cos = 1 - 1 / slots, and sin = r / (R + r).
 fn largest_ratio(slots: u32) -> f64 {
-    let (mut lo, mut hi) = (1.0, 100.0);
-    for _ in 0..60 {
-        let mid = 0.5 * (lo + hi);
-        if 0.5 * kissing_bound(mid, 1.0) <= slots as f64 {
-            lo = mid;
-        } else {
-            hi = mid;
-        }
-    }
-    lo
+    let cos = 1.0 - 1.0 / slots as f64;
+    1.0 / (1.0 - cos * cos).sqrt() - 1.0
 }
 
 #[cfg(test)]

@@ -136,20 +136,16 @@ fn pair_pass_lanes(
         let count = &mut counts[p - first];
         count.total += 1;
         if (count.kept as usize) < ms {
-            let k = e.scene_of[p] as usize;
-            let Some(pc) = &e.pair[k] else {
+            let Some(pc) = &e.pair[e.scene_of[p] as usize] else {
                 continue;
             };
             let prev = old.find(c, p, n);
             let at = c.lists.pair_start(p) - base + count.kept as usize;
             count.kept += 1;
-            if batch.len > 0 && batch.scene != k {
+            if !batch.takes(pc) {
                 batch.flush(c, half);
             }
-            batch.push(k, pc, at, p, n, rho, prev);
-            if batch.len == LANES {
-                batch.flush(c, half);
-            }
+            batch.push(pc, at, p, n, rho, prev);
         }
     }
     batch.flush(c, half);
@@ -180,11 +176,11 @@ impl OldCursor {
     }
 }
 
-/// Pairs waiting for the lane law: all of one scene, with where their results go in `half`.
+/// Pairs waiting for the lane law: all of one scene (the one whose constants `pc` are), with
+/// where their results go in `half`.
 #[derive(Default)]
 struct Batch<'a> {
     len: usize,
-    scene: usize,
     pc: Option<&'a PairConstants>,
     at: [usize; LANES],
     p: [usize; LANES],
@@ -194,11 +190,16 @@ struct Batch<'a> {
 }
 
 impl<'a> Batch<'a> {
+    /// Whether a pair of the scene with constants `pc` can join: there is room, and the waiting
+    /// pairs (if any) are of that scene.
     #[inline(always)]
-    #[allow(clippy::too_many_arguments)]
+    fn takes(&self, pc: &PairConstants) -> bool {
+        self.len == 0 || (self.len < LANES && self.pc.is_some_and(|q| std::ptr::eq(q, pc)))
+    }
+
+    #[inline(always)]
     fn push(
         &mut self,
-        scene: usize,
         pc: &'a PairConstants,
         at: usize,
         p: usize,
@@ -207,7 +208,7 @@ impl<'a> Batch<'a> {
         old: Option<&'a History>,
     ) {
         let l = self.len;
-        (self.scene, self.pc) = (scene, Some(pc));
+        self.pc = Some(pc);
         (self.at[l], self.p[l], self.n[l], self.rho[l], self.old[l]) = (at, p, n, rho, old);
         self.len += 1;
     }

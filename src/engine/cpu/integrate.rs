@@ -68,75 +68,155 @@ pub fn finish_step(
     sums: &[ParticleContacts],
     grav: &[DVec3],
     closing_impulse: bool,
+    next_pos: Option<&mut [DVec3]>,
+) -> (Option<usize>, Option<usize>) {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has the feature the function is compiled for.
+        return unsafe { finish_step_avx2(e, st, p, sums, grav, closing_impulse, next_pos) };
+    }
+    finish_step_any(e, st, p, sums, grav, closing_impulse, next_pos)
+}
+
+/// `finish_step` compiled for AVX2 (no FMA: the same operations, so the same bits).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn finish_step_avx2(
+    e: &Ensemble,
+    st: &mut EngineState,
+    p: &mut Predicted,
+    sums: &[ParticleContacts],
+    grav: &[DVec3],
+    closing_impulse: bool,
+    next_pos: Option<&mut [DVec3]>,
+) -> (Option<usize>, Option<usize>) {
+    finish_step_any(e, st, p, sums, grav, closing_impulse, next_pos)
+}
+
+/// One scene's particles at a time, through a loop made for the step's kind (gravity kicked
+/// apart or not, a closing impulse or not, the next drift or not) so that it has no branch on
+/// them.
+#[inline(always)]
+fn finish_step_any(
+    e: &Ensemble,
+    st: &mut EngineState,
+    p: &mut Predicted,
+    sums: &[ParticleContacts],
+    grav: &[DVec3],
+    closing_impulse: bool,
     mut next_pos: Option<&mut [DVec3]>,
 ) -> (Option<usize>, Option<usize>) {
-    let (h, dt, t) = (0.5 * e.dt, e.dt, e.impulse_time());
     let impulses = e.gravity_impulses();
+    debug_assert!(
+        impulses || !closing_impulse,
+        "a closing impulse without r-RESPA"
+    );
     let (mut overflow, mut non_finite) = (None, None);
     for k in 0..e.scenes.len() {
         let r = e.scene_range(k);
-        let ext = e.scenes[k].external_acceleration;
-        // Slices of one length: the loop indexes them without bounds checks.
-        let m = r.len();
-        let (c, grav) = (&sums[r.clone()], &grav[r.clone()]);
-        let (inv_mass, inv_inertia) = (&e.inv_mass[r.clone()], &e.inv_inertia[r.clone()]);
-        let (vel_half, spin_half) = (&mut p.vel_half[r.clone()], &mut p.spin_half[r.clone()]);
-        let (vel_pred, spin_pred) = (&mut p.vel_pred[r.clone()], &mut p.spin_pred[r.clone()]);
-        let mut next = next_pos.as_deref_mut().map(|n| &mut n[r.clone()]);
-        let (acc, spin_acc) = (&mut st.acc[r.clone()], &mut st.spin_acc[r.clone()]);
-        let (vel, spin, pos) = (
-            &mut st.vel[r.clone()],
-            &mut st.spin[r.clone()],
-            &st.pos[r.clone()],
-        );
-        let (dissipated, peak) = (
-            &mut st.dissipated[r.clone()],
-            &mut st.peak_overlap[r.clone()],
-        );
-        let overflows = &mut st.overflow[r.clone()];
-        // Each value is computed into a local and stored once: reading back what was just
-        // stored as three scalars stalls the processor's store forwarding.
-        for l in 0..m {
-            let (c, free) = (&c[l], inv_mass[l] != 0.0);
-            // The forces of the evaluation at step n+1 (`take_forces`).
-            let a = forces_acceleration(c, inv_mass[l], grav[l], ext, impulses);
-            let alpha = c.torque * inv_inertia[l];
-            (acc[l], spin_acc[l]) = (a, alpha);
-            peak[l] = peak[l].max(c.peak_overlap);
-            if c.overflow > 0 {
-                overflows[l] += 1;
-                overflow.get_or_insert(r.start + l);
+        let next = next_pos.as_deref_mut().map(|n| &mut n[r.clone()]);
+        let found = match (impulses, closing_impulse, next) {
+            (false, _, Some(next)) => {
+                finish_scene::<false, false, true>(e, st, p, sums, grav, k, next)
             }
-            // kick: v_{n+1} = v_{n+1/2} + dt/2 a_{n+1}.
-            let (mut v, w) = if free {
-                (vel_half[l] + h * a, spin_half[l] + h * alpha)
+            (false, _, None) => {
+                finish_scene::<false, false, false>(e, st, p, sums, grav, k, &mut [])
+            }
+            (true, false, Some(next)) => {
+                finish_scene::<true, false, true>(e, st, p, sums, grav, k, next)
+            }
+            (true, false, None) => {
+                finish_scene::<true, false, false>(e, st, p, sums, grav, k, &mut [])
+            }
+            (true, true, Some(next)) => {
+                finish_scene::<true, true, true>(e, st, p, sums, grav, k, next)
+            }
+            (true, true, None) => {
+                finish_scene::<true, true, false>(e, st, p, sums, grav, k, &mut [])
+            }
+        };
+        overflow = overflow.or(found.0);
+        non_finite = non_finite.or(found.1);
+    }
+    (overflow, non_finite)
+}
+
+/// `finish_step` for scene k: IMPULSES, gravity is kicked apart (r-RESPA); CLOSING, this step
+/// ends a block with a gravity half-impulse; NEXT, the next step's drift goes to `next`.
+#[inline(always)]
+fn finish_scene<const IMPULSES: bool, const CLOSING: bool, const NEXT: bool>(
+    e: &Ensemble,
+    st: &mut EngineState,
+    p: &mut Predicted,
+    sums: &[ParticleContacts],
+    grav: &[DVec3],
+    k: usize,
+    next: &mut [DVec3],
+) -> (Option<usize>, Option<usize>) {
+    let (h, dt, t) = (0.5 * e.dt, e.dt, e.impulse_time());
+    let (mut overflow, mut non_finite) = (None, None);
+    let r = e.scene_range(k);
+    let ext = e.scenes[k].external_acceleration;
+    // Slices of one length: the loop indexes them without bounds checks.
+    let m = r.len();
+    let (c, grav) = (&sums[r.clone()], &grav[r.clone()]);
+    let (inv_mass, inv_inertia) = (&e.inv_mass[r.clone()], &e.inv_inertia[r.clone()]);
+    let (vel_half, spin_half) = (&mut p.vel_half[r.clone()], &mut p.spin_half[r.clone()]);
+    let (vel_pred, spin_pred) = (&mut p.vel_pred[r.clone()], &mut p.spin_pred[r.clone()]);
+    let next = if NEXT { &mut next[..m] } else { next };
+    let (acc, spin_acc) = (&mut st.acc[r.clone()], &mut st.spin_acc[r.clone()]);
+    let (vel, spin, pos) = (
+        &mut st.vel[r.clone()],
+        &mut st.spin[r.clone()],
+        &st.pos[r.clone()],
+    );
+    let (dissipated, peak) = (
+        &mut st.dissipated[r.clone()],
+        &mut st.peak_overlap[r.clone()],
+    );
+    let overflows = &mut st.overflow[r.clone()];
+    // Each value is computed into a local and stored once: reading back what was just
+    // stored as three scalars stalls the processor's store forwarding.
+    for l in 0..m {
+        let (c, free) = (&c[l], inv_mass[l] != 0.0);
+        // The forces of the evaluation at step n+1 (`take_forces`).
+        let a = forces_acceleration(c, inv_mass[l], grav[l], ext, IMPULSES);
+        let alpha = c.torque * inv_inertia[l];
+        (acc[l], spin_acc[l]) = (a, alpha);
+        peak[l] = peak[l].max(c.peak_overlap);
+        if c.overflow > 0 {
+            overflows[l] += 1;
+            overflow.get_or_insert(r.start + l);
+        }
+        // kick: v_{n+1} = v_{n+1/2} + dt/2 a_{n+1}.
+        let (mut v, w) = if free {
+            (vel_half[l] + h * a, spin_half[l] + h * alpha)
+        } else {
+            (vel[l], spin[l])
+        };
+        // charge_dissipation. The force evaluated at step n+1 acts in the second half-kick
+        // of this step and the first of the next; together they change the kinetic energy by
+        // exactly F . v_{n+1} dt. So the non-conservative forces' work charged on v_{n+1},
+        // less what the history springs stored, closes the energy audit up to the
+        // integrator's bounded error.
+        let work = (c.force - c.spring_force).dot(v) + c.torque.dot(w);
+        dissipated[l] += c.released - dt * work;
+        if CLOSING && free {
+            v += t * grav[l];
+        }
+        (vel[l], spin[l]) = (v, w);
+        if !all_finite([pos[l], v, w]) {
+            non_finite.get_or_insert(r.start + l);
+        }
+        // The next step's kick_drift, on the values just made.
+        if NEXT {
+            if free {
+                let (vh, wh) = (v + h * a, w + h * alpha);
+                (vel_half[l], spin_half[l]) = (vh, wh);
+                next[l] = pos[l] + dt * vh;
+                (vel_pred[l], spin_pred[l]) = (vh + h * a, wh + h * alpha);
             } else {
-                (vel[l], spin[l])
-            };
-            // charge_dissipation. The force evaluated at step n+1 acts in the second half-kick
-            // of this step and the first of the next; together they change the kinetic energy by
-            // exactly F . v_{n+1} dt. So the non-conservative forces' work charged on v_{n+1},
-            // less what the history springs stored, closes the energy audit up to the
-            // integrator's bounded error.
-            let work = (c.force - c.spring_force).dot(v) + c.torque.dot(w);
-            dissipated[l] += c.released - dt * work;
-            if closing_impulse && free {
-                v += t * grav[l];
-            }
-            (vel[l], spin[l]) = (v, w);
-            if !all_finite([pos[l], v, w]) {
-                non_finite.get_or_insert(r.start + l);
-            }
-            // The next step's kick_drift, on the values just made.
-            if let Some(next) = next.as_deref_mut() {
-                if free {
-                    let (vh, wh) = (v + h * a, w + h * alpha);
-                    (vel_half[l], spin_half[l]) = (vh, wh);
-                    next[l] = pos[l] + dt * vh;
-                    (vel_pred[l], spin_pred[l]) = (vh + h * a, wh + h * alpha);
-                } else {
-                    next[l] = pos[l];
-                }
+                next[l] = pos[l];
             }
         }
     }

@@ -156,8 +156,8 @@ enum Cmd {
     },
     /// Throughput per engine and adapter, and speed against error for each accuracy lever.
     Bench {
-        /// Smaller sizes and fewer repeats (2-10 minutes on the 2-core development VM with lavapipe,
-        /// by host: 126 s on its Xeon host, 578 s on its AMD EPYC host).
+        /// Smaller sizes, fewer repeats and shorter GPU rows (about 3.5 minutes on the 2-core
+        /// development VM's AMD EPYC host with lavapipe; less on a real GPU).
         #[arg(long)]
         quick: bool,
         /// Also write the report as JSON.

@@ -168,20 +168,25 @@ pub fn measure(
     ];
     for &w in &engines[1..] {
         candidates.push(Lever::new(format!("{}, P16 dt", name(w)), w));
-        if w == GPU {
-            candidates.push(Lever::new("gpu scene-loop, P16 dt", GPU_SCENE_LOOP));
+        // A GPU's split and impulse levers and the scene-loop design give the CPU's bits (the
+        // tests hold them to it): --quick keeps only each GPU engine's own P16-step row and the
+        // tolerance row.
+        if !quick {
+            if w == GPU {
+                candidates.push(Lever::new("gpu scene-loop, P16 dt", GPU_SCENE_LOOP));
+            }
+            candidates.push(Lever {
+                gravity_split: GRAVITY_SPLIT,
+                ..Lever::new(format!("{}, gravity split {GRAVITY_SPLIT}", name(w)), w)
+            });
+            candidates.push(Lever {
+                gravity_interval: IMPULSE_INTERVAL,
+                ..Lever::new(
+                    format!("{}, gravity every {IMPULSE_INTERVAL} steps", name(w)),
+                    w,
+                )
+            });
         }
-        candidates.push(Lever {
-            gravity_split: GRAVITY_SPLIT,
-            ..Lever::new(format!("{}, gravity split {GRAVITY_SPLIT}", name(w)), w)
-        });
-        candidates.push(Lever {
-            gravity_interval: IMPULSE_INTERVAL,
-            ..Lever::new(
-                format!("{}, gravity every {IMPULSE_INTERVAL} steps", name(w)),
-                w,
-            )
-        });
         if w == GPU {
             candidates.push(Lever {
                 gravity_tolerance: GRAVITY_TOLERANCE,

@@ -186,18 +186,70 @@ fn name(w: Which) -> &'static str {
     }
 }
 
-/// Time `steps` steps `repeats` times (after one warm-up chunk); median seconds per step.
-fn time_steps(eng: &mut dyn Engine, steps: u64, repeats: usize) -> Result<f64> {
+/// How long each throughput row is timed.
+#[derive(Debug, Clone, Copy)]
+pub struct Timing {
+    /// Timed repeats of a row's steps, after one warm-up chunk (the row takes their median).
+    pub repeats: usize,
+    /// With `--quick`: no further repeat once a row's repeats took this many seconds, so that a
+    /// slow adapter (a software GPU) times each row once instead of filling minutes.
+    pub budget_seconds: Option<f64>,
+    /// Steps the GPU rows' per-kernel timestamps are taken over (at most the row's steps).
+    profile_steps: u64,
+}
+
+impl Timing {
+    pub fn new(quick: bool) -> Self {
+        if quick {
+            Timing {
+                repeats: 3,
+                budget_seconds: Some(QUICK_ROW_SECONDS),
+                profile_steps: 8,
+            }
+        } else {
+            Timing {
+                repeats: 5,
+                budget_seconds: None,
+                profile_steps: 32,
+            }
+        }
+    }
+}
+
+impl Timing {
+    /// Steps to profile a row whose steps take `seconds_per_step`: `profile_steps` at most, and
+    /// with a budget no more than a second's worth (at least one).
+    fn profile_steps(&self, steps: u64, seconds_per_step: f64) -> u64 {
+        let most = steps.min(self.profile_steps);
+        match self.budget_seconds {
+            Some(_) => most.min((1.0 / seconds_per_step) as u64).max(1),
+            None => most,
+        }
+    }
+}
+
+/// A quick row's time budget: three repeats of the CPU rows fit, a software GPU's rows get one.
+const QUICK_ROW_SECONDS: f64 = 2.0;
+
+/// Time `steps` steps up to `timing.repeats` times (after one warm-up chunk); the median seconds
+/// per step and the repeats made.
+fn time_steps(eng: &mut dyn Engine, steps: u64, timing: Timing) -> Result<(f64, usize)> {
     eng.advance(steps.min(4))?;
     eng.state()?; // waits for the GPU
-    let mut t = Vec::new();
-    for _ in 0..repeats {
+    let (mut t, mut spent) = (Vec::new(), 0.0);
+    for _ in 0..timing.repeats {
         let t0 = Instant::now();
         eng.advance(steps)?;
         eng.state()?;
-        t.push(t0.elapsed().as_secs_f64() / steps as f64);
+        let dt = t0.elapsed().as_secs_f64();
+        t.push(dt / steps as f64);
+        spent += dt;
+        if timing.budget_seconds.is_some_and(|b| spent >= b) {
+            break;
+        }
     }
-    Ok(median(t))
+    let done = t.len();
+    Ok((median(t), done))
 }
 
 /// The timed part of a row; `measure` adds the GPU's dispatch counts and kernel times.
@@ -207,7 +259,7 @@ fn row(
     case: &str,
     scenes: usize,
     steps: u64,
-    repeats: usize,
+    timing: Timing,
 ) -> Result<Row> {
     let e = eng.ensemble();
     let n = e.len();
@@ -219,7 +271,7 @@ fn row(
         .sum::<f64>()
         / e.gravity_interval as f64;
     let rebuilds0 = eng.list_rebuilds();
-    let s = time_steps(eng, steps, repeats)?;
+    let (s, repeats) = time_steps(eng, steps, timing)?;
     let timed_steps = (steps.min(4) + steps * repeats as u64) as f64;
     let list_rebuilds_per_scene_step = eng
         .list_rebuilds()
@@ -241,18 +293,18 @@ fn row(
     })
 }
 
-fn measure(w: Which, e: Ensemble, case: &str, steps: u64, repeats: usize) -> Result<Row> {
+fn measure(w: Which, e: Ensemble, case: &str, steps: u64, timing: Timing) -> Result<Row> {
     let scenes = e.scenes.len();
     match w {
-        Which::Cpu => row(w, &mut CpuEngine::new(e)?, case, scenes, steps, repeats),
+        Which::Cpu => row(w, &mut CpuEngine::new(e)?, case, scenes, steps, timing),
         Which::Gpu(p, d) => {
             // Timed first; profiling then advances the same engine further.
             let mut g = GpuEngine::with_design(e, AdapterPolicy::Any, p, d)?;
-            let mut r = row(w, &mut g, case, scenes, steps, repeats)?;
+            let mut r = row(w, &mut g, case, scenes, steps, timing)?;
             r.dispatches_per_step = Some(g.dispatches_per_step());
             r.host_record_seconds_per_step = Some(g.host_record_seconds_per_step(200));
             r.kernel_seconds_per_step = g
-                .profile_kernels(steps.min(32) as u32)?
+                .profile_kernels(timing.profile_steps(steps, r.seconds_per_step) as u32)?
                 .map(|v| v.into_iter().map(|(n, t)| (n.to_string(), t)).collect());
             Ok(r)
         }
@@ -301,11 +353,11 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
         .map(|a| crate::engine::gpu::context::describe(&a.get_info()))
         .collect();
     let engines = engines();
-    let repeats = if quick { 3 } else { 5 };
-    let mut rows = throughput::gravity_rows(&engines, quick, repeats, &mut log)?;
-    rows.extend(throughput::design_rows(&engines, repeats, &mut log)?);
-    rows.extend(throughput::pile_rows(&engines, quick, repeats, &mut log)?);
-    rows.extend(spin_up::spin_rows(&engines, quick, repeats, &mut log)?);
+    let timing = Timing::new(quick);
+    let mut rows = throughput::gravity_rows(&engines, quick, timing, &mut log)?;
+    rows.extend(throughput::design_rows(&engines, timing, &mut log)?);
+    rows.extend(throughput::pile_rows(&engines, quick, timing, &mut log)?);
+    rows.extend(spin_up::spin_rows(&engines, quick, timing, &mut log)?);
 
     let p16_projection_hours: Vec<(String, f64)> = rows
         .iter()

@@ -2,7 +2,7 @@
 //! without cohesion, against the same aggregate shaken at P16's highest amplitude, per engine.
 //! A protocol step sets the velocities once; what a step costs afterwards is its contacts.
 
-use super::{measure, scene_with_particles, Row, Which};
+use super::{measure, scene_with_particles, Row, Timing, Which};
 use crate::analysis::spin;
 use crate::driver::{shake_velocities, Shake};
 use crate::engine::Ensemble;
@@ -49,7 +49,7 @@ fn shaken(mut s: Scene) -> Scene {
 pub fn spin_rows(
     engines: &[Which],
     quick: bool,
-    repeats: usize,
+    timing: Timing,
     log: &mut impl FnMut(&str),
 ) -> Result<Vec<Row>> {
     let cases = [
@@ -72,7 +72,7 @@ pub fn spin_rows(
                 (_, true) => 32,
                 (_, false) => 96,
             };
-            let r = measure(w, e.clone(), case, steps, repeats)?;
+            let r = measure(w, e.clone(), case, steps, timing)?;
             log(&format!(
                 "{:<8} {:<40} {:>10.3} ms/step",
                 r.engine,

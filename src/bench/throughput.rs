@@ -2,8 +2,8 @@
 //! ensembles of P16-sized clouds, and the P16 pile with each lever, per engine.
 
 use super::{
-    gravity_cloud, measure, p16_pile, PileCase, Row, Which, GPU, GPU_SCENE_LOOP, GRAVITY_SPLIT,
-    IMPULSE_INTERVAL,
+    gravity_cloud, measure, p16_pile, PileCase, Row, Timing, Which, GPU, GPU_SCENE_LOOP,
+    GRAVITY_SPLIT, IMPULSE_INTERVAL,
 };
 use crate::engine::Ensemble;
 use anyhow::Result;
@@ -12,7 +12,7 @@ use anyhow::Result;
 pub fn gravity_rows(
     engines: &[Which],
     quick: bool,
-    repeats: usize,
+    timing: Timing,
     log: &mut impl FnMut(&str),
 ) -> Result<Vec<Row>> {
     let mut rows = Vec::new();
@@ -30,7 +30,7 @@ pub fn gravity_rows(
                 e.clone(),
                 &format!("gravity only, N = {n}"),
                 steps,
-                repeats,
+                timing,
             )?;
             log(&format!(
                 "{:<8} {:<28} {:>10.3} ms/step  {:>9.3e} pairs/s",
@@ -48,7 +48,7 @@ pub fn gravity_rows(
 /// The two GPU designs on gravity-only ensembles of P16-sized scenes, and split gravity.
 pub fn design_rows(
     engines: &[Which],
-    repeats: usize,
+    timing: Timing,
     log: &mut impl FnMut(&str),
 ) -> Result<Vec<Row>> {
     let mut rows = Vec::new();
@@ -80,7 +80,7 @@ pub fn design_rows(
             }
             .max(16);
             let case = format!("gravity only, N = 1000 x {copies}{suffix}");
-            let r = measure(w, e.clone(), &case, steps, repeats)?;
+            let r = measure(w, e.clone(), &case, steps, timing)?;
             log(&format!(
                 "{:<14} {:<28} {:>10.3} ms/step  {:>9.3e} pairs/s",
                 r.engine,
@@ -98,7 +98,7 @@ pub fn design_rows(
 pub fn pile_rows(
     engines: &[Which],
     quick: bool,
-    repeats: usize,
+    timing: Timing,
     log: &mut impl FnMut(&str),
 ) -> Result<Vec<Row>> {
     let mut rows = Vec::new();
@@ -145,13 +145,15 @@ pub fn pile_rows(
             which.push(GPU_SCENE_LOOP);
         }
         for w in which {
-            let steps = if w == Which::Cpu {
-                (200 / copies as u64).max(4)
-            } else {
-                (192 / copies as u64).max(16)
-            }
-            .next_multiple_of(16);
-            let r = measure(w, e.clone(), &case.name(), steps, repeats)?;
+            // --quick: GPU rows a third as long (on a software GPU 192 steps of one pile take
+            // 6 s), ensembles 8 steps (the scene-loop design keeps its one 16-step dispatch).
+            let steps = match (w, quick) {
+                (Which::Cpu, _) => (200 / copies as u64).max(4).next_multiple_of(16),
+                (_, false) => (192 / copies as u64).max(16).next_multiple_of(16),
+                (GPU_SCENE_LOOP, true) => 16,
+                (_, true) => (64 / copies as u64).max(8),
+            };
+            let r = measure(w, e.clone(), &case.name(), steps, timing)?;
             log(&format!(
                 "{:<8} {:<28} {:>10.3} ms/step  {:>9.3e} particle-steps/s{}",
                 r.engine,

@@ -34,7 +34,7 @@ const AMPLITUDES: [f64; 2] = [0.9200, 46.21];
 const CPU_EXACT_STEPS: u64 = 1000;
 fn gpu_window(quick: bool) -> u64 {
     if quick {
-        200
+        100
     } else {
         1000
     }

@@ -179,6 +179,37 @@ fn finish_scene<const IMPULSES: bool, const CLOSING: bool, const NEXT: bool>(
     // stored as three scalars stalls the processor's store forwarding.
     for l in 0..m {
         let (c, free) = (&c[l], inv_mass[l] != 0.0);
+        if inv_mass[l] > 0.0 && c.slots_used == 0 && c.released == 0.0 {
+            // A free particle without contacts: its sums are all +0, and the formulas below
+            // lose their zero terms with the same bits (x + h * +0 = x + +0, which only turns
+            // a -0 into +0, kept here; the dissipation adds a signed zero to a sum that is
+            // never -0). A branch per particle: most steps have all or none of a pile's
+            // particles in contact.
+            debug_assert!(c.force == DVec3::ZERO && c.torque == DVec3::ZERO && c.overflow == 0);
+            let a = if IMPULSES {
+                DVec3::ZERO + ext
+            } else {
+                DVec3::ZERO + grav[l] + ext
+            };
+            (acc[l], spin_acc[l]) = (a, DVec3::ZERO);
+            peak[l] = peak[l].max(0.0);
+            let (mut v, w) = (vel_half[l] + h * a, spin_half[l] + DVec3::ZERO);
+            if CLOSING {
+                v += t * grav[l];
+            }
+            (vel[l], spin[l]) = (v, w);
+            if !all_finite([pos[l], v, w]) {
+                non_finite.get_or_insert(r.start + l);
+            }
+            if NEXT {
+                // w + h * +0 is w: w, a sum with +0, holds no -0.
+                let vh = v + h * a;
+                (vel_half[l], spin_half[l]) = (vh, w);
+                next[l] = pos[l] + dt * vh;
+                (vel_pred[l], spin_pred[l]) = (vh + h * a, w);
+            }
+            continue;
+        }
         // The forces of the evaluation at step n+1 (`take_forces`).
         let a = forces_acceleration(c, inv_mass[l], grav[l], ext, IMPULSES);
         let alpha = c.torque * inv_inertia[l];

@@ -311,3 +311,87 @@ pub fn gravity_impulse(e: &Ensemble, st: &mut EngineState, grav: &[DVec3]) {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_chacha::ChaCha8Rng;
+
+    fn bits(v: &[DVec3]) -> Vec<[u64; 3]> {
+        v.iter().map(|a| a.to_array().map(f64::to_bits)).collect()
+    }
+
+    /// A free particle without contacts takes the short path through the step's end; it must
+    /// give the full formulas' bits with the same (zero) sums, signed zeros included, for every
+    /// kind of step.
+    #[test]
+    fn the_contactless_path_gives_the_full_paths_bits() {
+        let json = r#"{ "name": "q", "dt": 0.1, "gravity": { "enabled": true },
+            "contact": { "k_n": 1e9, "eps_n": 0.5, "mu_s": 0.5 },
+            "species": [ { "name": "a", "count": 40, "radius": 40.0, "density": 3000.0 },
+                         { "name": "b", "count": 21, "radius": 80.0, "density": 3000.0 } ],
+            "particles": { "generator": "random_cube", "side": 3000.0, "seed": 2 } }"#;
+        let cfg = crate::config::parse_scene(json, "t").unwrap();
+        let mut scene = crate::scene::resolve(&cfg, std::path::Path::new("."), "t").unwrap();
+        scene.external_acceleration = DVec3::new(0.0, -0.0, 1e-7);
+        let mut rng = ChaCha8Rng::seed_from_u64(9);
+        // Components that are often a signed zero.
+        let mut x = |scale: f64| match rng.random_range(0..4) {
+            0 => 0.0,
+            1 => -0.0,
+            _ => scale * rng.random_range(-1.0..1.0),
+        };
+        for interval in [1, 4] {
+            let mut s = scene.clone();
+            s.gravity_interval = interval;
+            let e = Ensemble::new(vec![s]).unwrap();
+            let n = e.len();
+            let mut st = e.initial_state();
+            let mut p = Predicted::new(n);
+            let mut v3 = |scale: f64| DVec3::new(x(scale), x(scale), x(scale));
+            for i in 0..n {
+                (st.vel[i], st.spin[i]) = (v3(1.0), v3(1e-3));
+                (p.vel_half[i], p.spin_half[i]) = (v3(1.0), v3(1e-3));
+                st.dissipated[i] = if i % 3 == 0 { 0.0 } else { 1e6 * (i as f64) };
+                st.peak_overlap[i] = if i % 2 == 0 { 0.0 } else { 1e-3 };
+            }
+            let grav: Vec<DVec3> = (0..n).map(|_| v3(1e-5)).collect();
+            let quiet = vec![ParticleContacts::default(); n];
+            // The same zero sums, marked as holding a slot: the full path.
+            let mut full = quiet.clone();
+            full.iter_mut().for_each(|c| c.slots_used = 1);
+            for closing in [false, interval > 1] {
+                for with_next in [false, true] {
+                    let mut out = Vec::new();
+                    for sums in [&quiet, &full] {
+                        let (mut st, mut p) = (st.clone(), p.clone());
+                        let mut next = vec![DVec3::ZERO; n];
+                        let next_pos = with_next.then_some(&mut next[..]);
+                        let found =
+                            finish_step(&e, &mut st, &mut p, sums, &grav, closing, next_pos);
+                        let d: Vec<u64> = st.dissipated.iter().map(|d| d.to_bits()).collect();
+                        let peak: Vec<u64> = st.peak_overlap.iter().map(|d| d.to_bits()).collect();
+                        let vectors = [
+                            &st.acc,
+                            &st.spin_acc,
+                            &st.vel,
+                            &st.spin,
+                            &p.vel_half,
+                            &p.spin_half,
+                            &p.vel_pred,
+                            &p.spin_pred,
+                            &next,
+                        ]
+                        .map(|v| bits(v));
+                        out.push((found, d, peak, vectors));
+                    }
+                    assert!(
+                        out[0] == out[1],
+                        "interval {interval}, closing {closing}, next {with_next}"
+                    );
+                }
+            }
+        }
+    }
+}

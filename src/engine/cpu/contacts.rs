@@ -63,6 +63,18 @@ pub struct ParticleContacts {
     pub slots_used: u32,
 }
 
+impl ParticleContacts {
+    /// Whether every field holds the default's bits (all zero).
+    #[inline]
+    fn is_clear(&self) -> bool {
+        let v = |a: DVec3| a.x.to_bits() | a.y.to_bits() | a.z.to_bits();
+        (v(self.force) | v(self.torque) | v(self.spring_force))
+            | (self.released.to_bits() | self.peak_overlap.to_bits())
+            | (self.overflow as u64 | u64::from(self.slots_used))
+            == 0
+    }
+}
+
 /// The slots particle i used last step.
 fn old_of<'a>(c: &ContactInputs<'a>, i: usize) -> &'a [Slot] {
     let ms = c.e.max_slots;
@@ -338,8 +350,12 @@ pub fn gather_pass(
         let (lower_total, own_total) = (lower_totals[l] as usize, own_counts[l].total as usize);
         let stale = stale_lens[l] as usize;
         if lower_total + own_total + old_lens[l] as usize + stale == 0 {
-            // No contact now, none last step, no stale slots: nothing to sum or clear.
-            *out = ParticleContacts::default();
+            // No contact now, none last step, no stale slots: nothing to sum or clear. Most
+            // such particles had none the step before either: rewriting their zeros costs more
+            // than reading them.
+            if !out.is_clear() {
+                *out = ParticleContacts::default();
+            }
             continue;
         }
         // Summed in a local and stored once (reading back a just-stored vector stalls).

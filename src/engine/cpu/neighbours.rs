@@ -96,10 +96,13 @@ impl NeighbourLists {
     pub fn mark_stale(&mut self, e: &Ensemble, pos: &[DVec3]) {
         for k in 0..e.scenes.len() {
             let limit = REBUILD_FRACTION * e.skin[k];
+            let r = e.scene_range(k);
+            // Every particle tested, with no exit to predict per particle.
+            let moved = |(x, b): (&DVec3, &DVec3)| (*x - *b).length_squared() > limit * limit;
             self.stale[k] = e.keeps_lists(k)
                 && (!self.built[k]
-                    || e.scene_range(k)
-                        .any(|i| (pos[i] - self.built_at[i]).length_squared() > limit * limit));
+                    || (pos[r.clone()].iter().zip(&self.built_at[r]))
+                        .fold(false, |any, d| any | moved(d)));
         }
     }
 

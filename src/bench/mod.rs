@@ -217,6 +217,15 @@ impl Timing {
 }
 
 impl Timing {
+    /// Steps run before the timed repeats (the engine's buffers and pipelines are made before):
+    /// one with a budget.
+    fn warm_up_steps(&self, steps: u64) -> u64 {
+        match self.budget_seconds {
+            Some(_) => steps.min(1),
+            None => steps.min(4),
+        }
+    }
+
     /// Steps to profile a row whose steps take `seconds_per_step`: `profile_steps` at most, and
     /// with a budget no more than a second's worth (at least one).
     fn profile_steps(&self, steps: u64, seconds_per_step: f64) -> u64 {
@@ -234,7 +243,7 @@ const QUICK_ROW_SECONDS: f64 = 2.0;
 /// Time `steps` steps up to `timing.repeats` times (after one warm-up chunk); the median seconds
 /// per step and the repeats made.
 fn time_steps(eng: &mut dyn Engine, steps: u64, timing: Timing) -> Result<(f64, usize)> {
-    eng.advance(steps.min(4))?;
+    eng.advance(timing.warm_up_steps(steps))?;
     eng.state()?; // waits for the GPU
     let (mut t, mut spent) = (Vec::new(), 0.0);
     for _ in 0..timing.repeats {
@@ -272,7 +281,7 @@ fn row(
         / e.gravity_interval as f64;
     let rebuilds0 = eng.list_rebuilds();
     let (s, repeats) = time_steps(eng, steps, timing)?;
-    let timed_steps = (steps.min(4) + steps * repeats as u64) as f64;
+    let timed_steps = (timing.warm_up_steps(steps) + steps * repeats as u64) as f64;
     let list_rebuilds_per_scene_step = eng
         .list_rebuilds()
         .zip(rebuilds0)
@@ -355,7 +364,7 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
     let engines = engines();
     let timing = Timing::new(quick);
     let mut rows = throughput::gravity_rows(&engines, quick, timing, &mut log)?;
-    rows.extend(throughput::design_rows(&engines, timing, &mut log)?);
+    rows.extend(throughput::design_rows(&engines, quick, timing, &mut log)?);
     rows.extend(throughput::pile_rows(&engines, quick, timing, &mut log)?);
     rows.extend(spin_up::spin_rows(&engines, quick, timing, &mut log)?);
 

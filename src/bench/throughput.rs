@@ -48,6 +48,7 @@ pub fn gravity_rows(
 /// The two GPU designs on gravity-only ensembles of P16-sized scenes, and split gravity.
 pub fn design_rows(
     engines: &[Which],
+    quick: bool,
     timing: Timing,
     log: &mut impl FnMut(&str),
 ) -> Result<Vec<Row>> {
@@ -72,13 +73,14 @@ pub fn design_rows(
             .map(|&w| (w, e.clone(), String::new()))
             .chain(with_split);
         for (w, e, suffix) in rows_of {
-            // 16 steps: one scene-loop dispatch; enough for the medians on lavapipe.
-            let steps = if w == Which::Cpu {
-                48 / copies as u64
-            } else {
-                16
-            }
-            .max(16);
+            // 16 steps: one scene-loop dispatch; enough for the medians on lavapipe (with
+            // --quick the dispatch design's ensemble takes 8).
+            let steps = match w {
+                Which::Cpu => (48 / copies as u64).max(16),
+                GPU_SCENE_LOOP => 16,
+                _ if quick && copies > 1 => 8,
+                _ => 16,
+            };
             let case = format!("gravity only, N = 1000 x {copies}{suffix}");
             let r = measure(w, e.clone(), &case, steps, timing)?;
             log(&format!(

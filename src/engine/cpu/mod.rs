@@ -26,8 +26,10 @@ const PARALLEL_MIN: usize = 256;
 /// contact costs as much as `CONTACT_COST` tests (the pair law). Measured with the per-core bench:
 /// the full P16 step (about 100,000 units) split saved 85 us of wall time for 160 us more CPU
 /// time (the second thread's hand-over and idle spinning), and the contact floor's first steps
-/// (as much work, run outside the pool) were slower split; ensembles of tens of scenes split.
-const PARALLEL_WORK: usize = 1 << 20;
+/// (as much work, run outside the pool) were slower split. Ensembles of three piles and more
+/// split: a 9-pile ensemble shaken at 0.92-46 % took 10.6-13.2 s for 3000 steps split against
+/// 13.6-15.2 s on one thread (same CPU time).
+const PARALLEL_WORK: usize = 1 << 18;
 const CONTACT_COST: usize = 32;
 
 pub struct CpuEngine {

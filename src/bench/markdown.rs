@@ -55,6 +55,7 @@ pub fn markdown(r: &Report) -> String {
     s += &cycles_markdown(&r.p16_cycles, &r.p16_cycle_projection_hours);
     s += &per_core_markdown(&r.cpu_per_core);
     s += &tree_markdown(&r.tree);
+    s += &size_range_markdown(&r.size_range);
     s += "\n| lever | engine | steps/s | max position error (m) | energy audit error | shell count change | steps per list rebuild | gravity evaluations per step | realised gravity error / tolerance |\n|---|---|---|---|---|---|---|---|---|\n";
     let opt =
         |v: Option<f64>, digits: usize| v.map(|x| format!("{x:.digits$}")).unwrap_or("-".into());
@@ -121,6 +122,25 @@ pub fn per_core_markdown(rows: &[per_core::PerCoreRow]) -> String {
             x.pair_interactions_per_cpu_second
                 .map(|p| format!("{p:.3e}"))
                 .unwrap_or("-".into())
+        );
+    }
+    s
+}
+
+/// The size-range table: the grid's search cost per step against equal sizes.
+pub fn size_range_markdown(rows: &[super::size_range::SizeRangeRow]) -> String {
+    let mut s = String::from(
+        "\nContact search across a range of radii on the CPU engine (20,000 spheres of 10 m and 10 m x ratio, equal solid volume per size, packing fraction 0.2, grid and search every step):\n\n| size ratio | small : large | ms/step | against 1:1 |\n|---|---|---|---|\n",
+    );
+    let base = rows.first().map(|x| x.seconds_per_step);
+    for x in rows {
+        s += &format!(
+            "| {} | {} : {} | {:.1} | {:.1}x |\n",
+            x.ratio,
+            x.small,
+            x.large,
+            1e3 * x.seconds_per_step,
+            base.map_or(f64::NAN, |b| x.seconds_per_step / b)
         );
     }
     s

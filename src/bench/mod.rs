@@ -5,11 +5,14 @@ mod cycles;
 mod levers;
 mod markdown;
 pub mod per_core;
+pub mod size_range;
 mod spin_up;
 mod throughput;
 pub mod tree;
 
-pub use markdown::{cycles_markdown, markdown, per_core_markdown, tree_markdown};
+pub use markdown::{
+    cycles_markdown, markdown, per_core_markdown, size_range_markdown, tree_markdown,
+};
 
 use crate::config::parse_scene;
 use crate::engine::cpu::CpuEngine;
@@ -80,6 +83,8 @@ pub struct Report {
     pub cpu_per_core: Vec<per_core::PerCoreRow>,
     /// Tree gravity: force error and cost against the direct sum (CPU engine).
     pub tree: Vec<tree::TreeRow>,
+    /// The uniform grid's contact search across a range of radii (CPU engine).
+    pub size_range: Vec<size_range::SizeRangeRow>,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -386,6 +391,7 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
     let p16_cycles = cycles::measure(quick, &engines, &mut log)?;
     let p16_cycle_projection_hours = cycles::projection(&p16_cycles);
     let tree = tree::measure(quick, &mut log)?;
+    let size_range = size_range::measure(quick, &mut log)?;
     Ok(Report {
         machine: machine(),
         adapters,
@@ -396,6 +402,7 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
         p16_cycle_projection_hours,
         cpu_per_core,
         tree,
+        size_range,
     })
 }
 

@@ -1,0 +1,78 @@
+//! The size-range rows of `rubblepile bench`: what the uniform grid's contact search costs when
+//! the radii span a range. The grid's cells are as wide as the largest diameter, so with many
+//! small particles per large one (a power law's equal volume per size) each search tests many
+//! particles it cannot reach.
+
+use crate::engine::cpu::CpuEngine;
+use crate::engine::Engine;
+use crate::engine::Ensemble;
+use anyhow::Result;
+use std::time::Instant;
+
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct SizeRangeRow {
+    /// Large radius over small radius.
+    pub ratio: f64,
+    pub small: usize,
+    pub large: usize,
+    /// Median seconds per step with the grid built and searched every step.
+    pub seconds_per_step: f64,
+}
+
+/// Spheres in all.
+const PARTICLES: usize = 20_000;
+const SMALL_RADIUS: f64 = 10.0;
+const PACKING: f64 = 0.2;
+
+/// Two species of equal solid volume (ratio^3 small spheres per large one), at random at a
+/// packing fraction of 0.2 (no contacts), gravity off, no skin: every step bins and searches.
+fn scene(ratio: f64) -> Result<(Ensemble, usize, usize)> {
+    let large = ((PARTICLES as f64 / (1.0 + ratio.powi(3))).round() as usize).max(1);
+    let small = PARTICLES - large;
+    let r = SMALL_RADIUS;
+    let solid = 4.0 / 3.0 * std::f64::consts::PI * (small as f64 + large as f64 * ratio.powi(3));
+    let side = (solid * r.powi(3) / PACKING).cbrt();
+    let json = serde_json::json!({
+        "name": "size_range", "dt": 0.015, "gravity": { "enabled": false },
+        "contact": { "k_n": 4.856e9, "eps_n": 0.2, "mu_s": 0.0, "skin": 0.0 },
+        // The large spheres first: random placement puts the hard ones in an empty box.
+        "species": [ { "name": "large", "count": large, "radius": r * ratio, "density": 3000.0 },
+                     { "name": "small", "count": small, "radius": r, "density": 3000.0 } ],
+        "particles": { "generator": "random_cube", "side": side, "seed": 1 }
+    });
+    let scene = super::scene_from(&json.to_string())?;
+    Ok((Ensemble::new(vec![scene])?, small, large))
+}
+
+pub fn measure(quick: bool, log: &mut impl FnMut(&str)) -> Result<Vec<SizeRangeRow>> {
+    let ratios: &[f64] = if quick {
+        &[1.0, 4.0]
+    } else {
+        &[1.0, 2.0, 4.0, 10.0]
+    };
+    let mut rows = Vec::new();
+    for &ratio in ratios {
+        let (e, small, large) = scene(ratio)?;
+        let mut eng = CpuEngine::new(e)?;
+        eng.advance(2)?;
+        let steps = if ratio >= 10.0 { 10 } else { 40 };
+        let mut t = Vec::new();
+        for _ in 0..3 {
+            let t0 = Instant::now();
+            eng.advance(steps)?;
+            t.push(t0.elapsed().as_secs_f64() / steps as f64);
+        }
+        let row = SizeRangeRow {
+            ratio,
+            small,
+            large,
+            seconds_per_step: super::median(t),
+        };
+        log(&format!(
+            "cpu      size range 1:{ratio}: {small} small, {large} large, grid every step {:.2} ms/step",
+            1e3 * row.seconds_per_step
+        ));
+        rows.push(row);
+    }
+    Ok(rows)
+}

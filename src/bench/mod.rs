@@ -219,9 +219,7 @@ impl Timing {
             }
         }
     }
-}
 
-impl Timing {
     /// Steps run before the timed repeats (the engine's buffers and pipelines are made before):
     /// one with a budget.
     fn warm_up_steps(&self, steps: u64) -> u64 {

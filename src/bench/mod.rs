@@ -92,6 +92,18 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// Median seconds per step over `repeats` runs of `steps` steps of a CPU engine, with no state
+/// read in the timing (a large scene's state copy would be timed with it).
+fn cpu_seconds_per_step(eng: &mut CpuEngine, steps: u64, repeats: usize) -> Result<f64> {
+    let mut t = Vec::new();
+    for _ in 0..repeats {
+        let t0 = Instant::now();
+        eng.advance(steps)?;
+        t.push(t0.elapsed().as_secs_f64() / steps as f64);
+    }
+    Ok(median(t))
+}
+
 fn scene_from(json: &str) -> Result<Scene> {
     let cfg = parse_scene(json, "bench")?;
     Ok(scene::resolve(&cfg, std::path::Path::new("."), "bench")?)
@@ -195,10 +207,10 @@ fn name(w: Which) -> &'static str {
 #[derive(Debug, Clone, Copy)]
 pub struct Timing {
     /// Timed repeats of a row's steps, after one warm-up chunk (the row takes their median).
-    pub repeats: usize,
+    repeats: usize,
     /// With `--quick`: no further repeat once a row's repeats took this many seconds, so that a
     /// slow adapter (a software GPU) times each row once instead of filling minutes.
-    pub budget_seconds: Option<f64>,
+    budget_seconds: Option<f64>,
     /// Steps the GPU rows' per-kernel timestamps are taken over (at most the row's steps).
     profile_steps: u64,
 }

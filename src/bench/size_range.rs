@@ -7,7 +7,6 @@ use crate::engine::cpu::CpuEngine;
 use crate::engine::Engine;
 use crate::engine::Ensemble;
 use anyhow::Result;
-use std::time::Instant;
 
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct SizeRangeRow {
@@ -56,17 +55,11 @@ pub fn measure(quick: bool, log: &mut impl FnMut(&str)) -> Result<Vec<SizeRangeR
         let mut eng = CpuEngine::new(e)?;
         eng.advance(2)?;
         let steps = if ratio >= 10.0 { 10 } else { 40 };
-        let mut t = Vec::new();
-        for _ in 0..3 {
-            let t0 = Instant::now();
-            eng.advance(steps)?;
-            t.push(t0.elapsed().as_secs_f64() / steps as f64);
-        }
         let row = SizeRangeRow {
             ratio,
             small,
             large,
-            seconds_per_step: super::median(t),
+            seconds_per_step: super::cpu_seconds_per_step(&mut eng, steps, 3)?,
         };
         log(&format!(
             "cpu      size range 1:{ratio}: {small} small, {large} large, grid every step {:.2} ms/step",

@@ -7,7 +7,6 @@ use crate::engine::Engine;
 use crate::engine::Ensemble;
 use anyhow::Result;
 use glam::DVec3;
-use std::time::Instant;
 
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct TreeRow {
@@ -37,13 +36,7 @@ fn cloud(n: usize, method: &str, theta: f64) -> Result<Ensemble> {
 fn timed(e: Ensemble, steps: u64, repeats: usize) -> Result<(f64, Vec<DVec3>)> {
     let mut eng = CpuEngine::new(e)?;
     let acc = eng.state()?.acc;
-    let mut t = Vec::new();
-    for _ in 0..repeats {
-        let t0 = Instant::now();
-        eng.advance(steps)?;
-        t.push(t0.elapsed().as_secs_f64() / steps as f64);
-    }
-    Ok((super::median(t), acc))
+    Ok((super::cpu_seconds_per_step(&mut eng, steps, repeats)?, acc))
 }
 
 pub fn measure(quick: bool, log: &mut impl FnMut(&str)) -> Result<Vec<TreeRow>> {

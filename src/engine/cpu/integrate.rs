@@ -183,8 +183,8 @@ fn finish_scene<const IMPULSES: bool, const CLOSING: bool, const NEXT: bool>(
             // A free particle without contacts: its sums are all +0, and the formulas below
             // lose their zero terms with the same bits (x + h * +0 = x + +0, which only turns
             // a -0 into +0, kept here; the dissipation adds a signed zero to a sum that is
-            // never -0). A branch per particle: most steps have all or none of a pile's
-            // particles in contact.
+            // never -0). A branch per particle: a random half-and-half mix measured about the
+            // mean of the two paths' costs.
             debug_assert!(c.force == DVec3::ZERO && c.torque == DVec3::ZERO && c.overflow == 0);
             let a = if IMPULSES {
                 DVec3::ZERO + ext

@@ -6,7 +6,7 @@ alias real = f32;
 alias vr = vec3<real>;
 
 // Per-scene f64 parameters: scene_f[SCENE_F_STRIDE * k + index].
-const SCENE_F_STRIDE: u32 = 25u;
+const SCENE_F_STRIDE: u32 = 27u;
 const SF_KN: u32 = 0u;
 const SF_KT: u32 = 1u;
 const SF_CN_FACTOR: u32 = 2u;
@@ -39,6 +39,12 @@ const SF_GRAV_TOL2: u32 = 22u;
 const SF_GRAV_TARGET2: u32 = 23u;
 // Cohesion: tensile strength x pi beta^2 (0: cohesionless); times r*^2 it is a bond's pull.
 const SF_COHESION: u32 = 24u;
+// Tree gravity (gravity.method "tree"): 1 / theta^2 (0: the direct sum), and 1 for quadrupole
+// cells (0: monopole).
+const SF_TREE_INV_THETA2: u32 = 25u;
+const SF_TREE_QUAD: u32 = 26u;
+// f64 words per tree cell (tree_build.wgsl).
+const TREE_CELL_F: u32 = 16u;
 
 // Per-scene gravity budget state, f64 words: grav_budget[BUDGET_STRIDE * k + index]: the squared
 // displacement that forces the next evaluation, the step at which the longest interval is up,

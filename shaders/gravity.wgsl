@@ -34,8 +34,13 @@ override RELATIVE: bool = false;
 override BUDGET: bool = false;
 
 // Whether scene k's gravity is evaluated at this dispatch's step.
-fn evaluates(k: u32) -> bool {
+fn due(k: u32) -> bool {
     return !BUDGET || scene_f[SCENE_F_STRIDE * k + SF_GRAV_Q] == 0.0 || refresh_at[k] == now.step;
+}
+
+// Whether this module's direct sum evaluates scene k now (a tree scene's is tree_walk.wgsl's).
+fn evaluates(k: u32) -> bool {
+    return due(k) && scene_f[SCENE_F_STRIDE * k + SF_TREE_INV_THETA2] == 0.0;
 }
 
 var<workgroup> tile_pos: array<vec4<f64>, WG>;

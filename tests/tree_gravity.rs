@@ -1,10 +1,11 @@
-//! `gravity.method = "tree"` in the CPU engine: its accelerations against the direct sum's,
-//! the same bits run to run, a clear refusal on the GPU engine, and clear errors for bad
-//! settings. The tree's own accuracy is tested in src/engine/tree/tests.rs.
+//! `gravity.method = "tree"`: the CPU engine's accelerations against the direct sum's, the same
+//! bits run to run, the GPU engine's tree against the CPU's bit for bit (alone, in an ensemble,
+//! on hard cases), and clear errors for bad settings. The tree's own accuracy is tested in src/engine/tree/tests.rs.
 mod common;
 
 use rubblepile::engine::cpu::CpuEngine;
-use rubblepile::engine::{Engine, EngineChoice, Ensemble};
+use rubblepile::engine::gpu::Precision;
+use rubblepile::engine::{Engine, EngineState, Ensemble};
 
 /// A gravity-only cloud of 3000 P16 spheres in a 20 km cube, with the given gravity settings.
 fn cloud(gravity: serde_json::Value) -> String {
@@ -70,16 +71,133 @@ fn auto_takes_the_tree_from_the_crossover() {
     );
 }
 
+/// Two states equal bit for bit, accelerations and gravity budgets included; names the first
+/// field and particle that differ.
+fn assert_same_bits(cpu: &EngineState, gpu: &EngineState, what: &str) {
+    fn first<T: PartialEq + std::fmt::Debug>(what: &str, name: &str, x: &[T], y: &[T]) {
+        assert_eq!(x.len(), y.len(), "{what}: {name} lengths");
+        if let Some(i) = x.iter().zip(y).position(|(p, q)| p != q) {
+            panic!("{what}: {name}[{i}]: CPU {:?}, GPU {:?}", x[i], y[i]);
+        }
+    }
+    assert_eq!(cpu.step, gpu.step, "{what}: step");
+    first(what, "acc", &cpu.acc, &gpu.acc);
+    first(what, "pos", &cpu.pos, &gpu.pos);
+    first(what, "vel", &cpu.vel, &gpu.vel);
+    first(what, "spin", &cpu.spin, &gpu.spin);
+    first(what, "slots", &cpu.slots, &gpu.slots);
+    first(what, "dissipated", &cpu.dissipated, &gpu.dissipated);
+    first(what, "overflow", &cpu.overflow, &gpu.overflow);
+    first(
+        what,
+        "gravity_origin",
+        &cpu.gravity_origin,
+        &gpu.gravity_origin,
+    );
+    first(
+        what,
+        "gravity_budget",
+        &cpu.gravity_budget,
+        &gpu.gravity_budget,
+    );
+}
+
+/// The GPU engine (f64 forces) against the CPU engine, bit for bit: the accelerations the
+/// engines start with, and the state after `steps` steps.
+fn assert_gpu_matches_cpu(e: Ensemble, steps: u64, what: &str) {
+    let mut cpu = CpuEngine::new(e.clone()).unwrap();
+    let Some(mut gpu) = common::gpu(e, Precision::F64) else {
+        return;
+    };
+    assert_same_bits(&cpu.state().unwrap(), &gpu.state().unwrap(), what);
+    cpu.advance(steps).unwrap();
+    gpu.advance(steps).unwrap();
+    assert_same_bits(&cpu.state().unwrap(), &gpu.state().unwrap(), what);
+}
+
 #[test]
-fn the_gpu_engine_refuses_a_tree_scene_by_name() {
-    let e: Ensemble = common::ensemble(&cloud(serde_json::json!({ "method": "tree" })));
-    let err = rubblepile::engine::create_quiet(EngineChoice::Gpu, e)
-        .err()
-        .expect("the GPU engine has no tree");
-    let text = err.to_string();
+fn the_gpu_tree_gives_the_cpus_bits() {
+    for (gravity, what) in [
+        (
+            serde_json::json!({ "method": "tree" }),
+            "quadrupole, theta 0.5",
+        ),
+        (
+            serde_json::json!({ "method": "tree", "theta": 0.7, "order": "monopole" }),
+            "monopole, theta 0.7",
+        ),
+    ] {
+        assert_gpu_matches_cpu(common::ensemble(&cloud(gravity)), 10, what);
+    }
+}
+
+/// small_cloud with the given gravity settings merged in, and constant-torque rolling (with
+/// spring rolling the GPU's torques drift from the CPU's by an ulp within a few hundred steps,
+/// whatever the gravity: tests/gpu_scene_loop.rs).
+fn pile(n: u32, side: f64, seed: u64, gravity: serde_json::Value) -> rubblepile::scene::Scene {
+    let json = common::small_cloud(n, side, seed).replace("\"spring\"", "\"constant_torque\"");
+    let mut v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    for (key, value) in gravity.as_object().unwrap() {
+        v["gravity"][key] = value.clone();
+    }
+    common::scene_from(&v.to_string()).unwrap()
+}
+
+/// An ensemble of two contact-rich tree scenes of different sizes (one holding its gravity
+/// within a tolerance, so trees are built only at some steps) beside a direct-sum scene: each
+/// scene has its own tree, and the GPU gives the CPU's bits.
+#[test]
+fn a_gpu_tree_ensemble_gives_the_cpus_bits() {
+    let scenes = vec![
+        pile(
+            600,
+            1400.0,
+            1,
+            serde_json::json!({ "method": "tree", "tolerance": 1e-3 }),
+        ),
+        pile(300, 1100.0, 2, serde_json::json!({ "method": "tree" })),
+        pile(200, 1000.0, 3, serde_json::json!({ "method": "direct" })),
+    ];
+    assert_gpu_matches_cpu(Ensemble::new(scenes).unwrap(), 200, "ensemble");
+}
+
+/// Hard cases for the GPU's build: a knot of particles closer than the keys resolve (one leaf
+/// beyond LEAF_SIZE at the last level), a lone far particle (a deep chain of one-child cells),
+/// and the same scene expanded a hundredfold mid-run.
+#[test]
+fn the_gpu_tree_handles_coincident_keys_a_far_particle_and_expansion() {
+    let mut s = common::scene_from(&cloud(serde_json::json!({ "method": "tree" }))).unwrap();
+    let knot = s.particles.pos[10];
+    for i in 11..31 {
+        s.particles.pos[i] = knot + glam::DVec3::splat(1e-5 * (i - 10) as f64);
+    }
+    s.particles.pos[0] = glam::DVec3::new(3e6, -2e6, 1e6);
+    let e = Ensemble::new(vec![s]).unwrap();
+    assert_gpu_matches_cpu(e.clone(), 4, "knot and far particle");
+    let mut cpu = CpuEngine::new(e.clone()).unwrap();
+    let Some(mut gpu) = common::gpu(e, Precision::F64) else {
+        return;
+    };
+    cpu.advance(2).unwrap();
+    let mut st = cpu.state().unwrap();
+    for p in &mut st.pos {
+        *p *= 100.0;
+    }
+    cpu.set_state(&st).unwrap();
+    gpu.set_state(&st).unwrap();
+    cpu.advance(2).unwrap();
+    gpu.advance(2).unwrap();
+    assert_same_bits(&cpu.state().unwrap(), &gpu.state().unwrap(), "expanded");
+}
+
+#[test]
+fn the_scene_loop_design_refuses_a_tree_scene_by_name() {
+    let scene = pile(300, 1100.0, 2, serde_json::json!({ "method": "tree" }));
+    let e = Ensemble::new(vec![scene]).unwrap();
+    let why = rubblepile::engine::gpu::GpuEngine::scene_loop_refusal(&e).expect("refused");
     assert!(
-        text.contains("gravity.method") && text.contains("--engine cpu"),
-        "{text}"
+        why.contains("gravity.method") && why.contains("--engine gpu"),
+        "{why}"
     );
 }
 

@@ -53,6 +53,18 @@ pub struct Buffers {
     pub grav_budget: wgpu::Buffer,
     /// Per-scene diagnostics written by reduce.wgsl (DIAG_STRIDE f64 per scene).
     pub diag: wgpu::Buffer,
+    /// Tree gravity (tree_build.wgsl; one element each without a tree scene): per scene its
+    /// bounding cube and cell count, per particle the sort entries (ping-pong), levels, cells
+    /// before it and its leaf, the cells, and the plan's indirect workgroup counts.
+    pub tree_box: wgpu::Buffer,
+    pub tree_sort: [wgpu::Buffer; 2],
+    pub tree_level: wgpu::Buffer,
+    pub tree_before: wgpu::Buffer,
+    pub scene_cells: wgpu::Buffer,
+    pub tree_cell_u: wgpu::Buffer,
+    pub tree_cell_f: wgpu::Buffer,
+    pub tree_leaf_of: wgpu::Buffer,
+    pub tree_dispatch: wgpu::Buffer,
     /// One persistent readback buffer big enough for the whole state.
     pub staging: wgpu::Buffer,
 }
@@ -140,6 +152,16 @@ impl Buffers {
             "refresh_at" => &self.refresh_at,
             "grav_budget" => &self.grav_budget,
             "diag" => &self.diag,
+            "tree_box" => &self.tree_box,
+            "tree_in" => &self.tree_sort[parity],
+            "tree_out" => &self.tree_sort[1 - parity],
+            "tree_level" => &self.tree_level,
+            "tree_before" => &self.tree_before,
+            "scene_cells" => &self.scene_cells,
+            "tree_cell_u" => &self.tree_cell_u,
+            "tree_cell_f" => &self.tree_cell_f,
+            "tree_leaf_of" => &self.tree_leaf_of,
+            "tree_dispatch" => &self.tree_dispatch,
             _ => return None,
         })
     }
@@ -158,7 +180,45 @@ impl Buffers {
             + n * 4
             + n * 4
             + STATUS_WORDS as u64 * 4;
+        let trees = e
+            .scenes
+            .iter()
+            .any(|s| matches!(s.gravity_method, crate::scene::GravityMethod::Tree(_)));
+        // Particles and scenes the tree buffers hold (one of each without a tree scene).
+        let (tn, ts) = if trees {
+            (n, e.scenes.len() as u64)
+        } else {
+            (1, 1)
+        };
+        let tree_cells = if trees {
+            (0..e.scenes.len())
+                .map(|k| layout::tree_cell_capacity(e.scene_range(k).len()) as u64)
+                .sum()
+        } else {
+            1
+        };
         Buffers {
+            tree_box: storage(device, "tree_box", ts * VEC4_F64),
+            tree_sort: [
+                storage(device, "tree_sort_a", tn * 16),
+                storage(device, "tree_sort_b", tn * 16),
+            ],
+            tree_level: storage(device, "tree_level", tn * 16),
+            tree_before: storage(device, "tree_before", tn * 4),
+            scene_cells: storage(device, "scene_cells", ts * 4),
+            tree_cell_u: storage(device, "tree_cell_u", tree_cells * 16),
+            tree_cell_f: storage(
+                device,
+                "tree_cell_f",
+                tree_cells * layout::TREE_CELL_F as u64 * 8,
+            ),
+            tree_leaf_of: storage(device, "tree_leaf_of", tn * 4),
+            tree_dispatch: device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some("tree_dispatch"),
+                size: 24,
+                usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::INDIRECT,
+                mapped_at_creation: false,
+            }),
             pos: storage(device, "pos", n * VEC4_F64),
             vel: storage(device, "vel", n * VEC4_F64),
             spin: storage(device, "spin", n * VEC4_F64),

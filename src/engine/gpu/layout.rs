@@ -5,7 +5,7 @@ use super::Precision;
 use crate::engine::Ensemble;
 use crate::physics::RollingModel;
 
-pub const SCENE_F_STRIDE: usize = 25;
+pub const SCENE_F_STRIDE: usize = 27;
 pub const SF_KN: usize = 0;
 pub const SF_KT: usize = 1;
 pub const SF_CN_FACTOR: usize = 2;
@@ -31,6 +31,18 @@ pub const SF_GRAV_MAX_INTERVAL: usize = 21;
 pub const SF_GRAV_TOL2: usize = 22;
 pub const SF_GRAV_TARGET2: usize = 23;
 pub const SF_COHESION: usize = 24;
+pub const SF_TREE_INV_THETA2: usize = 25;
+pub const SF_TREE_QUAD: usize = 26;
+/// Tree cells (shaders/tree_build.wgsl): f64 words per cell, and the cell capacity of a scene
+/// of n particles. Inner cells hold at least 9 particles and are disjoint within a level, so
+/// there are at most 21 n / 9 of them, and at most n leaves.
+pub const TREE_CELL_F: usize = 16;
+pub fn tree_cell_capacity(n: usize) -> usize {
+    4 * n + 1
+}
+/// Byte offsets of tree_plan.wgsl's two indirect workgroup counts in `tree_dispatch`.
+pub const TREE_PER_POSITION: u64 = 0;
+pub const TREE_PER_SCENE: u64 = 12;
 pub const BUDGET_STRIDE: usize = 6;
 pub const B_LIMIT2: usize = 0;
 pub const B_DUE: usize = 1;
@@ -170,6 +182,11 @@ pub fn scene_f(e: &Ensemble, pos: &[glam::DVec3]) -> Vec<f64> {
             w[SF_GRAV_TOL2] = c.tol2;
             w[SF_GRAV_TARGET2] = c.target2;
         }
+        if let crate::scene::GravityMethod::Tree(t) = s.gravity_method {
+            // The CPU walk's own expression, so both compare against the same number.
+            w[SF_TREE_INV_THETA2] = 1.0 / (t.theta * t.theta);
+            w[SF_TREE_QUAD] = if t.quadrupole { 1.0 } else { 0.0 };
+        }
     }
     out
 }
@@ -241,6 +258,9 @@ mod tests {
             ("SF_GRAV_TOL2", SF_GRAV_TOL2 as u32),
             ("SF_GRAV_TARGET2", SF_GRAV_TARGET2 as u32),
             ("SF_COHESION", SF_COHESION as u32),
+            ("SF_TREE_INV_THETA2", SF_TREE_INV_THETA2 as u32),
+            ("SF_TREE_QUAD", SF_TREE_QUAD as u32),
+            ("TREE_CELL_F", TREE_CELL_F as u32),
             ("SCENE_U_STRIDE", SCENE_U_STRIDE as u32),
             ("SU_START", SU_START as u32),
             ("SU_END", SU_END as u32),

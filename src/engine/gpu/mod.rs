@@ -110,6 +110,15 @@ impl GpuEngine {
                 "the scene-loop GPU design holds a scene in one workgroup of {} threads; a scene has {largest} particles",
                 kernels::SCENE_LOOP_WG
             ))
+        } else if let Some(s) = e
+            .scenes
+            .iter()
+            .find(|s| matches!(s.gravity_method, crate::scene::GravityMethod::Tree(_)))
+        {
+            Some(format!(
+                "the scene-loop GPU design sums gravity directly; scene \"{}\" uses gravity.method \"tree\", which needs the dispatch design (--engine gpu)",
+                s.name
+            ))
         } else if e.uses_gravity_budget() {
             Some("the scene-loop GPU design evaluates gravity every step; gravity.tolerance needs the dispatch design (--engine gpu)".into())
         } else if e.gravity_split > 1 {
@@ -128,16 +137,6 @@ impl GpuEngine {
         precision: Precision,
         design: Design,
     ) -> Result<Self, EngineError> {
-        if let Some(s) = e
-            .scenes
-            .iter()
-            .find(|s| matches!(s.gravity_method, crate::scene::GravityMethod::Tree(_)))
-        {
-            return Err(EngineError::Gpu(format!(
-                "scene \"{}\" computes gravity with a tree (gravity.method), which the GPU engine does not have yet; run it with --engine cpu, or use gravity.method \"direct\"",
-                s.name
-            )));
-        }
         if design == Design::SceneLoop {
             if let Some(why) = Self::scene_loop_refusal(&e) {
                 return Err(EngineError::Gpu(why));

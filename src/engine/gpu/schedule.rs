@@ -65,6 +65,9 @@ impl GpuEngine {
                 if let Some(c) = &k.gravity_combine {
                     f("gravity_combine", c, 0, done);
                 }
+                for (name, t) in &k.tree {
+                    f(name, t, 0, done);
+                }
                 if let Some(b) = &k.gravity_budget {
                     f("gravity_budget", b, 0, done);
                 }

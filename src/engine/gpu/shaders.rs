@@ -16,6 +16,11 @@ pub const LEAPFROG: &str = include_str!("../../../shaders/leapfrog.wgsl");
 pub const INTEGRATE_MAIN: &str = include_str!("../../../shaders/integrate.wgsl");
 /// The integration kernels: the shared step arithmetic, then the kernels on storage.
 pub const INTEGRATE: &[&str] = &[LEAPFROG, INTEGRATE_MAIN];
+pub const TREE_PLAN: &str = include_str!("../../../shaders/tree_plan.wgsl");
+pub const TREE_BUILD: &str = include_str!("../../../shaders/tree_build.wgsl");
+pub const TREE_WALK: &str = include_str!("../../../shaders/tree_walk.wgsl");
+/// The tree walk: the direct sum's module (its bindings and `store`), then the walk.
+pub const GRAVITY_TREE: &[&str] = &[GRAVITY, TREE_WALK];
 pub const REDUCE: &str = include_str!("../../../shaders/reduce.wgsl");
 pub const SCENE_LOOP_MAIN: &str = include_str!("../../../shaders/scene_loop.wgsl");
 /// The scene-loop kernel: the step arithmetic, the pair law, the per-particle sum, then the loop
@@ -23,13 +28,16 @@ pub const SCENE_LOOP_MAIN: &str = include_str!("../../../shaders/scene_loop.wgsl
 pub const SCENE_LOOP: &[&str] = &[LEAPFROG, CONTACT_LAW, CONTACT_SUM, SCENE_LOOP_MAIN];
 
 /// Every kernel source, by name (for the naga validation test and for errors).
-pub const KERNELS: [(&str, &[&str]); 6] = [
+pub const KERNELS: [(&str, &[&str]); 9] = [
     ("grid", &[GRID]),
     ("gravity", &[GRAVITY]),
     ("contacts", CONTACTS),
     ("integrate", INTEGRATE),
     ("reduce", &[REDUCE]),
     ("scene_loop", SCENE_LOOP),
+    ("tree_plan", &[TREE_PLAN]),
+    ("tree_build", &[TREE_BUILD]),
+    ("gravity_tree", GRAVITY_TREE),
 ];
 
 const REAL_LINE: &str = "alias real = f32;";

@@ -7,7 +7,9 @@
 //! particles (or the keys' last level, where coincident keys stay in one leaf). Cells are stored
 //! depth first, each with the index of the cell after its subtree (`next`), so a walk needs no
 //! stack: open a cell by stepping to the next index, skip it by jumping to `next`.
-//! Multipoles are summed from the children in octant order.
+//! Moments are summed from the children in octant order (a leaf's from its members in key
+//! order), so each cell's arithmetic is bounded and the GPU's level-by-level build
+//! (shaders/tree_build.wgsl) performs the same operations.
 //!
 //! Walk, once per leaf for all its members: a cell is taken whole when it is far from every
 //! member, D > b_max / theta with b_max the largest distance from its centre of mass to a member's
@@ -41,6 +43,8 @@ struct Cell {
     next: u32,
     leaf: bool,
     mass: f64,
+    /// Sum of m r over the members (the centre is weighted / mass).
+    weighted: DVec3,
     centre: DVec3,
     quad: Quadrupole,
     /// Largest |r_j - centre| + s_j over the members, and the largest radius.
@@ -144,21 +148,21 @@ impl Tree {
         at
     }
 
-    /// Mass, centre and largest radius of cell `at` from its particles; quadrupole and extent
-    /// from its particles for a leaf, from its children (in octant order) otherwise.
+    /// Mass, centre, largest radius, quadrupole and extent of cell `at`: from its members for
+    /// a leaf, from its children (in octant order) otherwise.
     fn moments(&mut self, b: &Bodies, at: usize, children: &[usize]) {
         let c = &self.cells[at];
         let members = &self.order[c.first as usize..(c.first + c.count) as usize];
         let (mut mass, mut weighted, mut s_max) = (0.0, DVec3::ZERO, 0.0f64);
-        for &j in members {
-            let j = j as usize;
-            mass += b.mass[j];
-            weighted += b.mass[j] * b.pos[j];
-            s_max = s_max.max(b.radius[j]);
-        }
-        let centre = weighted / mass;
         let (mut quad, mut b_max) = ([0.0; 6], 0.0f64);
         if children.is_empty() {
+            for &j in members {
+                let j = j as usize;
+                mass += b.mass[j];
+                weighted += b.mass[j] * b.pos[j];
+                s_max = s_max.max(b.radius[j]);
+            }
+            let centre = weighted / mass;
             for &j in members {
                 let j = j as usize;
                 let x = b.pos[j] - centre;
@@ -168,14 +172,23 @@ impl Tree {
         } else {
             for &k in children {
                 let ch = &self.cells[k];
+                mass += ch.mass;
+                weighted += ch.weighted;
+                s_max = s_max.max(ch.s_max);
+            }
+            let centre = weighted / mass;
+            for &k in children {
+                let ch = &self.cells[k];
                 let d = ch.centre - centre;
                 multipole::add(&mut quad, &ch.quad);
                 multipole::add(&mut quad, &multipole::point_quadrupole(ch.mass, d));
                 b_max = b_max.max(d.length() + ch.b_max);
             }
         }
+        let centre = weighted / mass;
         let c = &mut self.cells[at];
-        (c.mass, c.centre, c.quad, c.b_max, c.s_max) = (mass, centre, quad, b_max, s_max);
+        (c.mass, c.weighted, c.centre, c.quad, c.b_max, c.s_max) =
+            (mass, weighted, centre, quad, b_max, s_max);
     }
 
     /// The leaves in storage order: the groups a walk serves at once.

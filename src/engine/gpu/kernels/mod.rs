@@ -5,9 +5,11 @@
 mod module;
 
 use super::buffers::Buffers;
+use super::layout;
 use super::shaders;
 use super::Precision;
 use crate::engine::Ensemble;
+use crate::scene::GravityMethod;
 use module::Module;
 
 pub const WG: u32 = 64;
@@ -20,6 +22,10 @@ pub struct Kernel {
     pub workgroups: u32,
     /// Whether the kernel's module reads the step it completes as an immediate.
     pub takes_step: bool,
+    /// A second immediate word after the step (the tree build's run width or level).
+    pub arg: Option<u32>,
+    /// Workgroup counts read from this buffer at this offset instead of `workgroups`.
+    pub indirect: Option<(wgpu::Buffer, u64)>,
 }
 
 /// Bytes of immediate data the step-reading modules declare (`var<immediate> now: Now`, 4
@@ -35,10 +41,36 @@ impl Kernel {
     pub fn dispatch(&self, pass: &mut wgpu::ComputePass<'_>, parity: usize, step: u64) {
         pass.set_pipeline(&self.pipeline);
         pass.set_bind_group(0, &self.groups[parity % self.groups.len()], &[]);
-        if self.takes_step {
-            pass.set_immediates(0, &(step as u32).to_le_bytes());
+        match (self.takes_step, self.arg) {
+            (true, Some(arg)) => {
+                pass.set_immediates(0, bytemuck::cast_slice(&[step as u32, arg]));
+            }
+            (true, None) => pass.set_immediates(0, &(step as u32).to_le_bytes()),
+            _ => {}
         }
-        pass.dispatch_workgroups(self.workgroups, 1, 1);
+        match &self.indirect {
+            Some((buffer, offset)) => pass.dispatch_workgroups_indirect(buffer, *offset),
+            None => pass.dispatch_workgroups(self.workgroups, 1, 1),
+        }
+    }
+
+    /// This kernel's pipeline with only bind group `parity`, and `arg` as its second immediate
+    /// word (read by the tree build; every step-reading module's layout has room for it).
+    fn variant(&self, parity: usize, arg: u32) -> Kernel {
+        Kernel {
+            pipeline: self.pipeline.clone(),
+            groups: vec![self.groups[parity].clone()],
+            workgroups: self.workgroups,
+            takes_step: self.takes_step,
+            arg: Some(arg),
+            indirect: self.indirect.clone(),
+        }
+    }
+
+    /// This kernel with its workgroup count read from `buffer` at `offset` when it runs.
+    fn indirect(mut self, buffer: &wgpu::Buffer, offset: u64) -> Kernel {
+        self.indirect = Some((buffer.clone(), offset));
+        self
     }
 
     /// Record the scene-loop kernel's one dispatch for steps `first .. first + steps` (1-based:
@@ -80,6 +112,9 @@ pub struct Kernels {
     pub reduce: Kernel,
     /// One workgroup per scene looping whole steps (the scene-loop design), where built.
     pub scene_loop: Option<Kernel>,
+    /// With a tree scene: the tree's build and walk after the direct sum, in order
+    /// (tree_plan.wgsl, tree_build.wgsl, tree_walk.wgsl).
+    pub tree: Vec<(&'static str, Kernel)>,
 }
 
 /// Which optional parts of the contact law any scene of the ensemble needs.
@@ -116,6 +151,9 @@ impl Kernels {
         self.gravity.dispatch(pass, 0, step);
         if let Some(c) = &self.gravity_combine {
             c.dispatch(pass, 0, step);
+        }
+        for (_, k) in &self.tree {
+            k.dispatch(pass, 0, step);
         }
         if let Some(b) = &self.gravity_budget {
             b.dispatch(pass, 0, step);
@@ -180,8 +218,80 @@ impl Kernels {
             gravity_combine: (split > 1).then(|| gravity_kernel("combine", per_particle)),
             contacts: cont.kernel(b, "main", &c.contacts, 2, per_particle),
             reduce: red.kernel(b, "main", &c.reduce, 2, per_scene),
+            tree: tree_kernels(device, e, b, p, &c),
         }
     }
+}
+
+/// Run widths the tree's sort merges at: 1, 2, 4, ... below the largest tree scene's size.
+pub fn tree_merge_widths(e: &Ensemble) -> Vec<u32> {
+    let largest = (0..e.scenes.len())
+        .filter(|&k| matches!(e.scenes[k].gravity_method, GravityMethod::Tree(_)))
+        .map(|k| e.scene_range(k).len())
+        .max()
+        .unwrap_or(0);
+    (0..32)
+        .map(|b| 1u32 << b)
+        .take_while(|&w| (w as usize) < largest)
+        .collect()
+}
+
+/// The tree's dispatches (none without a tree scene): plan, bounds, keys, one merge per run
+/// width, levels, scan, cells, moments from the deepest level up, then the walk. All but the
+/// plan take their workgroup counts from the plan (none at a step that holds gravity).
+fn tree_kernels(
+    device: &wgpu::Device,
+    e: &Ensemble,
+    b: &Buffers,
+    p: Precision,
+    c: &Constants,
+) -> Vec<(&'static str, Kernel)> {
+    if !e
+        .scenes
+        .iter()
+        .any(|s| matches!(s.gravity_method, GravityMethod::Tree(_)))
+    {
+        return Vec::new();
+    }
+    let widths = tree_merge_widths(e);
+    // keys write tree_out, the merges ping-pong; the sorted keys end in tree_sort[done].
+    let done = widths.len() % 2;
+    let plan = Module::new(device, "tree_plan", &[shaders::TREE_PLAN], p, true);
+    let build = Module::new(device, "tree_build", &[shaders::TREE_BUILD], p, true);
+    let walk = Module::new(device, "gravity_tree", shaders::GRAVITY_TREE, p, true);
+    let args = &b.tree_dispatch;
+    let per_position = |entry: &str| {
+        build
+            .kernel(b, entry, &c.tree, 2, 0)
+            .indirect(args, layout::TREE_PER_POSITION)
+    };
+    let per_scene = |entry: &str| {
+        build
+            .kernel(b, entry, &c.tree, 2, 0)
+            .indirect(args, layout::TREE_PER_SCENE)
+    };
+    let mut out = vec![
+        ("tree_plan", plan.kernel(b, "plan", &c.tree_plan, 1, 1)),
+        ("tree_bounds", per_scene("bounds").variant(0, 0)),
+        // Parity 1: tree_out is tree_sort[0], the first merge's input.
+        ("tree_keys", per_position("keys").variant(1, 0)),
+    ];
+    let merge = per_position("merge");
+    for (m, &w) in widths.iter().enumerate() {
+        out.push(("tree_merge", merge.variant(m % 2, w)));
+    }
+    out.push(("tree_levels", per_position("levels").variant(done, 0)));
+    out.push(("tree_scan", per_scene("scan").variant(done, 0)));
+    out.push(("tree_cells", per_position("cells").variant(done, 0)));
+    let moments = per_position("moments");
+    for level in (0..=crate::engine::tree::morton::BITS).rev() {
+        out.push(("tree_moments", moments.variant(done, level)));
+    }
+    let walker = walk
+        .kernel(b, "tree_walk", &c.gravity, 2, 0)
+        .indirect(args, layout::TREE_PER_POSITION);
+    out.push(("tree_walk", walker.variant(done, 0)));
+    out
 }
 
 type Overrides = Vec<(&'static str, f64)>;
@@ -198,6 +308,8 @@ struct Constants {
     contacts: Overrides,
     reduce: Overrides,
     scene_loop: Overrides,
+    tree: Overrides,
+    tree_plan: Overrides,
 }
 
 impl Constants {
@@ -239,6 +351,12 @@ impl Constants {
             contacts: [contact_law.as_slice(), &[lists]].concat(),
             reduce: vec![("MAX_SLOTS", e.max_slots as f64)],
             scene_loop,
+            tree: vec![wg, budget],
+            tree_plan: vec![
+                budget,
+                ("PER_POSITION", (e.len() as u32).div_ceil(WG) as f64),
+                ("SCENES", e.scenes.len() as f64),
+            ],
         }
     }
 }

@@ -162,6 +162,8 @@ impl<'a> Module<'a> {
             groups: (0..parities).map(|parity| self.group(b, parity)).collect(),
             workgroups,
             takes_step: self.takes_step,
+            arg: None,
+            indirect: None,
         }
     }
 }

@@ -172,6 +172,10 @@ enum Cmd {
         /// the exact sum, and the twelve runs projected from them.
         #[arg(long, conflicts_with = "per_core")]
         cycles: bool,
+        /// Only the tree gravity table: the tree's force error against the direct sum at several
+        /// N and opening angles, and its cost beside the direct sum on each engine.
+        #[arg(long, conflicts_with_all = ["per_core", "cycles"])]
+        tree: bool,
     },
     /// Adapters found, the one chosen and why.
     Info,
@@ -254,8 +258,19 @@ fn real_main() -> Result<()> {
         Cmd::Bench {
             quick,
             json,
+            tree: true,
+            ..
+        } => {
+            let (rows, text) = rubblepile::bench::tree_report(quick, |line| eprintln!("{line}"))?;
+            print!("{text}");
+            write_json(json, &rows)
+        }
+        Cmd::Bench {
+            quick,
+            json,
             per_core: None,
             cycles: true,
+            ..
         } => {
             let (rows, text) = rubblepile::bench::cycles_report(quick, |line| eprintln!("{line}"))?;
             print!("{text}");
@@ -283,6 +298,7 @@ fn real_main() -> Result<()> {
             json,
             per_core: None,
             cycles: false,
+            tree: false,
         } => {
             // Each line with the seconds since the start: where a long bench spends its time.
             let t0 = std::time::Instant::now();

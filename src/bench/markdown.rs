@@ -146,14 +146,15 @@ pub fn size_range_markdown(rows: &[super::size_range::SizeRangeRow]) -> String {
     s
 }
 
-/// The tree table: error against the direct sum and cost beside it, per N and theta.
+/// The tree table: error against the direct sum and cost beside it, per engine, N and theta.
 pub fn tree_markdown(rows: &[super::tree::TreeRow]) -> String {
     let mut s = String::from(
-        "\nTree gravity on the CPU engine (quadrupole cells; error over the rms acceleration, against the exact sum at the same positions; compare with benches/rebound_tree.py run beside it):\n\n| N | theta | rms error | max error | tree ms/step | direct ms/step | direct / tree |\n|---|---|---|---|---|---|---|\n",
+        "\nTree gravity (quadrupole cells; error over the rms acceleration, against the exact sum at the same positions; the GPU engine's f64 tree gives the CPU's bits; compare with benches/rebound_tree.py run beside it):\n\n| engine | N | theta | rms error | max error | tree ms/step | direct ms/step | direct / tree |\n|---|---|---|---|---|---|---|---|\n",
     );
     for x in rows {
         s += &format!(
-            "| {} | {} | {:.2e} | {:.2e} | {:.2} | {:.2} | {:.1}x |\n",
+            "| {} | {} | {} | {:.2e} | {:.2e} | {:.2} | {:.2} | {:.1}x |\n",
+            x.engine,
             x.particles,
             x.theta,
             x.rms_error,

@@ -81,7 +81,7 @@ pub struct Report {
     pub p16_cycle_projection_hours: Vec<(String, f64, f64)>,
     /// The CPU engine on one thread and on all, wall and CPU time per step.
     pub cpu_per_core: Vec<per_core::PerCoreRow>,
-    /// Tree gravity: force error and cost against the direct sum (CPU engine).
+    /// Tree gravity: force error and cost against the direct sum (CPU engine; GPU at theta 0.5).
     pub tree: Vec<tree::TreeRow>,
     /// The uniform grid's contact search across a range of radii (CPU engine).
     pub size_range: Vec<size_range::SizeRangeRow>,
@@ -371,6 +371,13 @@ pub fn cycles_report(
     Ok((rows, text))
 }
 
+/// The tree table alone (`bench --tree`): the rows and their markdown.
+pub fn tree_report(quick: bool, mut log: impl FnMut(&str)) -> Result<(Vec<tree::TreeRow>, String)> {
+    let rows = tree::measure(quick, &engines(), &mut log)?;
+    let text = tree_markdown(&rows);
+    Ok((rows, text))
+}
+
 pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
     let adapters: Vec<String> = crate::engine::gpu::context::adapters()
         .iter()
@@ -400,7 +407,7 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
     let cpu_per_core = per_core::measure(quick, None, &mut log)?;
     let p16_cycles = cycles::measure(quick, &engines, &mut log)?;
     let p16_cycle_projection_hours = cycles::projection(&p16_cycles);
-    let tree = tree::measure(quick, &mut log)?;
+    let tree = tree::measure(quick, &engines, &mut log)?;
     let size_range = size_range::measure(quick, &mut log)?;
     Ok(Report {
         machine: machine(),

@@ -1,6 +1,6 @@
 //! The tree rows of `rubblepile bench`: the tree's force error against the exact direct sum at
 //! several N and opening angles, and what one evaluation costs beside the direct sum, on the CPU
-//! engine (the GPU engine has no tree yet).
+//! engine and (theta 0.5) on the GPU engine with f64 forces, whose tree gives the CPU's bits.
 
 use crate::engine::cpu::CpuEngine;
 use crate::engine::Engine;
@@ -10,14 +10,29 @@ use glam::DVec3;
 
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct TreeRow {
+    /// "cpu" or "gpu".
+    pub engine: String,
     pub particles: usize,
     pub theta: f64,
     /// rms and max of |a_tree - a_direct| over the rms |a_direct|.
     pub rms_error: f64,
     pub max_error: f64,
-    /// Median seconds per gravity-only step, the tree's and the direct sum's (same run).
+    /// Median seconds per gravity-only step, the tree's and the direct sum's (same run; NaN
+    /// where the direct sum was not timed: the GPU's at 10^5, 20 s a step on a software adapter).
     pub tree_seconds: f64,
     pub direct_seconds: f64,
+}
+
+/// Median seconds per step of any engine over `repeats` runs of `steps` steps (`advance`
+/// returns when the steps are done, GPU included).
+fn engine_seconds_per_step(eng: &mut dyn Engine, steps: u64, repeats: usize) -> Result<f64> {
+    let mut t = Vec::new();
+    for _ in 0..repeats {
+        let t0 = std::time::Instant::now();
+        eng.advance(steps)?;
+        t.push(t0.elapsed().as_secs_f64() / steps as f64);
+    }
+    Ok(super::median(t))
 }
 
 /// N P16 spheres uniform in a ball of 1 km times N^(1/3) (a cloud as dense at every N).
@@ -39,7 +54,24 @@ fn timed(e: Ensemble, steps: u64, repeats: usize) -> Result<(f64, Vec<DVec3>)> {
     Ok((super::cpu_seconds_per_step(&mut eng, steps, repeats)?, acc))
 }
 
-pub fn measure(quick: bool, log: &mut impl FnMut(&str)) -> Result<Vec<TreeRow>> {
+/// rms and max of |a - exact| over the rms |exact|.
+fn errors(acc: &[DVec3], exact: &[DVec3]) -> (f64, f64) {
+    let n = exact.len() as f64;
+    let a_rms = (exact.iter().map(|a| a.length_squared()).sum::<f64>() / n).sqrt();
+    let e: Vec<f64> = acc
+        .iter()
+        .zip(exact)
+        .map(|(a, b)| (*a - *b).length() / a_rms)
+        .collect();
+    let rms = (e.iter().map(|x| x * x).sum::<f64>() / n).sqrt();
+    (rms, e.iter().copied().fold(0.0, f64::max))
+}
+
+pub(super) fn measure(
+    quick: bool,
+    engines: &[super::Which],
+    log: &mut impl FnMut(&str),
+) -> Result<Vec<TreeRow>> {
     let sizes: &[usize] = if quick {
         &[1000, 10000]
     } else {
@@ -52,23 +84,17 @@ pub fn measure(quick: bool, log: &mut impl FnMut(&str)) -> Result<Vec<TreeRow>> 
         let direct_repeats = if n >= 100000 { 1 } else { 3 };
         let (direct_seconds, exact) =
             timed(cloud(n, "direct", 0.5)?, direct_steps, direct_repeats)?;
-        let a_rms = (exact.iter().map(|a| a.length_squared()).sum::<f64>() / n as f64).sqrt();
         for theta in [0.3, 0.5, 0.7] {
             let steps = if n >= 100000 { 2 } else { 5 };
             let (tree_seconds, acc) = timed(cloud(n, "tree", theta)?, steps, 3)?;
-            let errors: Vec<f64> = acc
-                .iter()
-                .zip(&exact)
-                .map(|(a, b)| (*a - *b).length() / a_rms)
-                .collect();
-            let rms_error = (errors.iter().map(|e| e * e).sum::<f64>() / n as f64).sqrt();
-            let max_error = errors.iter().copied().fold(0.0, f64::max);
+            let (rms_error, max_error) = errors(&acc, &exact);
             log(&format!(
                 "cpu      tree N = {n:<6} theta {theta}: rms error {rms_error:.2e}, max {max_error:.2e}, {:.2} ms/step (direct {:.2} ms)",
                 1e3 * tree_seconds,
                 1e3 * direct_seconds
             ));
             rows.push(TreeRow {
+                engine: "cpu".into(),
                 particles: n,
                 theta,
                 rms_error,
@@ -77,6 +103,46 @@ pub fn measure(quick: bool, log: &mut impl FnMut(&str)) -> Result<Vec<TreeRow>> 
                 direct_seconds,
             });
         }
+        if engines.contains(&super::GPU) {
+            rows.push(gpu_row(n, &exact, quick, log)?);
+        }
     }
     Ok(rows)
+}
+
+/// The GPU engine (f64 forces) at theta 0.5: its tree's error (its bits are the CPU's) and cost
+/// beside its own direct sum.
+fn gpu_row(n: usize, exact: &[DVec3], quick: bool, log: &mut impl FnMut(&str)) -> Result<TreeRow> {
+    use crate::engine::gpu::{AdapterPolicy, GpuEngine, Precision};
+    let repeats = if quick { 1 } else { 3 };
+    let mut tree =
+        GpuEngine::with_precision(cloud(n, "tree", 0.5)?, AdapterPolicy::Any, Precision::F64)?;
+    let (rms_error, max_error) = errors(&tree.state()?.acc, exact);
+    tree.advance(1)?;
+    let tree_seconds = engine_seconds_per_step(&mut tree, 2, repeats)?;
+    let direct_seconds = if n >= 100000 {
+        f64::NAN
+    } else {
+        let mut direct = GpuEngine::with_precision(
+            cloud(n, "direct", 0.5)?,
+            AdapterPolicy::Any,
+            Precision::F64,
+        )?;
+        direct.advance(1)?;
+        engine_seconds_per_step(&mut direct, 2, repeats)?
+    };
+    log(&format!(
+        "gpu      tree N = {n:<6} theta 0.5: rms error {rms_error:.2e}, max {max_error:.2e}, {:.2} ms/step (direct {:.2} ms)",
+        1e3 * tree_seconds,
+        1e3 * direct_seconds
+    ));
+    Ok(TreeRow {
+        engine: "gpu".into(),
+        particles: n,
+        theta: 0.5,
+        rms_error,
+        max_error,
+        tree_seconds,
+        direct_seconds,
+    })
 }

@@ -103,7 +103,11 @@ pub fn report(s: &Scene) -> String {
         "  memory: about {} on the host ({:.1} kB a particle, {slots} contact slots each), {} of GPU buffers with f64 forces",
         crate::scene::memory::readable(crate::scene::memory::host_bytes(n, slots)),
         crate::scene::memory::host_bytes(1, slots) / 1000.0,
-        crate::scene::memory::readable(crate::scene::memory::gpu_bytes(n, slots)),
+        crate::scene::memory::readable(crate::scene::memory::gpu_bytes(
+            n,
+            slots,
+            matches!(s.gravity_method, crate::scene::GravityMethod::Tree(_))
+        )),
     );
     if let Some(g) = s.gravity {
         let b = scene_bulk(s, g);

@@ -17,9 +17,16 @@ pub fn host_bytes(n: u64, slots: u32) -> f64 {
     n as f64 * (4.0 * slots as f64 * std::mem::size_of::<Slot>() as f64 + 1024.0)
 }
 
-/// GPU buffer bytes of the same scene (f64 forces; f32 forces need less).
-pub fn gpu_bytes(n: u64, slots: u32) -> f64 {
-    n as f64 * (3.0 * slots as f64 * 96.0 + 1536.0)
+/// GPU bytes a particle of a tree scene adds (shaders/tree_build.wgsl): room for four cells
+/// (16 B of indices and 16 f64 each, layout::tree_cell_capacity), two sort entries, its levels,
+/// its count of earlier cells and its leaf.
+pub const GPU_TREE_BYTES: f64 = 4.0 * (16.0 + 128.0) + 2.0 * 16.0 + 16.0 + 4.0 + 4.0;
+
+/// GPU buffer bytes of the same scene (f64 forces; f32 forces need less), with or without
+/// tree gravity.
+pub fn gpu_bytes(n: u64, slots: u32, tree: bool) -> f64 {
+    let tree = if tree { GPU_TREE_BYTES } else { 0.0 };
+    n as f64 * (3.0 * slots as f64 * 96.0 + 1536.0 + tree)
 }
 
 /// This machine's physical memory in bytes (Linux; None where it cannot be read).
@@ -79,7 +86,7 @@ mod tests {
         assert!(no.contains("enough for about 2720629"), "{no}");
         assert!(refusal(3_000_000_000, 24, None).is_none());
         // On an 80 GiB GPU, f64 forces: about 10^7 particles.
-        let fit = 80.0 * (1u64 << 30) as f64 / gpu_bytes(1, 24);
+        let fit = 80.0 * (1u64 << 30) as f64 / gpu_bytes(1, 24, true);
         assert!((9e6..1.2e7).contains(&fit), "{fit}");
     }
 }

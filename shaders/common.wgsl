@@ -77,7 +77,8 @@ const FLAG_ROLLING: u32 = 8u;
 const FLAG_ROLLING_SPRING: u32 = 16u;
 const FLAG_COHESION: u32 = 32u;
 
-// Grid: GRID_DIM cells per axis per scene, wrapped; see src/engine/ensemble.rs.
+// Grid: GRID_DIM cells per axis per scene, wrapped; see src/engine/ensemble.rs. The host writes
+// the ensemble's size into these two lines when it composes a kernel (shaders.rs).
 const GRID_DIM: u32 = 16u;
 const CELLS_PER_SCENE: u32 = 4096u;
 const CELL_OFFSET: f64 = 1048576.0;

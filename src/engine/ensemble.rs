@@ -7,13 +7,17 @@ use crate::physics::pair::PairConstants;
 use crate::scene::Scene;
 use glam::DVec3;
 
-/// Cells per axis of each scene's grid. Cell coordinates wrap modulo this, so a scene's grid has a
-/// fixed size whatever its extent; far-apart particles that alias into one cell fail the distance
-/// test and cost only a comparison.
-pub const GRID_DIM: u32 = 16;
-pub const CELLS_PER_SCENE: u32 = GRID_DIM * GRID_DIM * GRID_DIM;
+/// Cells per axis of each scene's grid (`Ensemble::grid_dim`): a power of two from MIN_GRID_DIM
+/// up, so that the largest scene has a cell for each of its particles, to MAX_GRID_DIM. Cell
+/// coordinates wrap modulo it, so a grid has a fixed size whatever the scene's extent;
+/// far-apart particles that alias into one cell fail the distance test and cost a comparison,
+/// and with a cell a particle few of them share one. Contacts are summed in partner order, so
+/// the grid's size changes no bit of a result.
+pub const MIN_GRID_DIM: u32 = 16;
+pub const MAX_GRID_DIM: u32 = 128;
 /// Offset that makes cell coordinates positive before truncation, so truncation is floor.
-/// A multiple of GRID_DIM, so wrapping is unchanged. Positions must satisfy |x| < 2^20 cells.
+/// A multiple of every grid size, so wrapping is unchanged. Positions must satisfy
+/// |x| < 2^20 cells.
 pub const CELL_OFFSET: f64 = 1_048_576.0;
 /// Cells are this much wider than the largest contact distance: binning then never misses a
 /// contact because of rounding.
@@ -34,6 +38,8 @@ pub struct Ensemble {
     pub gravity_interval: u64,
     /// Chunks each body's gravity sum is split into (both engines, same order).
     pub gravity_split: u32,
+    /// Cells per axis of every scene's grid (see MIN_GRID_DIM).
+    pub grid_dim: u32,
     pub scenes: Vec<Scene>,
     /// First particle id of each scene, plus the total at the end.
     pub offsets: Vec<usize>,
@@ -116,8 +122,14 @@ impl Ensemble {
             .map(|s| s.max_slots as usize)
             .max()
             .unwrap_or(24);
+        let largest = scenes.iter().map(|s| s.particles.len()).max().unwrap_or(0);
+        let mut grid_dim = MIN_GRID_DIM;
+        while (grid_dim as usize).pow(3) < largest && grid_dim < MAX_GRID_DIM {
+            grid_dim *= 2;
+        }
         let mut e = Ensemble {
             dt,
+            grid_dim,
             gravity_interval,
             gravity_split,
             offsets: vec![0],
@@ -214,19 +226,23 @@ impl Ensemble {
     pub fn uses_skin(&self) -> bool {
         (0..self.scenes.len()).any(|k| self.keeps_lists(k))
     }
+    pub fn cells_per_scene(&self) -> u32 {
+        self.grid_dim * self.grid_dim * self.grid_dim
+    }
     pub fn total_cells(&self) -> usize {
-        self.scenes.len() * CELLS_PER_SCENE as usize
+        self.scenes.len() * self.cells_per_scene() as usize
     }
 
     /// Wrapped integer cell coordinates of a position in scene k. f64 multiply, add and
     /// truncation are exact on every backend, so CPU and GPU agree to the bit.
     pub fn cell_coords(&self, k: usize, x: DVec3) -> [u32; 3] {
-        let f = |c: f64| ((c * self.inv_cell[k] + CELL_OFFSET) as i64 as u32) % GRID_DIM;
+        let f = |c: f64| ((c * self.inv_cell[k] + CELL_OFFSET) as i64 as u32) % self.grid_dim;
         [f(x.x), f(x.y), f(x.z)]
     }
 
     pub fn cell_id(&self, k: usize, c: [u32; 3]) -> u32 {
-        k as u32 * CELLS_PER_SCENE + (c[0] * GRID_DIM + c[1]) * GRID_DIM + c[2]
+        let d = self.grid_dim;
+        k as u32 * self.cells_per_scene() + (c[0] * d + c[1]) * d + c[2]
     }
 
     /// The state at step 0: the scenes' initial conditions, no forces evaluated yet.

@@ -1,7 +1,6 @@
 //! Uniform-grid binning, the CPU twin of `shaders/grid.wgsl`: cell ids, counts per cell, an
 //! exclusive prefix sum, and a scatter into cell order (in id order within a cell).
 
-use crate::engine::ensemble::CELLS_PER_SCENE;
 use crate::engine::Ensemble;
 use glam::DVec3;
 
@@ -73,25 +72,18 @@ pub fn bin(e: &Ensemble, pos: &[DVec3], grid: &mut Grid) {
 
 /// The 27 cells around (and including) a particle's cell, in a fixed order.
 pub fn neighbour_cells(e: &Ensemble, k: usize, x: DVec3) -> [u32; 27] {
-    use crate::engine::ensemble::GRID_DIM;
+    let d = e.grid_dim;
     let c = e.cell_coords(k, x);
     let mut out = [0u32; 27];
     let mut n = 0;
-    for dx in [GRID_DIM - 1, 0, 1] {
-        for dy in [GRID_DIM - 1, 0, 1] {
-            for dz in [GRID_DIM - 1, 0, 1] {
-                out[n] = e.cell_id(
-                    k,
-                    [
-                        (c[0] + dx) % GRID_DIM,
-                        (c[1] + dy) % GRID_DIM,
-                        (c[2] + dz) % GRID_DIM,
-                    ],
-                );
+    for dx in [d - 1, 0, 1] {
+        for dy in [d - 1, 0, 1] {
+            for dz in [d - 1, 0, 1] {
+                out[n] = e.cell_id(k, [(c[0] + dx) % d, (c[1] + dy) % d, (c[2] + dz) % d]);
                 n += 1;
             }
         }
     }
-    debug_assert!(out.iter().all(|&c| c / CELLS_PER_SCENE == k as u32));
+    debug_assert!(out.iter().all(|&c| c / e.cells_per_scene() == k as u32));
     out
 }

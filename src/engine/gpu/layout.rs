@@ -281,8 +281,12 @@ mod tests {
             ("FAULT_DEEP_OVERLAP", FAULT_DEEP_OVERLAP as u32),
             ("FAULT_NON_FINITE", FAULT_NON_FINITE as u32),
             ("FAULT_LIST_OVERFLOW", FAULT_LIST_OVERFLOW as u32),
-            ("GRID_DIM", crate::engine::ensemble::GRID_DIM),
-            ("CELLS_PER_SCENE", crate::engine::ensemble::CELLS_PER_SCENE),
+            // The prelude's; shaders::compose writes the ensemble's own.
+            ("GRID_DIM", crate::engine::ensemble::MIN_GRID_DIM),
+            (
+                "CELLS_PER_SCENE",
+                crate::engine::ensemble::MIN_GRID_DIM.pow(3),
+            ),
         ];
         for (name, v) in expect {
             let line = format!("const {name}: u32 = {v}u;");

@@ -41,18 +41,31 @@ pub const KERNELS: [(&str, &[&str]); 9] = [
 ];
 
 const REAL_LINE: &str = "alias real = f32;";
+const GRID_LINE: &str = "const GRID_DIM: u32 = 16u;";
+const CELLS_LINE: &str = "const CELLS_PER_SCENE: u32 = 4096u;";
 
-/// The prelude with the chosen precision, then the kernel's parts in order.
-pub fn compose(parts: &[&str], precision: Precision) -> String {
-    assert!(
-        COMMON.contains(REAL_LINE),
-        "common.wgsl must declare `{REAL_LINE}`"
-    );
-    let prelude = match precision {
-        Precision::F32 => COMMON.to_string(),
-        Precision::F64 => COMMON.replace(REAL_LINE, "alias real = f64;"),
-    };
-    let mut out = prelude;
+/// What the prelude is composed with: the force precision and the ensemble's grid size.
+#[derive(Debug, Clone, Copy)]
+pub struct Prelude {
+    pub precision: Precision,
+    pub grid_dim: u32,
+}
+
+/// The prelude with the chosen precision and grid size, then the kernel's parts in order.
+pub fn compose(parts: &[&str], prelude: Prelude) -> String {
+    for line in [REAL_LINE, GRID_LINE, CELLS_LINE] {
+        assert!(COMMON.contains(line), "common.wgsl must declare `{line}`");
+    }
+    let d = prelude.grid_dim;
+    let mut out = COMMON
+        .replace(GRID_LINE, &format!("const GRID_DIM: u32 = {d}u;"))
+        .replace(
+            CELLS_LINE,
+            &format!("const CELLS_PER_SCENE: u32 = {}u;", d * d * d),
+        );
+    if prelude.precision == Precision::F64 {
+        out = out.replace(REAL_LINE, "alias real = f64;");
+    }
     for part in parts {
         out.push('\n');
         out.push_str(part);
@@ -69,7 +82,13 @@ mod tests {
     fn composed_shaders_validate_with_naga() {
         for precision in [Precision::F32, Precision::F64] {
             for (name, src) in KERNELS {
-                let text = compose(src, precision);
+                let text = compose(
+                    src,
+                    Prelude {
+                        precision,
+                        grid_dim: 64,
+                    },
+                );
                 let module = naga::front::wgsl::parse_str(&text).unwrap_or_else(|e| {
                     panic!("{name} ({precision:?}): {}", e.emit_to_string(&text))
                 });

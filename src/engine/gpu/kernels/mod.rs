@@ -168,26 +168,30 @@ impl Kernels {
         scene_loop: bool,
     ) -> Kernels {
         let c = Constants::of(e, p);
+        let pre = shaders::Prelude {
+            precision: p,
+            grid_dim: e.grid_dim,
+        };
         let per_particle = (e.len() as u32).div_ceil(WG);
         let per_scene = e.scenes.len() as u32;
         let scene_threads = per_scene.div_ceil(WG);
 
-        let integ = Module::new(device, "integrate", shaders::INTEGRATE, p, true);
+        let integ = Module::new(device, "integrate", shaders::INTEGRATE, pre, true);
         let fused = |impulse_between: f64| {
             let k = [c.fused.as_slice(), &[("IMPULSE_BETWEEN", impulse_between)]].concat();
             integ.kernel(b, "kick_kick_drift", &k, 1, per_particle)
         };
-        let grid = Module::new(device, "grid", &[shaders::GRID], p, true);
-        let grav = Module::new(device, "gravity", &[shaders::GRAVITY], p, true);
+        let grid = Module::new(device, "grid", &[shaders::GRID], pre, true);
+        let grav = Module::new(device, "gravity", &[shaders::GRAVITY], pre, true);
         let gravity_kernel =
             |entry: &str, workgroups: u32| grav.kernel(b, entry, &c.gravity, 1, workgroups);
         let split = e.gravity_split;
         let budget = e.uses_gravity_budget();
         // Step s+1 reads the slots of step s: bind group `parity` reads slots[parity].
-        let cont = Module::new(device, "contacts", shaders::CONTACTS, p, true);
-        let red = Module::new(device, "reduce", &[shaders::REDUCE], p, false);
+        let cont = Module::new(device, "contacts", shaders::CONTACTS, pre, true);
+        let red = Module::new(device, "reduce", &[shaders::REDUCE], pre, false);
         let scene_loop = scene_loop.then(|| {
-            let m = Module::new(device, "scene_loop", shaders::SCENE_LOOP, p, true);
+            let m = Module::new(device, "scene_loop", shaders::SCENE_LOOP, pre, true);
             m.kernel(b, "main", &c.scene_loop, 1, per_scene)
         });
         Kernels {
@@ -218,7 +222,7 @@ impl Kernels {
             gravity_combine: (split > 1).then(|| gravity_kernel("combine", per_particle)),
             contacts: cont.kernel(b, "main", &c.contacts, 2, per_particle),
             reduce: red.kernel(b, "main", &c.reduce, 2, per_scene),
-            tree: tree_kernels(device, e, b, p, &c),
+            tree: tree_kernels(device, e, b, pre, &c),
         }
     }
 }
@@ -243,7 +247,7 @@ fn tree_kernels(
     device: &wgpu::Device,
     e: &Ensemble,
     b: &Buffers,
-    p: Precision,
+    pre: shaders::Prelude,
     c: &Constants,
 ) -> Vec<(&'static str, Kernel)> {
     if !e
@@ -256,9 +260,9 @@ fn tree_kernels(
     let widths = tree_merge_widths(e);
     // keys write tree_out, the merges ping-pong; the sorted keys end in tree_sort[done].
     let done = widths.len() % 2;
-    let plan = Module::new(device, "tree_plan", &[shaders::TREE_PLAN], p, true);
-    let build = Module::new(device, "tree_build", &[shaders::TREE_BUILD], p, true);
-    let walk = Module::new(device, "gravity_tree", shaders::GRAVITY_TREE, p, true);
+    let plan = Module::new(device, "tree_plan", &[shaders::TREE_PLAN], pre, true);
+    let build = Module::new(device, "tree_build", &[shaders::TREE_BUILD], pre, true);
+    let walk = Module::new(device, "gravity_tree", shaders::GRAVITY_TREE, pre, true);
     let args = &b.tree_dispatch;
     let per_position = |entry: &str| {
         build

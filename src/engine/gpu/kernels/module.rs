@@ -4,7 +4,7 @@
 
 use super::super::buffers::Buffers;
 use super::super::shaders;
-use super::super::Precision;
+
 use super::{Kernel, IMMEDIATE_BYTES};
 
 /// One `@group(0) @binding(N) var<storage, ACCESS> NAME: ...;` declaration.
@@ -60,7 +60,7 @@ impl<'a> Module<'a> {
         device: &'a wgpu::Device,
         name: &'static str,
         src: &[&str],
-        p: Precision,
+        p: shaders::Prelude,
         takes_step: bool,
     ) -> Module<'a> {
         let text = shaders::compose(src, p);
@@ -176,7 +176,13 @@ mod tests {
     #[test]
     fn bindings_read_from_the_wgsl_match_naga() {
         for (name, src) in shaders::KERNELS {
-            let text = shaders::compose(src, Precision::F64);
+            let text = shaders::compose(
+                src,
+                shaders::Prelude {
+                    precision: super::super::super::Precision::F64,
+                    grid_dim: 16,
+                },
+            );
             let module = naga::front::wgsl::parse_str(&text).expect("parses");
             let mut from_naga: Vec<(u32, StorageBinding)> = module
                 .global_variables

@@ -77,3 +77,85 @@ fn the_gpu_on_a_larger_grid_gives_the_cpus_bits() {
     common::assert_same_state(&c, &g, "grid every step");
     assert_eq!(c.acc, g.acc, "accelerations");
 }
+
+/// A random cube of small and large spheres at radius ratio `ratio`, equal solid volume per
+/// size, packing 0.25 and G x 100 so that contacts form within tens of steps.
+fn polydisperse(ratio: f64, particles: usize, skin: f64) -> Ensemble {
+    let large = ((particles as f64 / (1.0 + ratio.powi(3))).round() as usize).max(1);
+    let small = particles - large;
+    let r = 10.0;
+    let solid = 4.0 / 3.0 * std::f64::consts::PI * (small as f64 + large as f64 * ratio.powi(3));
+    let side = (solid * r * r * r / 0.25).cbrt();
+    let json = serde_json::json!({
+        "name": format!("ratio{ratio}"), "dt": 0.01, "gravity": { "G": 6.674e-8 },
+        "contact": { "k_n": 4.856e9, "eps_n": 0.2, "mu_s": 0.5, "mu_r": 0.1, "skin": skin,
+                     "rolling_model": "constant_torque" },
+        "max_contacts_per_particle": 64,
+        "species": [ { "name": "large", "count": large, "radius": r * ratio, "density": 3000.0 },
+                     { "name": "small", "count": small, "radius": r, "density": 3000.0 } ],
+        "particles": { "generator": "random_cube", "side": side, "seed": 4 }
+    });
+    common::ensemble(&json.to_string())
+}
+
+/// The CPU engine's two grid levels (radii spanning more than a factor 2) give every particle
+/// exactly the partners within contact distance + skin that a test of all pairs finds.
+#[test]
+fn two_grid_levels_find_every_candidate() {
+    for (ratio, skin) in [(3.0, 0.0), (4.0, 2.0), (10.0, 1.0)] {
+        let e = polydisperse(ratio, 3000, skin);
+        let pos = e.initial_state().pos;
+        let mut g = grid::Grid::new(&e);
+        grid::bin(&e, &pos, &mut g);
+        for i in 0..e.len() {
+            let mut found = Vec::new();
+            g.search_cells(&e, i, pos[i], |c| found.extend_from_slice(g.cell(c)));
+            let near = |j: &u32| {
+                let j = *j as usize;
+                let reach = e.radius[i] + e.radius[j] + skin;
+                j != i && (pos[j] - pos[i]).length_squared() < reach * reach
+            };
+            let mut listed: Vec<u32> = found.iter().copied().filter(near).collect();
+            listed.sort_unstable();
+            let mut cells = found.clone();
+            cells.sort_unstable();
+            cells.dedup();
+            assert_eq!(
+                cells.len(),
+                found.len(),
+                "1:{ratio}: particle {i} met a partner twice"
+            );
+            let all: Vec<u32> = (0..e.len() as u32).filter(near).collect();
+            assert_eq!(listed, all, "1:{ratio}, particle {i}");
+        }
+    }
+}
+
+/// The same polydisperse run on the CPU engine (two levels) and the GPU engine (one level, f64
+/// forces): the same bits.
+#[test]
+fn two_grid_levels_give_the_one_level_gpus_bits() {
+    let e = polydisperse(4.0, 2000, 0.0);
+    let Some(mut g) = common::gpu(e.clone(), Precision::F64) else {
+        return;
+    };
+    let mut c = CpuEngine::new(e.clone()).unwrap();
+    // Random velocities of up to 20 m/s, so that contacts form within the run.
+    let shake = rubblepile::driver::Shake {
+        cycle: 0,
+        v_max: 20.0,
+        seed: 5,
+    };
+    let v = rubblepile::driver::shake_velocities(&e.scenes[0].particles, &shake);
+    c.set_velocities(&v).unwrap();
+    g.set_velocities(&v).unwrap();
+    c.advance(40).unwrap();
+    g.advance(40).unwrap();
+    let (c, g) = (c.state().unwrap(), g.state().unwrap());
+    assert!(c
+        .slots
+        .iter()
+        .any(|s| s.partner != rubblepile::engine::NO_PARTNER));
+    common::assert_same_state(&c, &g, "1:4");
+    assert_eq!(c.acc, g.acc, "1:4: accelerations");
+}

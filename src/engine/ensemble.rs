@@ -236,7 +236,7 @@ impl Ensemble {
     /// Wrapped integer cell coordinates of a position in scene k. f64 multiply, add and
     /// truncation are exact on every backend, so CPU and GPU agree to the bit.
     pub fn cell_coords(&self, k: usize, x: DVec3) -> [u32; 3] {
-        let f = |c: f64| ((c * self.inv_cell[k] + CELL_OFFSET) as i64 as u32) % self.grid_dim;
+        let f = |c: f64| ((c * self.inv_cell[k] + CELL_OFFSET) as i64 as u32) & (self.grid_dim - 1);
         [f(x.x), f(x.y), f(x.z)]
     }
 

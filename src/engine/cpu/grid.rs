@@ -1,8 +1,31 @@
 //! Uniform-grid binning, the CPU twin of `shaders/grid.wgsl`: cell ids, counts per cell, an
 //! exclusive prefix sum, and a scatter into cell order (in id order within a cell).
+//!
+//! A scene whose radii span more than SPLIT_RATIO gets two levels: the particles up to
+//! SPLIT_RATIO times the smallest radius in a fine grid sized by them, the larger ones in a
+//! coarse grid sized by the largest. A small particle searches 27 fine and 27 coarse cells; a
+//! large one 27 coarse cells and the block of fine cells its reach covers. With one grid sized
+//! by the largest particle, a small one would test every small particle in 27 large cells (at
+//! radii 1:4 about 30 times those it can reach). The candidates are the same either way and are
+//! sorted by id, so the levels change no bit of a result; the GPU engine keeps one level.
 
+use crate::engine::ensemble::{CELL_MARGIN, CELL_OFFSET};
 use crate::engine::Ensemble;
 use glam::DVec3;
+
+/// Radii within this factor of a scene's smallest share its fine level.
+pub const SPLIT_RATIO: f64 = 2.0;
+
+/// One scene's levels: particles above `split` are coarse (INFINITY: one level).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Levels {
+    split: f64,
+    inv_fine: f64,
+    inv_coarse: f64,
+    /// The largest fine radius plus the skin: with a particle's own radius, how far its fine
+    /// partners can be.
+    fine_reach: f64,
+}
 
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Grid {
@@ -13,15 +36,27 @@ pub struct Grid {
     pub starts: Vec<u32>,
     /// Particle ids in cell order.
     pub sorted: Vec<u32>,
+    levels: Vec<Levels>,
+    /// Cells per level of a scene, and levels per scene (1, or 2 where some scene splits).
+    level_cells: u32,
+    scene_cells: u32,
 }
 
 impl Grid {
     pub fn new(e: &Ensemble) -> Self {
+        let levels: Vec<Levels> = (0..e.scenes.len()).map(|k| levels_of(e, k)).collect();
+        let split = levels.iter().any(|l| l.split.is_finite());
+        let level_cells = e.cells_per_scene();
+        let scene_cells = level_cells * if split { 2 } else { 1 };
+        let cells = e.scenes.len() * scene_cells as usize;
         Grid {
             cell_of: vec![0; e.len()],
-            counts: vec![0; e.total_cells()],
-            starts: vec![0; e.total_cells() + 1],
+            counts: vec![0; cells],
+            starts: vec![0; cells + 1],
             sorted: vec![0; e.len()],
+            levels,
+            level_cells,
+            scene_cells,
         }
     }
 
@@ -29,12 +64,118 @@ impl Grid {
     pub fn cell(&self, c: u32) -> &[u32] {
         &self.sorted[self.starts[c as usize] as usize..self.starts[c as usize + 1] as usize]
     }
+
+    /// Whether particle i (of scene k) is on the coarse level.
+    fn coarse(&self, e: &Ensemble, k: usize, i: usize) -> bool {
+        e.radius[i] > self.levels[k].split
+    }
+
+    /// Wrapped cell coordinates at a cell width of 1 / inv (the grid size is a power of two).
+    fn coords(e: &Ensemble, inv: f64, x: DVec3) -> [u32; 3] {
+        let f = |c: f64| ((c * inv + CELL_OFFSET) as i64 as u32) & (e.grid_dim - 1);
+        [f(x.x), f(x.y), f(x.z)]
+    }
+
+    fn id(&self, e: &Ensemble, k: usize, coarse: bool, c: [u32; 3]) -> u32 {
+        let d = e.grid_dim;
+        k as u32 * self.scene_cells
+            + coarse as u32 * self.level_cells
+            + (c[0] * d + c[1]) * d
+            + c[2]
+    }
+
+    /// Call `f` with every cell particle i at x must search, each once.
+    #[inline(always)]
+    pub fn search_cells(&self, e: &Ensemble, i: usize, x: DVec3, mut f: impl FnMut(u32)) {
+        let k = e.scene_of[i] as usize;
+        let l = self.levels[k];
+        if !l.split.is_finite() {
+            return self.block(e, k, false, l.inv_fine, 1, x, &mut f);
+        }
+        if self.coarse(e, k, i) {
+            self.block(e, k, true, l.inv_coarse, 1, x, &mut f);
+            // Fine partners lie within r_i + fine_reach: that many fine cells, and one for the
+            // rounding of the coordinates.
+            let half = ((e.radius[i] + l.fine_reach) * l.inv_fine) as u32 + 1;
+            self.block(e, k, false, l.inv_fine, half, x, &mut f);
+        } else {
+            self.block(e, k, false, l.inv_fine, 1, x, &mut f);
+            self.block(e, k, true, l.inv_coarse, 1, x, &mut f);
+        }
+    }
+
+    /// The cells of one level within `half` of x's cell along each axis, in increasing
+    /// offset; a block as wide as the grid takes each cell once.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn block(
+        &self,
+        e: &Ensemble,
+        k: usize,
+        coarse: bool,
+        inv: f64,
+        half: u32,
+        x: DVec3,
+        f: &mut impl FnMut(u32),
+    ) {
+        let (d, mask) = (e.grid_dim, e.grid_dim - 1);
+        let c = Self::coords(e, inv, x);
+        let level = self.id(e, k, coarse, [0, 0, 0]);
+        let (first, width) = if 2 * half + 1 >= d {
+            (0, d)
+        } else {
+            (d - half, 2 * half + 1)
+        };
+        let start = |c: u32| if width == d { 0 } else { c + first };
+        let [sx, sy, sz] = [start(c[0]), start(c[1]), start(c[2])];
+        for ox in 0..width {
+            let cx = (sx + ox) & mask;
+            for oy in 0..width {
+                let row = level + (cx * d + ((sy + oy) & mask)) * d;
+                for oz in 0..width {
+                    f(row + ((sz + oz) & mask));
+                }
+            }
+        }
+    }
+}
+
+/// Scene k's levels: two where its radii span more than SPLIT_RATIO.
+fn levels_of(e: &Ensemble, k: usize) -> Levels {
+    let r = e.scene_range(k);
+    let radii = &e.radius[r];
+    let smallest = radii.iter().copied().fold(f64::INFINITY, f64::min);
+    let largest = radii.iter().copied().fold(0.0, f64::max);
+    let skin = e.skin[k];
+    let split = SPLIT_RATIO * smallest;
+    if largest <= split {
+        return Levels {
+            split: f64::INFINITY,
+            inv_fine: e.inv_cell[k],
+            inv_coarse: e.inv_cell[k],
+            fine_reach: largest + skin,
+        };
+    }
+    let fine = radii
+        .iter()
+        .copied()
+        .filter(|&s| s <= split)
+        .fold(0.0, f64::max);
+    Levels {
+        split,
+        inv_fine: 1.0 / ((2.0 * fine + skin) * CELL_MARGIN),
+        inv_coarse: e.inv_cell[k],
+        fine_reach: fine + skin,
+    }
 }
 
 pub fn cell_ids(e: &Ensemble, pos: &[DVec3], grid: &mut Grid) {
     for (i, x) in pos.iter().enumerate() {
         let k = e.scene_of[i] as usize;
-        grid.cell_of[i] = e.cell_id(k, e.cell_coords(k, *x));
+        let coarse = grid.coarse(e, k, i);
+        let l = grid.levels[k];
+        let inv = if coarse { l.inv_coarse } else { l.inv_fine };
+        grid.cell_of[i] = grid.id(e, k, coarse, Grid::coords(e, inv, *x));
     }
 }
 
@@ -68,22 +209,4 @@ pub fn bin(e: &Ensemble, pos: &[DVec3], grid: &mut Grid) {
     count_cells(grid);
     prefix_sum(grid);
     scatter(grid);
-}
-
-/// The 27 cells around (and including) a particle's cell, in a fixed order.
-pub fn neighbour_cells(e: &Ensemble, k: usize, x: DVec3) -> [u32; 27] {
-    let d = e.grid_dim;
-    let c = e.cell_coords(k, x);
-    let mut out = [0u32; 27];
-    let mut n = 0;
-    for dx in [d - 1, 0, 1] {
-        for dy in [d - 1, 0, 1] {
-            for dz in [d - 1, 0, 1] {
-                out[n] = e.cell_id(k, [(c[0] + dx) % d, (c[1] + dy) % d, (c[2] + dz) % d]);
-                n += 1;
-            }
-        }
-    }
-    debug_assert!(out.iter().all(|&c| c / e.cells_per_scene() == k as u32));
-    out
 }

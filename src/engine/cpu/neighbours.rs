@@ -7,7 +7,7 @@
 //! same way every step (reach = contact distance). Lists are sorted by id, the order in which the
 //! contact passes sum a particle's contacts.
 
-use super::grid::{neighbour_cells, Grid};
+use super::grid::Grid;
 use super::workers::Workers;
 use crate::engine::ensemble::{MAX_LISTED, REBUILD_FRACTION};
 use crate::engine::{EngineError, Ensemble};
@@ -193,8 +193,27 @@ impl NeighbourLists {
 /// Particle i's candidates into `out`; returns how many there are (more than fit means overflow).
 fn list_of(e: &Ensemble, pos: &[DVec3], grid: &Grid, i: usize, out: &mut [u32]) -> usize {
     let k = e.scene_of[i] as usize;
+    // The cells on the stack where they fit (one level's 27, or 27 of each of two); a large
+    // particle's block of fine cells on the heap.
+    let (mut near, mut far, mut count) = ([0u32; 54], Vec::new(), 0);
+    grid.search_cells(e, i, pos[i], |c| {
+        if count < near.len() {
+            near[count] = c;
+        } else {
+            if count == near.len() {
+                far.extend_from_slice(&near);
+            }
+            far.push(c);
+        }
+        count += 1;
+    });
+    let cells = if count <= near.len() {
+        &near[..count]
+    } else {
+        &far[..]
+    };
     let mut n = 0;
-    for cell in neighbour_cells(e, k, pos[i]) {
+    for &cell in cells {
         for &j in grid.cell(cell) {
             let j = j as usize;
             if !e.may_touch(i, j) {

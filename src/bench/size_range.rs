@@ -1,7 +1,7 @@
-//! The size-range rows of `rubblepile bench`: what the uniform grid's contact search costs when
-//! the radii span a range. The grid's cells are as wide as the largest diameter, so with many
-//! small particles per large one (a power law's equal volume per size) each search tests many
-//! particles it cannot reach.
+//! The size-range rows of `rubblepile bench`: what the CPU engine's contact search costs when
+//! the radii span a range, with many small particles per large one (a power law's equal volume
+//! per size). Past a factor 2 the grid has two levels (src/engine/cpu/grid.rs), which keeps the
+//! cost per particle near the 1:1 scene's.
 
 use crate::engine::cpu::CpuEngine;
 use crate::engine::Engine;

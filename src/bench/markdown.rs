@@ -152,16 +152,23 @@ pub fn tree_markdown(rows: &[super::tree::TreeRow]) -> String {
         "\nTree gravity (quadrupole cells; error over the rms acceleration, against the exact sum at the same positions; the GPU engine's f64 tree gives the CPU's bits; compare with benches/rebound_tree.py run beside it):\n\n| engine | N | theta | rms error | max error | tree ms/step | direct ms/step | direct / tree |\n|---|---|---|---|---|---|---|---|\n",
     );
     for x in rows {
+        // The direct sum not timed (the GPU's at 10^5, and at 10^4 with --quick): a dash.
+        let (direct, ratio) = if x.direct_seconds.is_nan() {
+            ("-".to_string(), "-".to_string())
+        } else {
+            (
+                format!("{:.2}", 1e3 * x.direct_seconds),
+                format!("{:.1}x", x.direct_seconds / x.tree_seconds),
+            )
+        };
         s += &format!(
-            "| {} | {} | {} | {:.2e} | {:.2e} | {:.2} | {:.2} | {:.1}x |\n",
+            "| {} | {} | {} | {:.2e} | {:.2e} | {:.2} | {direct} | {ratio} |\n",
             x.engine,
             x.particles,
             x.theta,
             x.rms_error,
             x.max_error,
             1e3 * x.tree_seconds,
-            1e3 * x.direct_seconds,
-            x.direct_seconds / x.tree_seconds
         );
     }
     s

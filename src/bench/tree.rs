@@ -18,7 +18,7 @@ pub struct TreeRow {
     pub rms_error: f64,
     pub max_error: f64,
     /// Median seconds per gravity-only step, the tree's and the direct sum's (same run; NaN
-    /// where the direct sum was not timed: the GPU's at 10^5, 20 s a step on a software adapter).
+    /// where the direct sum was not timed: the GPU's at 10^5, and at 10^4 with `--quick`).
     pub tree_seconds: f64,
     pub direct_seconds: f64,
 }
@@ -120,7 +120,8 @@ fn gpu_row(n: usize, exact: &[DVec3], quick: bool, log: &mut impl FnMut(&str)) -
     let (rms_error, max_error) = errors(&tree.state()?.acc, exact);
     tree.advance(1)?;
     let tree_seconds = engine_seconds_per_step(&mut tree, 2, repeats)?;
-    let direct_seconds = if n >= 100000 {
+    // The GPU's direct sum takes 3.4 s a step at 10^4 and 20 s at 10^5 on a software adapter.
+    let direct_seconds = if n >= 100000 || (quick && n >= 10000) {
         f64::NAN
     } else {
         let mut direct = GpuEngine::with_precision(
@@ -132,9 +133,13 @@ fn gpu_row(n: usize, exact: &[DVec3], quick: bool, log: &mut impl FnMut(&str)) -
         engine_seconds_per_step(&mut direct, 2, repeats)?
     };
     log(&format!(
-        "gpu      tree N = {n:<6} theta 0.5: rms error {rms_error:.2e}, max {max_error:.2e}, {:.2} ms/step (direct {:.2} ms)",
+        "gpu      tree N = {n:<6} theta 0.5: rms error {rms_error:.2e}, max {max_error:.2e}, {:.2} ms/step (direct {})",
         1e3 * tree_seconds,
-        1e3 * direct_seconds
+        if direct_seconds.is_nan() {
+            "not timed".to_string()
+        } else {
+            format!("{:.2} ms", 1e3 * direct_seconds)
+        }
     ));
     Ok(TreeRow {
         engine: "gpu".into(),

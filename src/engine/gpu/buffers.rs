@@ -166,20 +166,33 @@ impl Buffers {
         })
     }
 
-    pub fn new(device: &wgpu::Device, e: &Ensemble, p: Precision) -> Buffers {
+    /// Bytes of one contact-slot buffer, the largest storage buffer (two are made).
+    pub fn slot_bytes(e: &Ensemble, p: Precision) -> u64 {
+        e.len() as u64 * (e.max_slots * SLOT_VEC4) as u64 * 4 * p.bytes() as u64
+    }
+
+    /// Bytes of the readback staging buffer: the whole state, or the grid for the tests.
+    pub fn staging_bytes(e: &Ensemble, p: Precision) -> u64 {
         let n = e.len() as u64;
-        let r = p.bytes() as u64;
-        let cells = e.total_cells() as u64;
-        let slots_len = n * (e.max_slots * SLOT_VEC4) as u64 * 4 * r;
         let budget = e.uses_gravity_budget() as u64;
         let state_bytes = 3 * n * VEC4_F64
             + budget * (n * VEC4_F64 + (e.scenes.len() * layout::BUDGET_STRIDE * 8) as u64)
             + 2 * n * VEC4_F64
-            + 2 * slots_len / 2
+            + Self::slot_bytes(e, p)
             + n * 8
             + n * 4
             + n * 4
             + STATUS_WORDS as u64 * 4;
+        let cells = e.total_cells() as u64;
+        state_bytes.max((cells + 1) * 4 * 3 + n * 8).max(64)
+    }
+
+    pub fn new(device: &wgpu::Device, e: &Ensemble, p: Precision) -> Buffers {
+        let n = e.len() as u64;
+        let r = p.bytes() as u64;
+        let cells = e.total_cells() as u64;
+        let slots_len = Self::slot_bytes(e, p);
+        let budget = e.uses_gravity_budget() as u64;
         let trees = e
             .scenes
             .iter()
@@ -278,7 +291,7 @@ impl Buffers {
             ),
             staging: device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("staging"),
-                size: state_bytes.max((cells + 1) * 4 * 3 + n * 8).max(64),
+                size: Self::staging_bytes(e, p),
                 usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
                 mapped_at_creation: false,
             }),

@@ -99,6 +99,38 @@ impl GpuEngine {
         Self::with_design(e, policy, precision, Design::Dispatches)
     }
 
+    /// Refuse at once an ensemble whose largest buffers exceed what the adapter allows (the
+    /// contact histories, and the readback copy of the whole state), naming both and the fix.
+    fn check_fits(
+        e: &Ensemble,
+        p: Precision,
+        limits: &wgpu::Limits,
+        adapter: &str,
+    ) -> Result<(), EngineError> {
+        let size = |b: u64| crate::scene::memory::readable(b as f64);
+        let slots = Buffers::slot_bytes(e, p);
+        let binding = limits.max_storage_buffer_binding_size;
+        let staging = Buffers::staging_bytes(e, p);
+        let (need, what, allows) = if slots > binding {
+            (slots, "a contact-history buffer", binding)
+        } else if staging > limits.max_buffer_size {
+            (
+                staging,
+                "the state's readback buffer",
+                limits.max_buffer_size,
+            )
+        } else {
+            return Ok(());
+        };
+        Err(EngineError::Gpu(format!(
+            "{} particles with {} contact slots each need {} for {what}; {adapter} allows {} a buffer. Use fewer particles, fewer slots (max_contacts_per_particle) or f32 forces (--engine gpu-f32), or run the CPU engine",
+            e.len(),
+            e.max_slots,
+            size(need),
+            size(allows)
+        )))
+    }
+
     /// Why the scene-loop design cannot run this ensemble, if it cannot.
     pub fn scene_loop_refusal(e: &Ensemble) -> Option<String> {
         let largest = (0..e.scenes.len())
@@ -151,6 +183,7 @@ impl GpuEngine {
         let adapter =
             context::choose_adapter(policy).map_err(|e| EngineError::Gpu(e.to_string()))?;
         let info = adapter.get_info();
+        Self::check_fits(&e, precision, &adapter.limits(), &info.name)?;
         let mut limits = wgpu::Limits::default();
         limits.max_immediate_size = kernels::IMMEDIATE_BYTES;
         limits.max_storage_buffers_per_shader_stage = context::REQUIRED_STORAGE_BUFFERS;
@@ -384,5 +417,33 @@ impl Engine for GpuEngine {
         let words = self.read(&[(&self.buffers.rebuilds, 4)]).ok()?;
         let w: Vec<u32> = bytemuck::pod_collect_to_vec(&words[0]);
         Some(w[0] as u64)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A scene whose contact histories exceed the adapter's largest buffer is refused with both
+    /// sizes and what to change; one that fits is not.
+    #[test]
+    fn a_scene_too_large_for_the_adapter_is_refused_by_name() {
+        let scene = crate::scene::load(std::path::Path::new("configs/quick/shake.json")).unwrap();
+        let e = Ensemble::new(vec![scene]).unwrap();
+        // 1000 particles x 24 slots x 96 B = 2.2 MiB of histories.
+        let small = wgpu::Limits {
+            max_storage_buffer_binding_size: 1 << 20,
+            ..wgpu::Limits::default()
+        };
+        let err = GpuEngine::check_fits(&e, Precision::F64, &small, "a small adapter")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            err.contains("1000 particles with 24 contact slots each need 2 MiB")
+                && err.contains("max_contacts_per_particle")
+                && err.contains("a small adapter allows"),
+            "{err}"
+        );
+        assert!(GpuEngine::check_fits(&e, Precision::F64, &wgpu::Limits::default(), "x").is_ok());
     }
 }

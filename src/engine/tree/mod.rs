@@ -154,7 +154,6 @@ impl Tree {
         let c = &self.cells[at];
         let members = &self.order[c.first as usize..(c.first + c.count) as usize];
         let (mut mass, mut weighted, mut s_max) = (0.0, DVec3::ZERO, 0.0f64);
-        let (mut quad, mut b_max) = ([0.0; 6], 0.0f64);
         if children.is_empty() {
             for &j in members {
                 let j = j as usize;
@@ -162,7 +161,17 @@ impl Tree {
                 weighted += b.mass[j] * b.pos[j];
                 s_max = s_max.max(b.radius[j]);
             }
-            let centre = weighted / mass;
+        } else {
+            for &k in children {
+                let ch = &self.cells[k];
+                mass += ch.mass;
+                weighted += ch.weighted;
+                s_max = s_max.max(ch.s_max);
+            }
+        }
+        let centre = weighted / mass;
+        let (mut quad, mut b_max) = ([0.0; 6], 0.0f64);
+        if children.is_empty() {
             for &j in members {
                 let j = j as usize;
                 let x = b.pos[j] - centre;
@@ -172,20 +181,12 @@ impl Tree {
         } else {
             for &k in children {
                 let ch = &self.cells[k];
-                mass += ch.mass;
-                weighted += ch.weighted;
-                s_max = s_max.max(ch.s_max);
-            }
-            let centre = weighted / mass;
-            for &k in children {
-                let ch = &self.cells[k];
                 let d = ch.centre - centre;
                 multipole::add(&mut quad, &ch.quad);
                 multipole::add(&mut quad, &multipole::point_quadrupole(ch.mass, d));
                 b_max = b_max.max(d.length() + ch.b_max);
             }
         }
-        let centre = weighted / mass;
         let c = &mut self.cells[at];
         (c.mass, c.weighted, c.centre, c.quad, c.b_max, c.s_max) =
             (mass, weighted, centre, quad, b_max, s_max);

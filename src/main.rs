@@ -157,7 +157,7 @@ enum Cmd {
     /// Throughput per engine and adapter, and speed against error for each accuracy lever.
     Bench {
         /// Smaller sizes, fewer repeats and shorter GPU rows (about 3 minutes on the 2-core
-        /// development VM with lavapipe: 168-196 s on its slower AMD EPYC host).
+        /// development VM with lavapipe: 168-206 s on its slower AMD EPYC host).
         #[arg(long)]
         quick: bool,
         /// Also write the report as JSON.

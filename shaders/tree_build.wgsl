@@ -68,13 +68,18 @@ var<workgroup> wg_hi: array<vec4<f64>, SCAN_WG>;
 var<workgroup> wg_sum: array<u32, SCAN_WG>;
 var<workgroup> wg_builds: u32;
 
-@compute @workgroup_size(SCAN_WG)
-fn bounds(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wid: vec3<u32>) {
-    let k = wid.x;
+// `builds(k)` as a workgroup-uniform value, for the per-scene stages whose barriers need one.
+fn scene_builds(t: u32, k: u32) -> bool {
     if (t == 0u) {
         wg_builds = select(0u, 1u, builds(k));
     }
-    if (workgroupUniformLoad(&wg_builds) == 0u) {
+    return workgroupUniformLoad(&wg_builds) != 0u;
+}
+
+@compute @workgroup_size(SCAN_WG)
+fn bounds(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wid: vec3<u32>) {
+    let k = wid.x;
+    if (!scene_builds(t, k)) {
         return;
     }
     let start = scene_start(k);
@@ -277,10 +282,7 @@ fn levels(@builtin(global_invocation_id) gid: vec3<u32>) {
 @compute @workgroup_size(SCAN_WG)
 fn scan(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wid: vec3<u32>) {
     let k = wid.x;
-    if (t == 0u) {
-        wg_builds = select(0u, 1u, builds(k));
-    }
-    if (workgroupUniformLoad(&wg_builds) == 0u) {
+    if (!scene_builds(t, k)) {
         return;
     }
     let start = scene_start(k);
@@ -312,17 +314,6 @@ fn scan(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wid: vec
     }
 }
 
-// Cell words: (first position, count, next cell, level | LEAF_BIT) in tree_cell_u; in
-// tree_cell_f, TREE_CELL_F f64 per cell at these offsets. Scene k's cells start at
-// 4 start + k (layout::tree_cell_capacity).
-const LEAF_BIT: u32 = 256u;
-const C_MASS: u32 = 0u;
-const C_WEIGHTED: u32 = 1u;
-const C_CENTRE: u32 = 4u;
-const C_QUAD: u32 = 7u;
-const C_B_MAX: u32 = 13u;
-const C_S_MAX: u32 = 14u;
-
 fn cell_base(k: u32) -> u32 {
     return 4u * scene_start(k) + k;
 }
@@ -350,15 +341,6 @@ fn cells(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     let leaf_first = start + lv.z;
     tree_leaf_of[p] = tree_before[leaf_first] + lv.y - tree_level[leaf_first].x;
-}
-
-fn cell_vec(c: u32, at: u32) -> vec3<f64> {
-    let f = TREE_CELL_F * c + at;
-    return vec3<f64>(tree_cell_f[f], tree_cell_f[f + 1u], tree_cell_f[f + 2u]);
-}
-
-fn dot3(a: vec3<f64>, b: vec3<f64>) -> f64 {
-    return a.x * b.x + a.y * b.y + a.z * b.z;
 }
 
 // Q of a point mass m at offset x (src/engine/tree/multipole.rs point_quadrupole).

@@ -10,23 +10,6 @@
 @group(0) @binding(14) var<storage, read> tree_leaf_of: array<u32>;
 @group(0) @binding(15) var<storage, read> scene_cells: array<u32>;
 
-// Cell words, as tree_build.wgsl writes them.
-const LEAF_BIT: u32 = 256u;
-const C_MASS: u32 = 0u;
-const C_CENTRE: u32 = 4u;
-const C_QUAD: u32 = 7u;
-const C_B_MAX: u32 = 13u;
-const C_S_MAX: u32 = 14u;
-
-fn cell_vec(c: u32, at: u32) -> vec3<f64> {
-    let f = TREE_CELL_F * c + at;
-    return vec3<f64>(tree_cell_f[f], tree_cell_f[f + 1u], tree_cell_f[f + 2u]);
-}
-
-fn dot3(a: vec3<f64>, b: vec3<f64>) -> f64 {
-    return a.x * b.x + a.y * b.y + a.z * b.z;
-}
-
 // (acceleration over G, tidal coefficient) at offset r from cell c (multipole::field).
 fn cell_field(c: u32, r: vec3<f64>, quadrupole: bool) -> vec4<f64> {
     let f = TREE_CELL_F * c;

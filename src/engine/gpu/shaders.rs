@@ -17,10 +17,14 @@ pub const INTEGRATE_MAIN: &str = include_str!("../../../shaders/integrate.wgsl")
 /// The integration kernels: the shared step arithmetic, then the kernels on storage.
 pub const INTEGRATE: &[&str] = &[LEAPFROG, INTEGRATE_MAIN];
 pub const TREE_PLAN: &str = include_str!("../../../shaders/tree_plan.wgsl");
-pub const TREE_BUILD: &str = include_str!("../../../shaders/tree_build.wgsl");
+pub const TREE_CELLS: &str = include_str!("../../../shaders/tree_cells.wgsl");
+pub const TREE_BUILD_MAIN: &str = include_str!("../../../shaders/tree_build.wgsl");
 pub const TREE_WALK: &str = include_str!("../../../shaders/tree_walk.wgsl");
-/// The tree walk: the direct sum's module (its bindings and `store`), then the walk.
-pub const GRAVITY_TREE: &[&str] = &[GRAVITY, TREE_WALK];
+/// The tree build: its stages, then the cell layout it writes.
+pub const TREE_BUILD: &[&str] = &[TREE_BUILD_MAIN, TREE_CELLS];
+/// The tree walk: the direct sum's module (its bindings and `store`), the walk, then the cell
+/// layout it reads.
+pub const GRAVITY_TREE: &[&str] = &[GRAVITY, TREE_WALK, TREE_CELLS];
 pub const REDUCE: &str = include_str!("../../../shaders/reduce.wgsl");
 pub const SCENE_LOOP_MAIN: &str = include_str!("../../../shaders/scene_loop.wgsl");
 /// The scene-loop kernel: the step arithmetic, the pair law, the per-particle sum, then the loop
@@ -36,7 +40,7 @@ pub const KERNELS: [(&str, &[&str]); 9] = [
     ("reduce", &[REDUCE]),
     ("scene_loop", SCENE_LOOP),
     ("tree_plan", &[TREE_PLAN]),
-    ("tree_build", &[TREE_BUILD]),
+    ("tree_build", TREE_BUILD),
     ("gravity_tree", GRAVITY_TREE),
 ];
 

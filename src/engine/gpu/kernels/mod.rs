@@ -261,7 +261,7 @@ fn tree_kernels(
     // keys write tree_out, the merges ping-pong; the sorted keys end in tree_sort[done].
     let done = widths.len() % 2;
     let plan = Module::new(device, "tree_plan", &[shaders::TREE_PLAN], pre, true);
-    let build = Module::new(device, "tree_build", &[shaders::TREE_BUILD], pre, true);
+    let build = Module::new(device, "tree_build", shaders::TREE_BUILD, pre, true);
     let walk = Module::new(device, "gravity_tree", shaders::GRAVITY_TREE, pre, true);
     let args = &b.tree_dispatch;
     let per_position = |entry: &str| {

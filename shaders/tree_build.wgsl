@@ -46,13 +46,14 @@ override WG: u32 = 64u;
 override BUDGET: bool = false;
 const SCAN_WG: u32 = 256u;
 
-// Whether scene k has a tree and evaluates its gravity at this step.
+// Whether scene k's tree is built at this step (tree_due.wgsl).
 fn builds(k: u32) -> bool {
-    let f = SCENE_F_STRIDE * k;
-    if (scene_f[f + SF_TREE_INV_THETA2] == 0.0 || scene_f[f + SF_G] == 0.0) {
-        return false;
-    }
-    return !BUDGET || scene_f[f + SF_GRAV_Q] == 0.0 || refresh_at[k] == tp.step;
+    return tree_evaluates(k, tp.step);
+}
+
+// Whether p is a particle (or sorted position) of a scene whose tree is built at this step.
+fn builds_at(p: u32) -> bool {
+    return p < arrayLength(&body_scene) && builds(body_scene[p]);
 }
 
 fn scene_start(k: u32) -> u32 {
@@ -116,7 +117,7 @@ fn axis_cell(x: f64, lo: f64, side: f64) -> u32 {
 @compute @workgroup_size(WG)
 fn keys(@builtin(global_invocation_id) gid: vec3<u32>) {
     let i = gid.x;
-    if (i >= arrayLength(&body_scene) || !builds(body_scene[i])) {
+    if (!builds_at(i)) {
         return;
     }
     let k = body_scene[i];
@@ -168,7 +169,7 @@ fn rank_in(e: vec4<u32>, lo: u32, hi: u32) -> u32 {
 @compute @workgroup_size(WG)
 fn merge(@builtin(global_invocation_id) gid: vec3<u32>) {
     let p = gid.x;
-    if (p >= arrayLength(&body_scene) || !builds(body_scene[p])) {
+    if (!builds_at(p)) {
         return;
     }
     let k = body_scene[p];
@@ -246,7 +247,7 @@ const NO_LEVEL: u32 = 22u;
 @compute @workgroup_size(WG)
 fn levels(@builtin(global_invocation_id) gid: vec3<u32>) {
     let p = gid.x;
-    if (p >= arrayLength(&body_scene) || !builds(body_scene[p])) {
+    if (!builds_at(p)) {
         return;
     }
     let k = body_scene[p];
@@ -321,7 +322,7 @@ fn cell_base(k: u32) -> u32 {
 @compute @workgroup_size(WG)
 fn cells(@builtin(global_invocation_id) gid: vec3<u32>) {
     let p = gid.x;
-    if (p >= arrayLength(&body_scene) || !builds(body_scene[p])) {
+    if (!builds_at(p)) {
         return;
     }
     let k = body_scene[p];
@@ -357,7 +358,7 @@ fn point_quadrupole(m: f64, x: vec3<f64>, q: ptr<function, array<f64, 6>>) {
 @compute @workgroup_size(WG)
 fn moments(@builtin(global_invocation_id) gid: vec3<u32>) {
     let p = gid.x;
-    if (p >= arrayLength(&body_scene) || !builds(body_scene[p])) {
+    if (!builds_at(p)) {
         return;
     }
     let level = tp.arg;

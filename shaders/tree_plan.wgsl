@@ -17,10 +17,7 @@ override SCENES: u32 = 1u;
 fn plan() {
     var any = false;
     for (var k = 0u; k < SCENES; k++) {
-        let f = SCENE_F_STRIDE * k;
-        let tree = scene_f[f + SF_TREE_INV_THETA2] != 0.0 && scene_f[f + SF_G] != 0.0;
-        let due = !BUDGET || scene_f[f + SF_GRAV_Q] == 0.0 || refresh_at[k] == now.step;
-        any = any || (tree && due);
+        any = any || tree_evaluates(k, now.step);
     }
     tree_dispatch[0] = select(0u, PER_POSITION, any);
     tree_dispatch[1] = 1u;

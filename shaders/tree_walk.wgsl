@@ -38,7 +38,7 @@ fn tree_walk(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     let k = body_scene[p];
     let fk = SCENE_F_STRIDE * k;
-    if (!due(k) || scene_f[fk + SF_TREE_INV_THETA2] == 0.0) {
+    if (!tree_evaluates(k, now.step)) {
         return;
     }
     let inv_theta2 = scene_f[fk + SF_TREE_INV_THETA2];

@@ -92,9 +92,10 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
-/// Median seconds per step over `repeats` runs of `steps` steps of a CPU engine, with no state
-/// read in the timing (a large scene's state copy would be timed with it).
-fn cpu_seconds_per_step(eng: &mut CpuEngine, steps: u64, repeats: usize) -> Result<f64> {
+/// Median seconds per step over `repeats` runs of `steps` steps of any engine (`advance`
+/// returns when the steps are done, GPU included), with no state read in the timing (a large
+/// scene's state copy would be timed with it).
+fn median_seconds_per_step(eng: &mut dyn Engine, steps: u64, repeats: usize) -> Result<f64> {
     let mut t = Vec::new();
     for _ in 0..repeats {
         let t0 = Instant::now();

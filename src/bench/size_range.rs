@@ -59,7 +59,7 @@ pub fn measure(quick: bool, log: &mut impl FnMut(&str)) -> Result<Vec<SizeRangeR
             ratio,
             small,
             large,
-            seconds_per_step: super::cpu_seconds_per_step(&mut eng, steps, 3)?,
+            seconds_per_step: super::median_seconds_per_step(&mut eng, steps, 3)?,
         };
         log(&format!(
             "cpu      size range 1:{ratio}: {small} small, {large} large, grid every step {:.2} ms/step",

@@ -23,18 +23,6 @@ pub struct TreeRow {
     pub direct_seconds: f64,
 }
 
-/// Median seconds per step of any engine over `repeats` runs of `steps` steps (`advance`
-/// returns when the steps are done, GPU included).
-fn engine_seconds_per_step(eng: &mut dyn Engine, steps: u64, repeats: usize) -> Result<f64> {
-    let mut t = Vec::new();
-    for _ in 0..repeats {
-        let t0 = std::time::Instant::now();
-        eng.advance(steps)?;
-        t.push(t0.elapsed().as_secs_f64() / steps as f64);
-    }
-    Ok(super::median(t))
-}
-
 /// N P16 spheres uniform in a ball of 1 km times N^(1/3) (a cloud as dense at every N).
 fn cloud(n: usize, method: &str, theta: f64) -> Result<Ensemble> {
     let json = serde_json::json!({
@@ -51,7 +39,10 @@ fn cloud(n: usize, method: &str, theta: f64) -> Result<Ensemble> {
 fn timed(e: Ensemble, steps: u64, repeats: usize) -> Result<(f64, Vec<DVec3>)> {
     let mut eng = CpuEngine::new(e)?;
     let acc = eng.state()?.acc;
-    Ok((super::cpu_seconds_per_step(&mut eng, steps, repeats)?, acc))
+    Ok((
+        super::median_seconds_per_step(&mut eng, steps, repeats)?,
+        acc,
+    ))
 }
 
 /// rms and max of |a - exact| over the rms |exact|.
@@ -119,7 +110,7 @@ fn gpu_row(n: usize, exact: &[DVec3], quick: bool, log: &mut impl FnMut(&str)) -
         GpuEngine::with_precision(cloud(n, "tree", 0.5)?, AdapterPolicy::Any, Precision::F64)?;
     let (rms_error, max_error) = errors(&tree.state()?.acc, exact);
     tree.advance(1)?;
-    let tree_seconds = engine_seconds_per_step(&mut tree, 2, repeats)?;
+    let tree_seconds = super::median_seconds_per_step(&mut tree, 2, repeats)?;
     // The GPU's direct sum takes 3.4 s a step at 10^4 and 20 s at 10^5 on a software adapter.
     let direct_seconds = if n >= 100000 || (quick && n >= 10000) {
         f64::NAN
@@ -130,7 +121,7 @@ fn gpu_row(n: usize, exact: &[DVec3], quick: bool, log: &mut impl FnMut(&str)) -
             Precision::F64,
         )?;
         direct.advance(1)?;
-        engine_seconds_per_step(&mut direct, 2, repeats)?
+        super::median_seconds_per_step(&mut direct, 2, repeats)?
     };
     log(&format!(
         "gpu      tree N = {n:<6} theta 0.5: rms error {rms_error:.2e}, max {max_error:.2e}, {:.2} ms/step (direct {})",

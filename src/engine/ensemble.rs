@@ -222,6 +222,12 @@ impl Ensemble {
     pub fn keeps_lists(&self, k: usize) -> bool {
         self.pair[k].is_some() && self.skin[k] > 0.0
     }
+    /// Whether any scene computes its gravity with a tree (`gravity.method`).
+    pub fn uses_tree(&self) -> bool {
+        self.scenes
+            .iter()
+            .any(|s| matches!(s.gravity_method, crate::scene::GravityMethod::Tree(_)))
+    }
     /// Whether any scene keeps Verlet lists.
     pub fn uses_skin(&self) -> bool {
         (0..self.scenes.len()).any(|k| self.keeps_lists(k))
@@ -233,16 +239,13 @@ impl Ensemble {
         self.scenes.len() * self.cells_per_scene() as usize
     }
 
-    /// Wrapped integer cell coordinates of a position in scene k. f64 multiply, add and
-    /// truncation are exact on every backend, so CPU and GPU agree to the bit.
-    pub fn cell_coords(&self, k: usize, x: DVec3) -> [u32; 3] {
-        let f = |c: f64| ((c * self.inv_cell[k] + CELL_OFFSET) as i64 as u32) & (self.grid_dim - 1);
+    /// Wrapped integer cell coordinates of a position in a grid of cell width 1 / inv_cell
+    /// (a scene's `inv_cell`, or a level of the CPU engine's grid). f64 multiply, add and
+    /// truncation are exact on every backend, so CPU and GPU agree to the bit; the grid size is
+    /// a power of two, so wrapping is a mask.
+    pub fn cell_coords(&self, inv_cell: f64, x: DVec3) -> [u32; 3] {
+        let f = |c: f64| ((c * inv_cell + CELL_OFFSET) as i64 as u32) & (self.grid_dim - 1);
         [f(x.x), f(x.y), f(x.z)]
-    }
-
-    pub fn cell_id(&self, k: usize, c: [u32; 3]) -> u32 {
-        let d = self.grid_dim;
-        k as u32 * self.cells_per_scene() + (c[0] * d + c[1]) * d + c[2]
     }
 
     /// The state at step 0: the scenes' initial conditions, no forces evaluated yet.

@@ -9,7 +9,7 @@
 //! radii 1:4 about 30 times those it can reach). The candidates are the same either way and are
 //! sorted by id, so the levels change no bit of a result; the GPU engine keeps one level.
 
-use crate::engine::ensemble::{CELL_MARGIN, CELL_OFFSET};
+use crate::engine::ensemble::CELL_MARGIN;
 use crate::engine::Ensemble;
 use glam::DVec3;
 
@@ -70,12 +70,6 @@ impl Grid {
         e.radius[i] > self.levels[k].split
     }
 
-    /// Wrapped cell coordinates at a cell width of 1 / inv (the grid size is a power of two).
-    fn coords(e: &Ensemble, inv: f64, x: DVec3) -> [u32; 3] {
-        let f = |c: f64| ((c * inv + CELL_OFFSET) as i64 as u32) & (e.grid_dim - 1);
-        [f(x.x), f(x.y), f(x.z)]
-    }
-
     fn id(&self, e: &Ensemble, k: usize, coarse: bool, c: [u32; 3]) -> u32 {
         let d = e.grid_dim;
         k as u32 * self.scene_cells
@@ -119,7 +113,7 @@ impl Grid {
         f: &mut impl FnMut(u32),
     ) {
         let (d, mask) = (e.grid_dim, e.grid_dim - 1);
-        let c = Self::coords(e, inv, x);
+        let c = e.cell_coords(inv, x);
         let level = self.id(e, k, coarse, [0, 0, 0]);
         let (first, width) = if 2 * half + 1 >= d {
             (0, d)
@@ -175,7 +169,7 @@ pub fn cell_ids(e: &Ensemble, pos: &[DVec3], grid: &mut Grid) {
         let coarse = grid.coarse(e, k, i);
         let l = grid.levels[k];
         let inv = if coarse { l.inv_coarse } else { l.inv_fine };
-        grid.cell_of[i] = grid.id(e, k, coarse, Grid::coords(e, inv, *x));
+        grid.cell_of[i] = grid.id(e, k, coarse, e.cell_coords(inv, *x));
     }
 }
 

@@ -193,10 +193,7 @@ impl Buffers {
         let cells = e.total_cells() as u64;
         let slots_len = Self::slot_bytes(e, p);
         let budget = e.uses_gravity_budget() as u64;
-        let trees = e
-            .scenes
-            .iter()
-            .any(|s| matches!(s.gravity_method, crate::scene::GravityMethod::Tree(_)));
+        let trees = e.uses_tree();
         // Particles and scenes the tree buffers hold (one of each without a tree scene).
         let (tn, ts) = if trees {
             (n, e.scenes.len() as u64)

@@ -16,15 +16,18 @@ pub const LEAPFROG: &str = include_str!("../../../shaders/leapfrog.wgsl");
 pub const INTEGRATE_MAIN: &str = include_str!("../../../shaders/integrate.wgsl");
 /// The integration kernels: the shared step arithmetic, then the kernels on storage.
 pub const INTEGRATE: &[&str] = &[LEAPFROG, INTEGRATE_MAIN];
-pub const TREE_PLAN: &str = include_str!("../../../shaders/tree_plan.wgsl");
+pub const TREE_DUE: &str = include_str!("../../../shaders/tree_due.wgsl");
+pub const TREE_PLAN_MAIN: &str = include_str!("../../../shaders/tree_plan.wgsl");
+/// The tree's plan: whether any tree scene evaluates, by the predicate the build and walk use.
+pub const TREE_PLAN: &[&str] = &[TREE_PLAN_MAIN, TREE_DUE];
 pub const TREE_CELLS: &str = include_str!("../../../shaders/tree_cells.wgsl");
 pub const TREE_BUILD_MAIN: &str = include_str!("../../../shaders/tree_build.wgsl");
 pub const TREE_WALK: &str = include_str!("../../../shaders/tree_walk.wgsl");
-/// The tree build: its stages, then the cell layout it writes.
-pub const TREE_BUILD: &[&str] = &[TREE_BUILD_MAIN, TREE_CELLS];
+/// The tree build: its stages, then the cell layout it writes and its predicate.
+pub const TREE_BUILD: &[&str] = &[TREE_BUILD_MAIN, TREE_CELLS, TREE_DUE];
 /// The tree walk: the direct sum's module (its bindings and `store`), the walk, then the cell
-/// layout it reads.
-pub const GRAVITY_TREE: &[&str] = &[GRAVITY, TREE_WALK, TREE_CELLS];
+/// layout it reads and its predicate.
+pub const GRAVITY_TREE: &[&str] = &[GRAVITY, TREE_WALK, TREE_CELLS, TREE_DUE];
 pub const REDUCE: &str = include_str!("../../../shaders/reduce.wgsl");
 pub const SCENE_LOOP_MAIN: &str = include_str!("../../../shaders/scene_loop.wgsl");
 /// The scene-loop kernel: the step arithmetic, the pair law, the per-particle sum, then the loop
@@ -39,7 +42,7 @@ pub const KERNELS: [(&str, &[&str]); 9] = [
     ("integrate", INTEGRATE),
     ("reduce", &[REDUCE]),
     ("scene_loop", SCENE_LOOP),
-    ("tree_plan", &[TREE_PLAN]),
+    ("tree_plan", TREE_PLAN),
     ("tree_build", TREE_BUILD),
     ("gravity_tree", GRAVITY_TREE),
 ];

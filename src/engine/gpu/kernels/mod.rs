@@ -250,30 +250,21 @@ fn tree_kernels(
     pre: shaders::Prelude,
     c: &Constants,
 ) -> Vec<(&'static str, Kernel)> {
-    if !e
-        .scenes
-        .iter()
-        .any(|s| matches!(s.gravity_method, GravityMethod::Tree(_)))
-    {
+    if !e.uses_tree() {
         return Vec::new();
     }
     let widths = tree_merge_widths(e);
     // keys write tree_out, the merges ping-pong; the sorted keys end in tree_sort[done].
     let done = widths.len() % 2;
-    let plan = Module::new(device, "tree_plan", &[shaders::TREE_PLAN], pre, true);
+    let plan = Module::new(device, "tree_plan", shaders::TREE_PLAN, pre, true);
     let build = Module::new(device, "tree_build", shaders::TREE_BUILD, pre, true);
     let walk = Module::new(device, "gravity_tree", shaders::GRAVITY_TREE, pre, true);
     let args = &b.tree_dispatch;
-    let per_position = |entry: &str| {
-        build
-            .kernel(b, entry, &c.tree, 2, 0)
-            .indirect(args, layout::TREE_PER_POSITION)
-    };
-    let per_scene = |entry: &str| {
-        build
-            .kernel(b, entry, &c.tree, 2, 0)
-            .indirect(args, layout::TREE_PER_SCENE)
-    };
+    // A build stage whose workgroup count the plan writes at `offset` in tree_dispatch.
+    let staged =
+        |entry: &str, offset: u64| build.kernel(b, entry, &c.tree, 2, 0).indirect(args, offset);
+    let per_position = |entry: &str| staged(entry, layout::TREE_PER_POSITION);
+    let per_scene = |entry: &str| staged(entry, layout::TREE_PER_SCENE);
     let mut out = vec![
         ("tree_plan", plan.kernel(b, "plan", &c.tree_plan, 1, 1)),
         ("tree_bounds", per_scene("bounds").variant(0, 0)),

@@ -68,9 +68,9 @@ pub struct GravityConfig {
     /// tree from the measured crossover N up).
     #[serde(default = "default_method")]
     pub method: String,
-    /// The tree's opening angle.
-    #[serde(default = "default_theta")]
-    pub theta: f64,
+    /// The tree's opening angle; absent: chosen by `tolerance` where the scene has one, else 0.5.
+    #[serde(default)]
+    pub theta: Option<f64>,
     /// The tree cells' multipoles: "quadrupole" or "monopole".
     #[serde(default = "default_order")]
     pub order: String,
@@ -86,7 +86,7 @@ impl Default for GravityConfig {
             tolerance: 0.0,
             max_interval: default_max_interval(),
             method: default_method(),
-            theta: default_theta(),
+            theta: None,
             order: default_order(),
         }
     }
@@ -103,9 +103,6 @@ fn one_chunk() -> u32 {
 }
 fn default_method() -> String {
     "direct".into()
-}
-fn default_theta() -> f64 {
-    0.5
 }
 fn default_order() -> String {
     "quadrupole".into()

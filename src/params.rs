@@ -128,9 +128,10 @@ pub fn report(s: &Scene) -> String {
             ),
             crate::scene::GravityMethod::Tree(t) => writeln!(
                 o,
-                "  gravity: a Barnes-Hut tree, theta = {}, {} cells (rms error about 1e-3 of the rms acceleration at theta 0.5, 2e-4 at 0.3; docs/MODEL.md sec. 6.4)",
+                "  gravity: a Barnes-Hut tree, theta = {}, {} cells ({})",
                 t.theta,
-                if t.quadrupole { "quadrupole" } else { "monopole" }
+                if t.quadrupole { "quadrupole" } else { "monopole" },
+                tree_accuracy_words(s)
             ),
         };
         if let Some(budget) = s.gravity_budget {
@@ -195,26 +196,63 @@ pub fn report(s: &Scene) -> String {
     o
 }
 
+/// How accurate a tree scene's gravity is: measured at load where the scene has a tolerance.
+fn tree_accuracy_words(s: &Scene) -> String {
+    let (Some(a), Some(b)) = (s.tree_accuracy, s.gravity_budget) else {
+        return "rms error about 1e-3 of the rms acceleration at theta 0.5, 2e-4 at 0.3; docs/MODEL.md sec. 6.4".into();
+    };
+    format!(
+        "{}: its largest error on {} of the {} particles is {:.2e} of their rms acceleration against the exact sum, within the tree's {} of gravity.tolerance {:e} with a margin of {} for the sample",
+        if a.theta_chosen { "chosen by gravity.tolerance" } else { "gravity.theta" },
+        a.sampled,
+        s.particles.len(),
+        a.max_error,
+        crate::scene::TREE_SHARE,
+        b.tolerance,
+        crate::scene::SAMPLE_MARGIN
+    )
+}
+
+/// Each particle's gravitational acceleration and tidal coefficient at the scene's starting
+/// positions, by the scene's own method (the tree's field for a tree scene).
+fn starting_field(e: &crate::engine::Ensemble, s: &Scene, g: f64) -> Vec<(DVec3, f64)> {
+    use crate::engine::cpu::gravity::{acceleration_block, Columns, LANES};
+    if let crate::scene::GravityMethod::Tree(t) = s.gravity_method {
+        let b = crate::engine::tree::Bodies::of_scene(e, &s.particles.pos, 0);
+        let mut tree = crate::engine::tree::Tree::default();
+        tree.build(&b);
+        return tree
+            .field(&b, &t)
+            .into_iter()
+            .map(|(a, tidal)| (a * g, tidal * g))
+            .collect();
+    }
+    let mut cols = Columns::default();
+    cols.fill(e, &s.particles.pos);
+    let mut out = Vec::with_capacity(e.len());
+    for i0 in (0..e.len()).step_by(LANES) {
+        let (a, tidal) = acceleration_block(e, &cols, i0, true);
+        out.extend((0..LANES.min(e.len() - i0)).map(|l| (a[l], tidal[l])));
+    }
+    out
+}
+
 /// What `gravity.tolerance` implies for this scene's starting positions: the rigorous
 /// displacement floor, and the evaluations it allows a resting and a shaken pile.
 fn gravity_budget_lines(o: &mut String, s: &Scene, b: crate::scene::GravityBudget) {
-    use crate::engine::cpu::gravity::{acceleration_block, Columns, LANES};
     use crate::engine::gravity_budget::{BudgetConstants, Measured, SceneBudget};
     let Ok(e) = crate::engine::Ensemble::new(vec![s.clone()]) else {
         return;
     };
-    let Some(c) = BudgetConstants::of(&e, 0) else {
+    let (Some(c), Some(g), Some(held)) =
+        (BudgetConstants::of(&e, 0), s.gravity, s.held_tolerance())
+    else {
         return;
     };
-    let mut cols = Columns::default();
-    cols.fill(&e, &s.particles.pos);
     let mut m = Measured::default();
-    for i0 in (0..e.len()).step_by(LANES) {
-        let (a, tidal) = acceleration_block(&e, &cols, i0, true);
-        for l in 0..LANES.min(e.len() - i0) {
-            m.a2 += a[l].length_squared();
-            m.c_max = m.c_max.max(tidal[l]);
-        }
+    for (a, tidal) in starting_field(&e, s, g) {
+        m.a2 += a.length_squared();
+        m.c_max = m.c_max.max(tidal);
     }
     let floor = c
         .after_evaluation(&SceneBudget::default(), &m, e.len(), 0)
@@ -223,9 +261,9 @@ fn gravity_budget_lines(o: &mut String, s: &Scene, b: crate::scene::GravityBudge
     let rms = (m.a2 / e.len() as f64).sqrt();
     let _ = writeln!(
         o,
-        "  gravity.tolerance {:e}: every particle's gravitational acceleration held within {:e} x the rms |a| of the last full evaluation ({rms:.4e} m/s^2 here); rigorous displacement floor {floor:.4e} m here (the limit grows from it as far as the errors measured at each evaluation allow, and a shake resets it)",
+        "  gravity.tolerance {:e}: every particle's gravitational acceleration held within {held:e} x the rms |a| of the last full evaluation ({rms:.4e} m/s^2 here){}; rigorous displacement floor {floor:.4e} m here (the limit grows from it as far as the errors measured at each evaluation allow, and a shake resets it)",
         b.tolerance,
-        b.tolerance
+        if held < b.tolerance { ", the part the tree leaves" } else { "" }
     );
     let _ = writeln!(
         o,

@@ -226,3 +226,142 @@ fn bad_tree_settings_name_their_field() {
         assert!(err.contains(field), "{gravity}: {err}");
     }
 }
+
+/// The shipped P16 aggregate (the quick scene's particles) with tree gravity and `gravity`'s
+/// extra settings.
+fn p16_tree_aggregate(gravity: serde_json::Value) -> rubblepile::scene::Scene {
+    let path = std::path::Path::new("configs/quick/shake.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    for (key, value) in gravity.as_object().unwrap() {
+        v["gravity"][key] = value.clone();
+    }
+    v["gravity"]["method"] = "tree".into();
+    let cfg = rubblepile::config::parse_scene(&v.to_string(), "shake.json").unwrap();
+    rubblepile::scene::resolve(&cfg, path.parent().unwrap(), "shake.json").unwrap()
+}
+
+fn theta(s: &rubblepile::scene::Scene) -> f64 {
+    match s.gravity_method {
+        rubblepile::scene::GravityMethod::Tree(t) => t.theta,
+        rubblepile::scene::GravityMethod::Direct => panic!("{}: not a tree scene", s.name),
+    }
+}
+
+/// With a tolerance and no theta the tolerance chooses the opening angle: the measured error of
+/// the chosen tree fits the tree's share, a looser tolerance takes a coarser tree, and the
+/// measurement is the scene's true error (every particle of a 3000-particle cloud is sampled,
+/// so it equals the error of the engine's own accelerations against the exact sum).
+#[test]
+fn a_tolerance_chooses_theta_from_the_measured_error() {
+    use rubblepile::scene::{SAMPLE_MARGIN, TREE_SHARE};
+    let scene = |tol: f64| {
+        common::scene_from(&cloud(
+            serde_json::json!({ "method": "tree", "tolerance": tol }),
+        ))
+        .unwrap()
+    };
+    let (fine, coarse) = (scene(1e-3), scene(1e-2));
+    assert!(
+        theta(&fine) < theta(&coarse),
+        "{} vs {}",
+        theta(&fine),
+        theta(&coarse)
+    );
+    for (s, tol) in [(&fine, 1e-3), (&coarse, 1e-2)] {
+        let a = s.tree_accuracy.expect("measured at load");
+        assert!(a.theta_chosen && a.sampled == s.particles.len());
+        assert!(a.max_error > 0.0 && a.max_error <= TREE_SHARE * tol / SAMPLE_MARGIN);
+        assert_eq!(s.held_tolerance(), Some(tol * (1.0 - TREE_SHARE)));
+    }
+    // The measured error is the engine's: its tree accelerations against the exact sum.
+    let direct = accelerations(&cloud(serde_json::json!({ "method": "direct" })));
+    let tree = CpuEngine::new(Ensemble::new(vec![fine.clone()]).unwrap())
+        .unwrap()
+        .state()
+        .unwrap()
+        .acc;
+    let n = direct.len() as f64;
+    let a_rms = (direct.iter().map(|a| a.length_squared()).sum::<f64>() / n).sqrt();
+    let worst = tree
+        .iter()
+        .zip(&direct)
+        .map(|(t, d)| (*t - *d).length() / a_rms)
+        .fold(0.0, f64::max);
+    let measured = fine.tree_accuracy.unwrap().max_error;
+    assert!(
+        (worst - measured).abs() <= 1e-6 * worst,
+        "engine {worst:e}, measured at load {measured:e}"
+    );
+    // Without a tolerance nothing is measured and theta keeps its default.
+    let plain = common::scene_from(&cloud(serde_json::json!({ "method": "tree" }))).unwrap();
+    assert_eq!(theta(&plain), rubblepile::scene::DEFAULT_THETA);
+    assert!(plain.tree_accuracy.is_none());
+}
+
+#[test]
+fn a_theta_too_coarse_for_the_tolerance_is_refused_with_the_fix() {
+    let err = common::scene_from(&cloud(
+        serde_json::json!({ "method": "tree", "theta": 0.7, "tolerance": 1e-3 }),
+    ))
+    .unwrap_err();
+    assert!(
+        err.contains("gravity.theta") && err.contains("remove \"theta\""),
+        "{err}"
+    );
+    let err = common::scene_from(&cloud(
+        serde_json::json!({ "method": "tree", "tolerance": 1e-9 }),
+    ))
+    .unwrap_err();
+    assert!(
+        err.contains("gravity.tolerance") && err.contains("\"direct\""),
+        "{err}"
+    );
+    // A stated theta that fits is kept, and its error measured.
+    let s = common::scene_from(&cloud(
+        serde_json::json!({ "method": "tree", "theta": 0.2, "tolerance": 1e-2 }),
+    ))
+    .unwrap();
+    assert_eq!(theta(&s), 0.2);
+    assert!(!s.tree_accuracy.unwrap().theta_chosen);
+}
+
+/// The whole error a user states: the P16 aggregate shaken at 46 % of its escape speed with a
+/// tree and a tolerance; what the engine applies (the tree's field where the last evaluation
+/// saw the particles) against the exact sum at the current positions stays inside the
+/// tolerance, the tree's own error included.
+#[test]
+fn a_shaken_tree_pile_stays_within_the_whole_tolerance() {
+    const TOL: f64 = 1e-3;
+    let s = p16_tree_aggregate(serde_json::json!({ "tolerance": TOL }));
+    let e = Ensemble::new(vec![s.clone()]).unwrap();
+    let mut eng = CpuEngine::new(e.clone()).unwrap();
+    let shake = rubblepile::driver::Shake {
+        cycle: 0,
+        v_max: 0.343461,
+        seed: 3,
+    };
+    eng.set_velocities(&rubblepile::driver::shake_velocities(&s.particles, &shake))
+        .unwrap();
+    let mut worst = 0.0f64;
+    for _ in 0..60 {
+        eng.advance(20).unwrap();
+        let st = eng.state().unwrap();
+        worst = worst.max(rubblepile::engine::cpu::gravity::realised_error(&e, &st, 0).0);
+    }
+    let evaluations = eng.gravity_evaluations().unwrap()[0].unwrap();
+    eprintln!(
+        "theta {} chosen, tree's error {:.2e}; realised {worst:.3e}, {evaluations} evaluations in 1200 steps",
+        theta(&s),
+        s.tree_accuracy.unwrap().max_error
+    );
+    assert!(
+        worst <= TOL,
+        "realised error {worst:e} over the tolerance {TOL:e}"
+    );
+    assert!(
+        worst > s.tree_accuracy.unwrap().max_error * 0.5,
+        "the tree's error is counted"
+    );
+    assert!(evaluations < 1200, "the budget saved no evaluation");
+}

@@ -248,13 +248,24 @@ fn report_gravity_evaluations(eng: &mut dyn Engine) -> Result<serde_json::Value>
         let Some(n) = *n else { continue };
         let s = &e.scenes[k];
         let every = st.step as f64 / n.max(1) as f64;
-        let worst = s
-            .gravity_budget
-            .map(|b| (b, st.gravity_budget[k].worst_fraction()));
+        // The budget measures held gravity against its share of the tolerance; say it of the whole.
+        let worst = s.gravity_budget.zip(s.held_tolerance()).map(|(b, held)| {
+            (
+                b,
+                st.gravity_budget[k].worst_fraction() * held / b.tolerance,
+            )
+        });
+        let tree = s.tree_accuracy.map_or(String::new(), |a| {
+            format!(
+                " (held gravity's; the tree's own, measured at load on {} particles: {:.2})",
+                a.sampled,
+                a.max_error / s.gravity_budget.map_or(1.0, |b| b.tolerance)
+            )
+        });
         match worst {
             Some((b, w)) => eprintln!(
-                "gravity, scene \"{}\": {n} full evaluations in {} steps (one per {every:.1} steps) at tolerance {:e}; largest error measured at an evaluation: {:.2} of the tolerance",
-                s.name, st.step, b.tolerance, w
+                "gravity, scene \"{}\": {n} full evaluations in {} steps (one per {every:.1} steps) at tolerance {:e}; largest error measured at an evaluation: {w:.2} of the tolerance{tree}",
+                s.name, st.step, b.tolerance
             ),
             None => eprintln!(
                 "gravity, scene \"{}\": {n} full evaluations in {} steps (exact sum every {} step(s))",

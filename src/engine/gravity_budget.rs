@@ -62,13 +62,14 @@ impl BudgetConstants {
     pub fn of(e: &Ensemble, k: usize) -> Option<BudgetConstants> {
         let s = &e.scenes[k];
         let b = s.gravity.and(s.gravity_budget)?;
+        let tol = s.held_tolerance()?;
         let two_kappa = 2.0 * KAPPA;
         let cap = D_CAP_FRACTION * s.min_radius();
-        let target = SAFETY * b.tolerance;
+        let target = SAFETY * tol;
         Some(BudgetConstants {
-            q: b.tolerance * b.tolerance / (two_kappa * two_kappa),
+            q: tol * tol / (two_kappa * two_kappa),
             cap2: cap * cap,
-            tol2: b.tolerance * b.tolerance,
+            tol2: tol * tol,
             target2: target * target,
             max_interval: b.max_interval,
         })

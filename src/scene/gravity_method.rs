@@ -16,6 +16,9 @@ pub enum GravityMethod {
 /// evaluation costs less than the direct sum on the CPU engine (docs/PERFORMANCE.md).
 pub const TREE_CROSSOVER: usize = 2048;
 
+/// The opening angle of a tree scene that states neither `gravity.theta` nor a tolerance.
+pub const DEFAULT_THETA: f64 = 0.5;
+
 pub(super) fn resolve_gravity_method(
     ck: &Checker,
     cfg: &SceneConfig,
@@ -23,12 +26,13 @@ pub(super) fn resolve_gravity_method(
 ) -> Result<GravityMethod, ConfigError> {
     let g = &cfg.gravity;
     let tree = || -> Result<GravityMethod, ConfigError> {
-        if !(g.theta.is_finite() && g.theta > 0.0 && g.theta < 1.0) {
+        let theta = g.theta.unwrap_or(DEFAULT_THETA);
+        if !(theta.is_finite() && theta > 0.0 && theta < 1.0) {
             return Err(ck.err(
                 "gravity.theta",
                 format!(
                     "the opening angle must be between 0 and 1 (exclusive), got {}; 0.5 is usual, smaller is more accurate and slower",
-                    g.theta
+                    theta
                 ),
             ));
         }
@@ -50,10 +54,7 @@ pub(super) fn resolve_gravity_method(
                 "splits the direct sum into chunks and does not apply to the tree; remove it or use gravity.method \"direct\"",
             ));
         }
-        Ok(GravityMethod::Tree(TreeSettings {
-            theta: g.theta,
-            quadrupole,
-        }))
+        Ok(GravityMethod::Tree(TreeSettings { theta, quadrupole }))
     };
     match g.method.as_str() {
         "direct" => Ok(GravityMethod::Direct),

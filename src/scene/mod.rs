@@ -16,10 +16,13 @@ use generators::build_particles;
 pub use generators::random_placement;
 pub use particles::{species_index, Particles, Species};
 mod gravity_method;
+mod tree_accuracy;
 use gravity_method::resolve_gravity_method;
-pub use gravity_method::{GravityMethod, TREE_CROSSOVER};
+pub use gravity_method::{GravityMethod, DEFAULT_THETA, TREE_CROSSOVER};
 pub use stepping::max_gravity_interval;
 use stepping::{check_cohesion, check_dt, check_gravity_interval, resolve_gravity_budget};
+use tree_accuracy::fit_tree_to_tolerance;
+pub use tree_accuracy::{TreeAccuracy, SAMPLE_MARGIN, TREE_SHARE};
 
 /// Fewer steps than this for the shortest contact is refused (unless `allow_coarse_dt`).
 pub const MIN_STEPS_PER_CONTACT: f64 = 8.0;
@@ -52,6 +55,8 @@ pub struct Scene {
     pub gravity_budget: Option<GravityBudget>,
     /// The direct sum, or a tree with its settings (`gravity.method`).
     pub gravity_method: GravityMethod,
+    /// A tree scene with a tolerance: the tree's error measured at load.
+    pub tree_accuracy: Option<TreeAccuracy>,
     pub external_acceleration: DVec3,
     /// None when contacts are off (particles pass through each other).
     pub material: Option<Material>,
@@ -87,6 +92,15 @@ impl Scene {
     }
     pub fn species_index(&self, name: &str) -> Option<u32> {
         species_index(&self.species, name)
+    }
+    /// The part of `gravity.tolerance` that held gravity may use: all of it with the direct
+    /// sum, what the tree leaves with a tree (`TREE_SHARE`).
+    pub fn held_tolerance(&self) -> Option<f64> {
+        let b = self.gravity_budget?;
+        Some(match self.gravity_method {
+            GravityMethod::Direct => b.tolerance,
+            GravityMethod::Tree(_) => b.tolerance * (1.0 - TREE_SHARE),
+        })
     }
     /// Total number of steps the protocol asks for.
     pub fn protocol_steps(&self) -> u64 {
@@ -206,6 +220,7 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
         gravity_split: cfg.gravity.split,
         gravity_budget: resolve_gravity_budget(&ck, cfg)?,
         gravity_method: GravityMethod::Direct,
+        tree_accuracy: None,
         external_acceleration,
         material,
         species,
@@ -219,6 +234,7 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
     scene.skin = resolve_skin(&ck, cfg, &scene)?;
     scene.particles = build_particles(&ck, cfg, &scene, dir)?;
     scene.gravity_method = resolve_gravity_method(&ck, cfg, scene.particles.len())?;
+    fit_tree_to_tolerance(&ck, cfg, &mut scene)?;
     if let Some(m) = scene.material {
         check_dt(&ck, cfg, &m, &mut scene)?;
         check_cohesion(&ck, &m, &scene)?;

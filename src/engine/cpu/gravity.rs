@@ -13,6 +13,7 @@
 //! `combine` in shaders/gravity.wgsl).
 
 use crate::engine::Ensemble;
+use crate::scene::GravityMethod;
 use glam::DVec3;
 
 pub const LANES: usize = 8;
@@ -267,15 +268,27 @@ fn lanes<const TIDAL: bool>(
 }
 
 /// The realised error of scene k's held gravity in `st`: max and rms over its particles of
-/// |held - exact| / rms |held|, where `held` is the exact sum at the positions its last
-/// evaluation saw (what the engine applies) and `exact` the exact sum at the current positions.
-/// O(N^2): for tests and the bench.
+/// |held - exact| / rms |held|, where `held` is what the engine applies, the scene's own method
+/// (the direct sum or its tree) at the positions its last evaluation saw, and `exact` the exact
+/// sum at the current positions. O(N^2): for tests and the bench.
 pub fn realised_error(e: &Ensemble, st: &crate::engine::EngineState, k: usize) -> (f64, f64) {
     let r = e.scene_range(k);
     let n = r.len() as f64;
+    let tree_field = match (e.scenes[k].gravity_method, e.scenes[k].gravity) {
+        (GravityMethod::Tree(t), Some(g)) => {
+            let b = crate::engine::tree::Bodies::of_scene(e, &st.gravity_origin, k);
+            let mut tree = crate::engine::tree::Tree::default();
+            tree.build(&b);
+            Some((tree.field(&b, &t), g))
+        }
+        _ => None,
+    };
     let (mut held2, mut max_err, mut err2) = (0.0, 0.0f64, 0.0);
-    for i in r {
-        let held = acceleration(e, &st.gravity_origin, i);
+    for i in r.clone() {
+        let held = match &tree_field {
+            Some((field, g)) => field[i - r.start].0 * *g,
+            None => acceleration(e, &st.gravity_origin, i),
+        };
         let err = (held - acceleration(e, &st.pos, i)).length();
         held2 += held.length_squared();
         max_err = max_err.max(err);

@@ -18,6 +18,7 @@
 //! one with the direct sum's softened law. Cells are visited in the fixed depth-first order, so
 //! each particle's sum is the same sequence of additions on every thread count.
 
+pub mod accuracy;
 pub mod morton;
 pub mod multipole;
 
@@ -319,15 +320,20 @@ impl Tree {
     }
 
     /// Every particle's (acceleration over G, tidal coefficient), by scene-local id: the leaves
-    /// one after the other (the engines run them in parallel; each leaf's numbers are the same).
+    /// in parallel (each leaf's numbers are the same on any thread, as in the engines).
     pub fn field(&self, b: &Bodies, t: &TreeSettings) -> Vec<(DVec3, f64)> {
+        use rayon::prelude::*;
+        let per_leaf: Vec<Vec<(u32, DVec3, f64)>> = (0..self.leaves())
+            .into_par_iter()
+            .map(|leaf| {
+                let mut out = Vec::new();
+                self.leaf_field(b, leaf, t, &mut out);
+                out
+            })
+            .collect();
         let mut all = vec![(DVec3::ZERO, 0.0); b.pos.len()];
-        let mut out = Vec::new();
-        for leaf in 0..self.leaves() {
-            self.leaf_field(b, leaf, t, &mut out);
-            for &(i, a, tidal) in &out {
-                all[i as usize] = (a, tidal);
-            }
+        for (i, a, tidal) in per_leaf.into_iter().flatten() {
+            all[i as usize] = (a, tidal);
         }
         all
     }

@@ -1,0 +1,109 @@
+//! The tree's force error on a given state, measured against the exact direct sum: for a scene
+//! with `gravity.tolerance` the tree's error is part of the error the user accepts, so it is
+//! measured on the scene's own particles (docs/MODEL.md sec. 6.4) rather than assumed from a
+//! table. The exact sum costs N per particle, so large scenes are measured on a sample.
+
+use super::{Bodies, Tree, TreeSettings};
+use glam::DVec3;
+use rayon::prelude::*;
+
+/// The exact sums of a measurement cost at most about this many pair terms (some 0.5 s on two
+/// cores): every particle up to 16,384, a stride sample beyond.
+pub const MEASURE_PAIRS: usize = 1 << 28;
+
+/// The particles a measurement looks at: all of them, or every k-th so that the exact sums stay
+/// within `MEASURE_PAIRS` (the positions of a generated or loaded scene carry no order in
+/// space that a stride could alias with, and the sample is the same on every run).
+pub fn sample(n: usize) -> Vec<u32> {
+    let most = (MEASURE_PAIRS / n.max(1)).max(1);
+    let stride = n.div_ceil(most).max(1);
+    (0..n).step_by(stride).map(|i| i as u32).collect()
+}
+
+/// The exact acceleration over G of particle i: the direct sum's softened law, j in order.
+fn exact(b: &Bodies, i: usize) -> DVec3 {
+    let (ri, si) = (b.pos[i], b.radius[i]);
+    let mut a = DVec3::ZERO;
+    for j in 0..b.pos.len() {
+        if j != i {
+            let rho = b.pos[j] - ri;
+            let d = rho.length().max(si + b.radius[j]);
+            a += rho * (b.mass[j] / (d * d * d));
+        }
+    }
+    a
+}
+
+/// Exact accelerations of a sample, and their rms: the scale errors are measured against.
+pub struct Reference {
+    sample: Vec<u32>,
+    exact: Vec<DVec3>,
+    rms: f64,
+}
+
+impl Reference {
+    pub fn new(b: &Bodies, sample: Vec<u32>) -> Reference {
+        let exact: Vec<DVec3> = sample.par_iter().map(|&i| exact(b, i as usize)).collect();
+        let sum2: f64 = exact.iter().map(|a| a.length_squared()).sum();
+        let rms = (sum2 / exact.len().max(1) as f64).sqrt();
+        Reference { sample, exact, rms }
+    }
+
+    pub fn sampled(&self) -> usize {
+        self.sample.len()
+    }
+
+    /// The largest |a_tree - a_exact| over the sample, over the sample's rms |a_exact|, for the
+    /// tree `settings` builds on `b` (0 when the scene has no field at all).
+    pub fn max_error(&self, b: &Bodies, tree: &Tree, settings: &TreeSettings) -> f64 {
+        if self.rms == 0.0 || !self.rms.is_finite() {
+            return 0.0;
+        }
+        // Which leaf holds each particle, so that each leaf with sampled members is walked once.
+        let mut leaf_of = vec![u32::MAX; b.pos.len()];
+        for leaf in 0..tree.leaves() {
+            for &j in tree.members(leaf) {
+                leaf_of[j as usize] = leaf as u32;
+            }
+        }
+        let mut leaves: Vec<u32> = self.sample.iter().map(|&i| leaf_of[i as usize]).collect();
+        leaves.sort_unstable();
+        leaves.dedup();
+        let walked: Vec<(u32, DVec3)> = leaves
+            .par_iter()
+            .flat_map_iter(|&leaf| {
+                let mut out = Vec::new();
+                tree.leaf_field(b, leaf as usize, settings, &mut out);
+                out.into_iter().map(|(i, a, _)| (i, a))
+            })
+            .collect();
+        let mut tree_acc = vec![DVec3::ZERO; b.pos.len()];
+        for (i, a) in walked {
+            tree_acc[i as usize] = a;
+        }
+        let worst = self
+            .sample
+            .iter()
+            .zip(&self.exact)
+            .map(|(&i, e)| (tree_acc[i as usize] - *e).length())
+            .fold(0.0, f64::max);
+        worst / self.rms
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_sample_stays_within_the_pair_budget_and_covers_small_scenes() {
+        assert_eq!(sample(1000).len(), 1000);
+        assert_eq!(sample(16_384).len(), 16_384);
+        for n in [16_385, 100_000, 1_000_000] {
+            let s = sample(n);
+            assert!(s.len() * n <= MEASURE_PAIRS + n, "{n}: {}", s.len());
+            assert!(s.len() * n >= MEASURE_PAIRS / 2, "{n}: {}", s.len());
+            assert!(s.windows(2).all(|w| w[0] < w[1]) && *s.last().unwrap() < n as u32);
+        }
+    }
+}

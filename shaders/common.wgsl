@@ -6,7 +6,7 @@ alias real = f32;
 alias vr = vec3<real>;
 
 // Per-scene f64 parameters: scene_f[SCENE_F_STRIDE * k + index].
-const SCENE_F_STRIDE: u32 = 27u;
+const SCENE_F_STRIDE: u32 = 30u;
 const SF_KN: u32 = 0u;
 const SF_KT: u32 = 1u;
 const SF_CN_FACTOR: u32 = 2u;
@@ -43,6 +43,12 @@ const SF_COHESION: u32 = 24u;
 // cells (0: monopole).
 const SF_TREE_INV_THETA2: u32 = 25u;
 const SF_TREE_QUAD: u32 = 26u;
+// The contact grid's levels (src/engine/grid_levels.rs): radii above SF_GRID_SPLIT are coarse
+// (cells of 1 / SF_INV_CELL), the others fine (1 / SF_INV_FINE); SF_FINE_REACH is the largest
+// fine radius plus the skin.
+const SF_GRID_SPLIT: u32 = 27u;
+const SF_INV_FINE: u32 = 28u;
+const SF_FINE_REACH: u32 = 29u;
 // f64 words per tree cell (tree_build.wgsl).
 const TREE_CELL_F: u32 = 16u;
 
@@ -77,9 +83,11 @@ const FLAG_ROLLING: u32 = 8u;
 const FLAG_ROLLING_SPRING: u32 = 16u;
 const FLAG_COHESION: u32 = 32u;
 
-// Grid: GRID_DIM cells per axis per scene, wrapped; see src/engine/ensemble.rs. The host writes
-// the ensemble's size into these two lines when it composes a kernel (shaders.rs).
+// Grid: GRID_DIM cells per axis per level, wrapped, one or two levels per scene (fine, then
+// coarse; src/engine/grid_levels.rs). The host writes the ensemble's sizes into these three
+// lines when it composes a kernel (shaders.rs).
 const GRID_DIM: u32 = 16u;
+const LEVEL_CELLS: u32 = 4096u;
 const CELLS_PER_SCENE: u32 = 4096u;
 const CELL_OFFSET: f64 = 1048576.0;
 
@@ -116,6 +124,8 @@ const FAULT_LIST_OVERFLOW: u32 = 4u;
 const STATUS_WORDS: u32 = 20u;
 
 const DEEP_OVERLAP: f64 = 0.5;
+// The largest finite f64 (the grid split of a scene with one level).
+const MAX_F64: f64 = 1.7976931348623157e308;
 
 fn cell_coord(x: f64, inv_cell: f64) -> u32 {
     return u32(i32(x * inv_cell + CELL_OFFSET)) % GRID_DIM;
@@ -126,8 +136,16 @@ fn cell_coords(x: vec3<f64>, inv_cell: f64) -> vec3<u32> {
     return vec3<u32>(cell_coord(x.x, inv_cell), cell_coord(x.y, inv_cell), cell_coord(x.z, inv_cell));
 }
 
-fn cell_id(scene: u32, c: vec3<u32>) -> u32 {
-    return scene * CELLS_PER_SCENE + (c.x * GRID_DIM + c.y) * GRID_DIM + c.z;
+// A cell of a scene's fine level (its only one where it has one), or of its coarse level.
+fn level_cell_id(scene: u32, coarse: bool, c: vec3<u32>) -> u32 {
+    return scene * CELLS_PER_SCENE + select(0u, LEVEL_CELLS, coarse) + (c.x * GRID_DIM + c.y) * GRID_DIM + c.z;
+}
+
+// The cell of a particle of radius r at x in scene k's grid, on its level: coarse above the
+// scene's split (SF_GRID_SPLIT, SF_INV_FINE, SF_INV_CELL; CPU twin: grid::cell_ids).
+fn level_cell_of(k: u32, r: f64, x: vec3<f64>, split: f64, inv_fine: f64, inv_coarse: f64) -> u32 {
+    let coarse = r > split;
+    return level_cell_id(k, coarse, cell_coords(x, select(inv_fine, inv_coarse, coarse)));
 }
 
 fn to_real3(v: vec3<f64>) -> vr {

@@ -28,7 +28,7 @@ var<immediate> now: Now;
 
 override WG: u32 = 64u;
 // Search each particle's Verlet list (rebuilt from the grid when its scene asks) instead of the
-// 27 grid cells.
+// grid cells.
 override LISTS: bool = false;
 
 // Old slots are those of the previous step, new ones go to the other buffer (ping-pong).
@@ -77,36 +77,85 @@ fn consider(i: u32, j: u32, xi: vec3<f64>, bi: vec4<f64>, kept: ptr<function, u3
     }
 }
 
-// The grid cell of particle i's neighbourhood number q (0..27), in a fixed order.
-fn neighbour_cell(k: u32, c: vec3<u32>, q: u32) -> u32 {
-    let d = vec3<u32>(q / 9u, (q / 3u) % 3u, q % 3u);
-    return cell_id(k, (c + d + vec3<u32>(GRID_DIM - 1u)) % GRID_DIM);
+// Whether j lies within contact distance + skin of i; such partners go to i's Verlet list
+// (in visiting order; a list's order does not matter, consider() sorts).
+fn list_candidate(i: u32, j: u32, xi: vec3<f64>, bi: vec4<f64>, skin: f64, n: ptr<function, u32>) {
+    let bj = body[j];
+    if (!may_touch(i, j, bi, bj)) {
+        return;
+    }
+    let rho = pos[j].xyz - xi;
+    let reach = bi.x + bj.x + skin;
+    if (dot(rho, rho) < reach * reach) {
+        if (*n < MAX_LISTED) {
+            listed[MAX_LISTED * i + *n] = j;
+        }
+        *n += 1u;
+    }
+}
+
+// What a grid search does with each particle it meets: list it (LISTS, when the list is
+// rebuilt) or consider it as a contact.
+struct Search {
+    listing: bool,
+    skin: f64,
+}
+
+// The cells of one level within `half` of xi's cell along each axis, in increasing offset (CPU
+// twin: Grid::block); a block as wide as the grid takes each cell once.
+fn search_block(i: u32, k: u32, coarse: bool, inv: f64, half: u32, xi: vec3<f64>, bi: vec4<f64>, how: Search, kept: ptr<function, u32>, total: ptr<function, u32>, n: ptr<function, u32>) {
+    let c = cell_coords(xi, inv);
+    var width = GRID_DIM;
+    var s = vec3<u32>(0u);
+    if (2u * half + 1u < GRID_DIM) {
+        width = 2u * half + 1u;
+        s = c + vec3<u32>(GRID_DIM - half);
+    }
+    let mask = GRID_DIM - 1u;
+    for (var ox = 0u; ox < width; ox++) {
+        for (var oy = 0u; oy < width; oy++) {
+            for (var oz = 0u; oz < width; oz++) {
+                let cell = level_cell_id(k, coarse, (s + vec3<u32>(ox, oy, oz)) & vec3<u32>(mask));
+                for (var e = starts[cell]; e < starts[cell + 1u]; e++) {
+                    let j = sorted[e];
+                    if (how.listing) {
+                        list_candidate(i, j, xi, bi, how.skin, n);
+                    } else {
+                        consider(i, j, xi, bi, kept, total);
+                    }
+                }
+            }
+        }
+    }
+}
+
+// Every cell particle i must search, each once (CPU twin: Grid::search_cells): 27 of its
+// scene's one level; with two, a small particle's 27 fine and 27 coarse cells, a large one's 27
+// coarse cells and the block of fine cells its reach covers.
+fn search_grid(i: u32, k: u32, xi: vec3<f64>, bi: vec4<f64>, how: Search, kept: ptr<function, u32>, total: ptr<function, u32>, n: ptr<function, u32>) {
+    let f = SCENE_F_STRIDE * k;
+    let split = scene_f[f + SF_GRID_SPLIT];
+    let inv_fine = scene_f[f + SF_INV_FINE];
+    let inv_coarse = scene_f[f + SF_INV_CELL];
+    if (split >= MAX_F64) {
+        search_block(i, k, false, inv_fine, 1u, xi, bi, how, kept, total, n);
+    } else if (bi.x > split) {
+        search_block(i, k, true, inv_coarse, 1u, xi, bi, how, kept, total, n);
+        let half = u32((bi.x + scene_f[f + SF_FINE_REACH]) * inv_fine) + 1u;
+        search_block(i, k, false, inv_fine, half, xi, bi, how, kept, total, n);
+    } else {
+        search_block(i, k, false, inv_fine, 1u, xi, bi, how, kept, total, n);
+        search_block(i, k, true, inv_coarse, 1u, xi, bi, how, kept, total, n);
+    }
 }
 
 // Rebuild particle i's Verlet list from the grid: partners within contact distance + skin.
 fn build_list(i: u32, k: u32, xi: vec3<f64>, bi: vec4<f64>) {
-    let inv = scene_f[SCENE_F_STRIDE * k + SF_INV_CELL];
     let skin = scene_f[SCENE_F_STRIDE * k + SF_SKIN];
-    let c = cell_coords(xi, inv);
     var n = 0u;
-    for (var q = 0u; q < 27u; q++) {
-        let cell = neighbour_cell(k, c, q);
-        for (var e = starts[cell]; e < starts[cell + 1u]; e++) {
-            let j = sorted[e];
-            let bj = body[j];
-            if (!may_touch(i, j, bi, bj)) {
-                continue;
-            }
-            let rho = pos[j].xyz - xi;
-            let reach = bi.x + bj.x + skin;
-            if (dot(rho, rho) < reach * reach) {
-                if (n < MAX_LISTED) {
-                    listed[MAX_LISTED * i + n] = j;
-                }
-                n += 1u;
-            }
-        }
-    }
+    var unused = 0u;
+    var unused_total = 0u;
+    search_grid(i, k, xi, bi, Search(true, skin), &unused, &unused_total, &n);
     if (n > MAX_LISTED) {
         fault(FAULT_LIST_OVERFLOW, i, n);
     }
@@ -137,14 +186,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 consider(i, listed[MAX_LISTED * i + q], xi, bi, &kept, &total);
             }
         } else {
-            let inv = scene_f[SCENE_F_STRIDE * k + SF_INV_CELL];
-            let c = cell_coords(xi, inv);
-            for (var q = 0u; q < 27u; q++) {
-                let cell = neighbour_cell(k, c, q);
-                for (var e = starts[cell]; e < starts[cell + 1u]; e++) {
-                    consider(i, sorted[e], xi, bi, &kept, &total);
-                }
-            }
+            var unused = 0u;
+            search_grid(i, k, xi, bi, Search(false, 0.0), &kept, &total, &unused);
         }
         if (total > kept) {
             overflow[i] += 1u;

@@ -15,11 +15,17 @@
 @group(0) @binding(9) var<storage, read> rebuild_at: array<u32>;
 // Scene-list rebuilds so far (the bench reports how often lists are rebuilt).
 @group(0) @binding(10) var<storage, read_write> rebuilds: array<atomic<u32>>;
+@group(0) @binding(11) var<storage, read> body: array<vec4<f64>>;    // (radius, inv_mass, inv_inertia, mass)
 
 var<immediate> now: Now;
 
 override WG: u32 = 64u;
 const SCAN_WG: u32 = 256u;
+
+fn particle_cell(i: u32, k: u32) -> u32 {
+    let f = SCENE_F_STRIDE * k;
+    return level_cell_of(k, body[i].x, pos[i].xyz, scene_f[f + SF_GRID_SPLIT], scene_f[f + SF_INV_FINE], scene_f[f + SF_INV_CELL]);
+}
 
 @compute @workgroup_size(WG)
 fn cell_ids(@builtin(global_invocation_id) gid: vec3<u32>) {
@@ -27,9 +33,7 @@ fn cell_ids(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (i >= arrayLength(&body_scene)) {
         return;
     }
-    let k = body_scene[i];
-    let inv = scene_f[SCENE_F_STRIDE * k + SF_INV_CELL];
-    let c = cell_id(k, cell_coords(pos[i].xyz, inv));
+    let c = particle_cell(i, body_scene[i]);
     cell_of[i] = c;
     atomicAdd(&counts[c], 1u);
 }
@@ -99,9 +103,8 @@ fn build_grid(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wi
     }
     let start = scene_u[SCENE_U_STRIDE * k + SU_START];
     let end = scene_u[SCENE_U_STRIDE * k + SU_END];
-    let inv = scene_f[SCENE_F_STRIDE * k + SF_INV_CELL];
     for (var i = start + t; i < end; i += SCAN_WG) {
-        let c = cell_id(k, cell_coords(pos[i].xyz, inv));
+        let c = particle_cell(i, k);
         cell_of[i] = c;
         atomicAdd(&counts[c], 1u);
     }

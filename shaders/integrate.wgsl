@@ -69,9 +69,9 @@ fn kick_drift_one(i: u32, step: u32) {
         pred[3u * i + 2u] = vec4<real>(vr(wh), 0.0);
     }
     if (BIN) {
-        // Same arithmetic as grid.wgsl's cell_ids.
-        let inv = scene_f[SCENE_F_STRIDE * k + SF_INV_CELL];
-        let c = cell_id(k, cell_coords(x, inv));
+        // The cell grid.wgsl's cell_ids gives.
+        let f = SCENE_F_STRIDE * k;
+        let c = level_cell_of(k, body[i].x, x, scene_f[f + SF_GRID_SPLIT], scene_f[f + SF_INV_FINE], scene_f[f + SF_INV_CELL]);
         cell_of[i] = c;
         atomicAdd(&counts[c], 1u);
     }

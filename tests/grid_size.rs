@@ -131,14 +131,28 @@ fn two_grid_levels_find_every_candidate() {
     }
 }
 
-/// The same polydisperse run on the CPU engine (two levels) and the GPU engine (one level, f64
-/// forces): the same bits.
+/// The same polydisperse run on the CPU engine and the GPU engine (both on two grid levels, f64
+/// forces): the same cells, and the same bits, with the grid searched every step and with
+/// Verlet lists, and at 1:10, where a large particle's block of fine cells is wide.
 #[test]
-fn two_grid_levels_give_the_one_level_gpus_bits() {
-    let e = polydisperse(4.0, 2000, 0.0);
+fn two_grid_levels_give_the_cpus_bits_on_the_gpu() {
+    for (ratio, skin) in [(4.0, 0.0), (4.0, 2.0), (10.0, 1.0)] {
+        two_levels_on_both_engines(
+            polydisperse(ratio, 2000, skin),
+            &format!("1:{ratio}, skin {skin}"),
+        );
+    }
+}
+
+fn two_levels_on_both_engines(e: Ensemble, what: &str) {
     let Some(mut g) = common::gpu(e.clone(), Precision::F64) else {
         return;
     };
+    let mut cpu_grid = grid::Grid::new(&e);
+    grid::bin(&e, &e.initial_state().pos, &mut cpu_grid);
+    let gpu_grid = g.bin_for_test().unwrap();
+    assert_eq!(gpu_grid.cell_of, cpu_grid.cell_of, "{what}: cell ids");
+    assert_eq!(gpu_grid.starts, cpu_grid.starts, "{what}: prefix sums");
     let mut c = CpuEngine::new(e.clone()).unwrap();
     // Random velocities of up to 20 m/s, so that contacts form within the run.
     let shake = rubblepile::driver::Shake {
@@ -156,6 +170,6 @@ fn two_grid_levels_give_the_one_level_gpus_bits() {
         .slots
         .iter()
         .any(|s| s.partner != rubblepile::engine::NO_PARTNER));
-    common::assert_same_state(&c, &g, "1:4");
-    assert_eq!(c.acc, g.acc, "1:4: accelerations");
+    common::assert_same_state(&c, &g, what);
+    assert_eq!(c.acc, g.acc, "{what}: accelerations");
 }

@@ -235,8 +235,11 @@ impl Ensemble {
     pub fn cells_per_scene(&self) -> u32 {
         self.grid_dim * self.grid_dim * self.grid_dim
     }
+    /// Cells of every scene's grid, all levels (src/engine/grid_levels.rs).
     pub fn total_cells(&self) -> usize {
-        self.scenes.len() * self.cells_per_scene() as usize
+        self.scenes.len()
+            * self.cells_per_scene() as usize
+            * crate::engine::grid_levels::levels_per_scene(self) as usize
     }
 
     /// Wrapped integer cell coordinates of a position in a grid of cell width 1 / inv_cell

@@ -6,6 +6,7 @@ pub mod diagnostics;
 pub mod ensemble;
 pub mod gpu;
 pub mod gravity_budget;
+pub mod grid_levels;
 pub mod tree;
 
 pub use diagnostics::Diagnostics;

@@ -1,31 +1,10 @@
 //! Uniform-grid binning, the CPU twin of `shaders/grid.wgsl`: cell ids, counts per cell, an
-//! exclusive prefix sum, and a scatter into cell order (in id order within a cell).
-//!
-//! A scene whose radii span more than SPLIT_RATIO gets two levels: the particles up to
-//! SPLIT_RATIO times the smallest radius in a fine grid sized by them, the larger ones in a
-//! coarse grid sized by the largest. A small particle searches 27 fine and 27 coarse cells; a
-//! large one 27 coarse cells and the block of fine cells its reach covers. With one grid sized
-//! by the largest particle, a small one would test every small particle in 27 large cells (at
-//! radii 1:4 about 30 times those it can reach). The candidates are the same either way and are
-//! sorted by id, so the levels change no bit of a result; the GPU engine keeps one level.
+//! exclusive prefix sum, and a scatter into cell order (in id order within a cell), on one or
+//! two levels per scene (src/engine/grid_levels.rs).
 
-use crate::engine::ensemble::CELL_MARGIN;
+use crate::engine::grid_levels::{levels_per_scene, GridLevels};
 use crate::engine::Ensemble;
 use glam::DVec3;
-
-/// Radii within this factor of a scene's smallest share its fine level.
-pub const SPLIT_RATIO: f64 = 2.0;
-
-/// One scene's levels: particles above `split` are coarse (INFINITY: one level).
-#[derive(Debug, Clone, Copy, PartialEq)]
-struct Levels {
-    split: f64,
-    inv_fine: f64,
-    inv_coarse: f64,
-    /// The largest fine radius plus the skin: with a particle's own radius, how far its fine
-    /// partners can be.
-    fine_reach: f64,
-}
 
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Grid {
@@ -36,7 +15,7 @@ pub struct Grid {
     pub starts: Vec<u32>,
     /// Particle ids in cell order.
     pub sorted: Vec<u32>,
-    levels: Vec<Levels>,
+    levels: Vec<GridLevels>,
     /// Cells per level of a scene, and levels per scene (1, or 2 where some scene splits).
     level_cells: u32,
     scene_cells: u32,
@@ -44,10 +23,9 @@ pub struct Grid {
 
 impl Grid {
     pub fn new(e: &Ensemble) -> Self {
-        let levels: Vec<Levels> = (0..e.scenes.len()).map(|k| levels_of(e, k)).collect();
-        let split = levels.iter().any(|l| l.split.is_finite());
+        let levels: Vec<GridLevels> = (0..e.scenes.len()).map(|k| GridLevels::of(e, k)).collect();
         let level_cells = e.cells_per_scene();
-        let scene_cells = level_cells * if split { 2 } else { 1 };
+        let scene_cells = level_cells * levels_per_scene(e);
         let cells = e.scenes.len() * scene_cells as usize;
         Grid {
             cell_of: vec![0; e.len()],
@@ -83,14 +61,12 @@ impl Grid {
     pub fn search_cells(&self, e: &Ensemble, i: usize, x: DVec3, mut f: impl FnMut(u32)) {
         let k = e.scene_of[i] as usize;
         let l = self.levels[k];
-        if !l.split.is_finite() {
+        if !l.two() {
             return self.block(e, k, false, l.inv_fine, 1, x, &mut f);
         }
         if self.coarse(e, k, i) {
             self.block(e, k, true, l.inv_coarse, 1, x, &mut f);
-            // Fine partners lie within r_i + fine_reach: that many fine cells, and one for the
-            // rounding of the coordinates.
-            let half = ((e.radius[i] + l.fine_reach) * l.inv_fine) as u32 + 1;
+            let half = l.fine_half_block(e.radius[i]);
             self.block(e, k, false, l.inv_fine, half, x, &mut f);
         } else {
             self.block(e, k, false, l.inv_fine, 1, x, &mut f);
@@ -131,35 +107,6 @@ impl Grid {
                 }
             }
         }
-    }
-}
-
-/// Scene k's levels: two where its radii span more than SPLIT_RATIO.
-fn levels_of(e: &Ensemble, k: usize) -> Levels {
-    let r = e.scene_range(k);
-    let radii = &e.radius[r];
-    let smallest = radii.iter().copied().fold(f64::INFINITY, f64::min);
-    let largest = radii.iter().copied().fold(0.0, f64::max);
-    let skin = e.skin[k];
-    let split = SPLIT_RATIO * smallest;
-    if largest <= split {
-        return Levels {
-            split: f64::INFINITY,
-            inv_fine: e.inv_cell[k],
-            inv_coarse: e.inv_cell[k],
-            fine_reach: largest + skin,
-        };
-    }
-    let fine = radii
-        .iter()
-        .copied()
-        .filter(|&s| s <= split)
-        .fold(0.0, f64::max);
-    Levels {
-        split,
-        inv_fine: 1.0 / ((2.0 * fine + skin) * CELL_MARGIN),
-        inv_coarse: e.inv_cell[k],
-        fine_reach: fine + skin,
     }
 }
 

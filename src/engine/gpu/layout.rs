@@ -5,7 +5,7 @@ use super::Precision;
 use crate::engine::Ensemble;
 use crate::physics::RollingModel;
 
-pub const SCENE_F_STRIDE: usize = 27;
+pub const SCENE_F_STRIDE: usize = 30;
 pub const SF_KN: usize = 0;
 pub const SF_KT: usize = 1;
 pub const SF_CN_FACTOR: usize = 2;
@@ -33,6 +33,9 @@ pub const SF_GRAV_TARGET2: usize = 23;
 pub const SF_COHESION: usize = 24;
 pub const SF_TREE_INV_THETA2: usize = 25;
 pub const SF_TREE_QUAD: usize = 26;
+pub const SF_GRID_SPLIT: usize = 27;
+pub const SF_INV_FINE: usize = 28;
+pub const SF_FINE_REACH: usize = 29;
 /// Tree cells (shaders/tree_build.wgsl): f64 words per cell, and the cell capacity of a scene
 /// of n particles. Inner cells hold at least 9 particles and are disjoint within a level, so
 /// there are at most 21 n / 9 of them, and at most n leaves.
@@ -156,7 +159,11 @@ pub fn scene_f(e: &Ensemble, pos: &[glam::DVec3]) -> Vec<f64> {
             w[SF_COHESION] = pc.cohesion_factor;
         }
         w[SF_G] = s.gravity.unwrap_or(0.0);
-        w[SF_INV_CELL] = e.inv_cell[k];
+        let levels = crate::engine::grid_levels::GridLevels::of(e, k);
+        w[SF_INV_CELL] = levels.inv_coarse;
+        w[SF_GRID_SPLIT] = levels.split;
+        w[SF_INV_FINE] = levels.inv_fine;
+        w[SF_FINE_REACH] = levels.fine_reach;
         w[SF_EXT_X] = s.external_acceleration.x;
         w[SF_EXT_Y] = s.external_acceleration.y;
         w[SF_EXT_Z] = s.external_acceleration.z;
@@ -260,6 +267,9 @@ mod tests {
             ("SF_COHESION", SF_COHESION as u32),
             ("SF_TREE_INV_THETA2", SF_TREE_INV_THETA2 as u32),
             ("SF_TREE_QUAD", SF_TREE_QUAD as u32),
+            ("SF_GRID_SPLIT", SF_GRID_SPLIT as u32),
+            ("SF_INV_FINE", SF_INV_FINE as u32),
+            ("SF_FINE_REACH", SF_FINE_REACH as u32),
             ("TREE_CELL_F", TREE_CELL_F as u32),
             ("SCENE_U_STRIDE", SCENE_U_STRIDE as u32),
             ("SU_START", SU_START as u32),
@@ -287,6 +297,7 @@ mod tests {
                 "CELLS_PER_SCENE",
                 crate::engine::ensemble::MIN_GRID_DIM.pow(3),
             ),
+            ("LEVEL_CELLS", crate::engine::ensemble::MIN_GRID_DIM.pow(3)),
         ];
         for (name, v) in expect {
             let line = format!("const {name}: u32 = {v}u;");

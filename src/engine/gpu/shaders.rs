@@ -50,25 +50,35 @@ pub const KERNELS: [(&str, &[&str]); 9] = [
 const REAL_LINE: &str = "alias real = f32;";
 const GRID_LINE: &str = "const GRID_DIM: u32 = 16u;";
 const CELLS_LINE: &str = "const CELLS_PER_SCENE: u32 = 4096u;";
+const LEVEL_LINE: &str = "const LEVEL_CELLS: u32 = 4096u;";
 
 /// What the prelude is composed with: the force precision and the ensemble's grid size.
 #[derive(Debug, Clone, Copy)]
 pub struct Prelude {
     pub precision: Precision,
     pub grid_dim: u32,
+    /// Levels of each scene's grid (src/engine/grid_levels.rs): 1 or 2.
+    pub grid_levels: u32,
 }
 
 /// The prelude with the chosen precision and grid size, then the kernel's parts in order.
 pub fn compose(parts: &[&str], prelude: Prelude) -> String {
-    for line in [REAL_LINE, GRID_LINE, CELLS_LINE] {
+    for line in [REAL_LINE, GRID_LINE, CELLS_LINE, LEVEL_LINE] {
         assert!(COMMON.contains(line), "common.wgsl must declare `{line}`");
     }
     let d = prelude.grid_dim;
     let mut out = COMMON
         .replace(GRID_LINE, &format!("const GRID_DIM: u32 = {d}u;"))
         .replace(
+            LEVEL_LINE,
+            &format!("const LEVEL_CELLS: u32 = {}u;", d * d * d),
+        )
+        .replace(
             CELLS_LINE,
-            &format!("const CELLS_PER_SCENE: u32 = {}u;", d * d * d),
+            &format!(
+                "const CELLS_PER_SCENE: u32 = {}u;",
+                prelude.grid_levels * d * d * d
+            ),
         );
     if prelude.precision == Precision::F64 {
         out = out.replace(REAL_LINE, "alias real = f64;");
@@ -94,6 +104,7 @@ mod tests {
                     Prelude {
                         precision,
                         grid_dim: 64,
+                        grid_levels: 2,
                     },
                 );
                 let module = naga::front::wgsl::parse_str(&text).unwrap_or_else(|e| {

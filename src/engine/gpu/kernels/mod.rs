@@ -171,6 +171,7 @@ impl Kernels {
         let pre = shaders::Prelude {
             precision: p,
             grid_dim: e.grid_dim,
+            grid_levels: crate::engine::grid_levels::levels_per_scene(e),
         };
         let per_particle = (e.len() as u32).div_ceil(WG);
         let per_scene = e.scenes.len() as u32;

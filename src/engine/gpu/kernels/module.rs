@@ -181,6 +181,7 @@ mod tests {
                 shaders::Prelude {
                     precision: super::super::super::Precision::F64,
                     grid_dim: 16,
+                    grid_levels: 1,
                 },
             );
             let module = naga::front::wgsl::parse_str(&text).expect("parses");

@@ -94,17 +94,32 @@ fn list_candidate(i: u32, j: u32, xi: vec3<f64>, bi: vec4<f64>, skin: f64, n: pt
     }
 }
 
-// What a grid search does with each particle it meets: list it (LISTS, when the list is
-// rebuilt) or consider it as a contact.
-struct Search {
-    listing: bool,
-    skin: f64,
+// What a grid search does with each particle of a cell: with Verlet lists the grid is searched
+// only to rebuild them, so it lists the particle; without, it considers it as a contact.
+fn visit_cell(i: u32, cell: u32, xi: vec3<f64>, bi: vec4<f64>, skin: f64, kept: ptr<function, u32>, total: ptr<function, u32>, n: ptr<function, u32>) {
+    for (var e = starts[cell]; e < starts[cell + 1u]; e++) {
+        let j = sorted[e];
+        if (LISTS) {
+            list_candidate(i, j, xi, bi, skin, n);
+        } else {
+            consider(i, j, xi, bi, kept, total);
+        }
+    }
 }
 
 // The cells of one level within `half` of xi's cell along each axis, in increasing offset (CPU
-// twin: Grid::block); a block as wide as the grid takes each cell once.
-fn search_block(i: u32, k: u32, coarse: bool, inv: f64, half: u32, xi: vec3<f64>, bi: vec4<f64>, how: Search, kept: ptr<function, u32>, total: ptr<function, u32>, n: ptr<function, u32>) {
+// twin: Grid::block); a block as wide as the grid takes each cell once. The 27 cells of
+// `half` 1 (every search of a one-level grid) run with constant bounds.
+fn search_block(i: u32, k: u32, coarse: bool, inv: f64, half: u32, xi: vec3<f64>, bi: vec4<f64>, skin: f64, kept: ptr<function, u32>, total: ptr<function, u32>, n: ptr<function, u32>) {
     let c = cell_coords(xi, inv);
+    if (half == 1u) {
+        for (var q = 0u; q < 27u; q++) {
+            let d = vec3<u32>(q / 9u, (q / 3u) % 3u, q % 3u);
+            let cell = level_cell_id(k, coarse, (c + d + vec3<u32>(GRID_DIM - 1u)) % GRID_DIM);
+            visit_cell(i, cell, xi, bi, skin, kept, total, n);
+        }
+        return;
+    }
     var width = GRID_DIM;
     var s = vec3<u32>(0u);
     if (2u * half + 1u < GRID_DIM) {
@@ -116,14 +131,7 @@ fn search_block(i: u32, k: u32, coarse: bool, inv: f64, half: u32, xi: vec3<f64>
         for (var oy = 0u; oy < width; oy++) {
             for (var oz = 0u; oz < width; oz++) {
                 let cell = level_cell_id(k, coarse, (s + vec3<u32>(ox, oy, oz)) & vec3<u32>(mask));
-                for (var e = starts[cell]; e < starts[cell + 1u]; e++) {
-                    let j = sorted[e];
-                    if (how.listing) {
-                        list_candidate(i, j, xi, bi, how.skin, n);
-                    } else {
-                        consider(i, j, xi, bi, kept, total);
-                    }
-                }
+                visit_cell(i, cell, xi, bi, skin, kept, total, n);
             }
         }
     }
@@ -132,20 +140,20 @@ fn search_block(i: u32, k: u32, coarse: bool, inv: f64, half: u32, xi: vec3<f64>
 // Every cell particle i must search, each once (CPU twin: Grid::search_cells): 27 of its
 // scene's one level; with two, a small particle's 27 fine and 27 coarse cells, a large one's 27
 // coarse cells and the block of fine cells its reach covers.
-fn search_grid(i: u32, k: u32, xi: vec3<f64>, bi: vec4<f64>, how: Search, kept: ptr<function, u32>, total: ptr<function, u32>, n: ptr<function, u32>) {
+fn search_grid(i: u32, k: u32, xi: vec3<f64>, bi: vec4<f64>, skin: f64, kept: ptr<function, u32>, total: ptr<function, u32>, n: ptr<function, u32>) {
     let f = SCENE_F_STRIDE * k;
     let split = scene_f[f + SF_GRID_SPLIT];
     let inv_fine = scene_f[f + SF_INV_FINE];
     let inv_coarse = scene_f[f + SF_INV_CELL];
     if (split >= MAX_F64) {
-        search_block(i, k, false, inv_fine, 1u, xi, bi, how, kept, total, n);
+        search_block(i, k, false, inv_fine, 1u, xi, bi, skin, kept, total, n);
     } else if (bi.x > split) {
-        search_block(i, k, true, inv_coarse, 1u, xi, bi, how, kept, total, n);
+        search_block(i, k, true, inv_coarse, 1u, xi, bi, skin, kept, total, n);
         let half = u32((bi.x + scene_f[f + SF_FINE_REACH]) * inv_fine) + 1u;
-        search_block(i, k, false, inv_fine, half, xi, bi, how, kept, total, n);
+        search_block(i, k, false, inv_fine, half, xi, bi, skin, kept, total, n);
     } else {
-        search_block(i, k, false, inv_fine, 1u, xi, bi, how, kept, total, n);
-        search_block(i, k, true, inv_coarse, 1u, xi, bi, how, kept, total, n);
+        search_block(i, k, false, inv_fine, 1u, xi, bi, skin, kept, total, n);
+        search_block(i, k, true, inv_coarse, 1u, xi, bi, skin, kept, total, n);
     }
 }
 
@@ -155,7 +163,7 @@ fn build_list(i: u32, k: u32, xi: vec3<f64>, bi: vec4<f64>) {
     var n = 0u;
     var unused = 0u;
     var unused_total = 0u;
-    search_grid(i, k, xi, bi, Search(true, skin), &unused, &unused_total, &n);
+    search_grid(i, k, xi, bi, skin, &unused, &unused_total, &n);
     if (n > MAX_LISTED) {
         fault(FAULT_LIST_OVERFLOW, i, n);
     }
@@ -187,7 +195,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             }
         } else {
             var unused = 0u;
-            search_grid(i, k, xi, bi, Search(false, 0.0), &kept, &total, &unused);
+            search_grid(i, k, xi, bi, 0.0, &kept, &total, &unused);
         }
         if (total > kept) {
             overflow[i] += 1u;

@@ -130,12 +130,16 @@ pub fn per_core_markdown(rows: &[per_core::PerCoreRow]) -> String {
 /// The size-range table: the grid's search cost per step against equal sizes.
 pub fn size_range_markdown(rows: &[super::size_range::SizeRangeRow]) -> String {
     let mut s = String::from(
-        "\nContact search across a range of radii on the CPU engine (20,000 spheres of 10 m and 10 m x ratio, equal solid volume per size, packing fraction 0.2, grid and search every step):\n\n| size ratio | small : large | ms/step | against 1:1 |\n|---|---|---|---|\n",
+        "\nContact search across a range of radii (20,000 spheres of 10 m and 10 m x ratio, equal solid volume per size, packing fraction 0.2, grid and search every step; the GPU engine with f64 forces):\n\n| engine | size ratio | small : large | ms/step | against 1:1 |\n|---|---|---|---|---|\n",
     );
-    let base = rows.first().map(|x| x.seconds_per_step);
     for x in rows {
+        let base = rows
+            .iter()
+            .find(|b| b.engine == x.engine)
+            .map(|b| b.seconds_per_step);
         s += &format!(
-            "| {} | {} : {} | {:.1} | {:.1}x |\n",
+            "| {} | {} | {} : {} | {:.1} | {:.1}x |\n",
+            x.engine,
             x.ratio,
             x.small,
             x.large,

@@ -409,7 +409,7 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
     let p16_cycles = cycles::measure(quick, &engines, &mut log)?;
     let p16_cycle_projection_hours = cycles::projection(&p16_cycles);
     let tree = tree::measure(quick, &engines, &mut log)?;
-    let size_range = size_range::measure(quick, &mut log)?;
+    let size_range = size_range::measure(quick, engines.contains(&GPU), &mut log)?;
     Ok(Report {
         machine: machine(),
         adapters,

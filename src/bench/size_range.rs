@@ -1,15 +1,17 @@
-//! The size-range rows of `rubblepile bench`: what the CPU engine's contact search costs when
-//! the radii span a range, with many small particles per large one (a power law's equal volume
-//! per size). Past a factor 2 the grid has two levels (src/engine/cpu/grid.rs), which keeps the
+//! The size-range rows of `rubblepile bench`: what each engine's contact search costs when the
+//! radii span a range, with many small particles per large one (a power law's equal volume per
+//! size). Past a factor 2 the grid has two levels (src/engine/grid_levels.rs), which keeps the
 //! cost per particle near the 1:1 scene's.
 
 use crate::engine::cpu::CpuEngine;
+use crate::engine::gpu::{AdapterPolicy, GpuEngine, Precision};
 use crate::engine::Engine;
 use crate::engine::Ensemble;
 use anyhow::Result;
 
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct SizeRangeRow {
+    pub engine: String,
     /// Large radius over small radius.
     pub ratio: f64,
     pub small: usize,
@@ -43,29 +45,51 @@ fn scene(ratio: f64) -> Result<(Ensemble, usize, usize)> {
     Ok((Ensemble::new(vec![scene])?, small, large))
 }
 
-pub fn measure(quick: bool, log: &mut impl FnMut(&str)) -> Result<Vec<SizeRangeRow>> {
+/// The CPU engine's rows, then (full bench, where the bench runs it) the GPU engine's with f64
+/// forces.
+pub fn measure(quick: bool, gpu: bool, log: &mut impl FnMut(&str)) -> Result<Vec<SizeRangeRow>> {
     let ratios: &[f64] = if quick {
         &[1.0, 4.0]
     } else {
         &[1.0, 2.0, 4.0, 10.0]
     };
     let mut rows = Vec::new();
-    for &ratio in ratios {
-        let (e, small, large) = scene(ratio)?;
-        let mut eng = CpuEngine::new(e)?;
-        eng.advance(2)?;
-        let steps = if ratio >= 10.0 { 10 } else { 40 };
-        let row = SizeRangeRow {
-            ratio,
-            small,
-            large,
-            seconds_per_step: super::median_seconds_per_step(&mut eng, steps, 3)?,
-        };
-        log(&format!(
-            "cpu      size range 1:{ratio}: {small} small, {large} large, grid every step {:.2} ms/step",
-            1e3 * row.seconds_per_step
-        ));
-        rows.push(row);
+    let engines: &[&str] = if gpu && !quick {
+        &["cpu", "gpu"]
+    } else {
+        &["cpu"]
+    };
+    for &name in engines {
+        for &ratio in ratios {
+            let (e, small, large) = scene(ratio)?;
+            let mut eng: Box<dyn Engine> = if name == "cpu" {
+                Box::new(CpuEngine::new(e)?)
+            } else {
+                Box::new(GpuEngine::with_precision(
+                    e,
+                    AdapterPolicy::Any,
+                    Precision::F64,
+                )?)
+            };
+            eng.advance(2)?;
+            let steps = if ratio >= 10.0 || name == "gpu" {
+                10
+            } else {
+                40
+            };
+            let row = SizeRangeRow {
+                engine: name.into(),
+                ratio,
+                small,
+                large,
+                seconds_per_step: super::median_seconds_per_step(eng.as_mut(), steps, 3)?,
+            };
+            log(&format!(
+                "{name}      size range 1:{ratio}: {small} small, {large} large, grid every step {:.2} ms/step",
+                1e3 * row.seconds_per_step
+            ));
+            rows.push(row);
+        }
     }
     Ok(rows)
 }

@@ -57,15 +57,20 @@ pub fn design_rows(
         let e = Ensemble::new(vec![gravity_cloud(1000)?; copies])?;
         let mut which = vec![Which::Cpu];
         if engines.len() > 1 {
-            which.extend([GPU, GPU_SCENE_LOOP]);
+            which.push(GPU);
+            // --quick times the scene-loop design once, on the pile ensemble (pile_rows).
+            if !quick {
+                which.push(GPU_SCENE_LOOP);
+            }
         }
-        // Split gravity sums (16 threads a body on the GPU, the same chunks on the CPU).
+        // Split gravity sums (16 threads a body on the GPU, the same chunks on the CPU); the
+        // lever is for few scenes on a large GPU, so --quick times it on one scene only.
         let mut split = gravity_cloud(1000)?;
         split.gravity_split = GRAVITY_SPLIT;
         let split_e = Ensemble::new(vec![split; copies])?;
         let with_split = which
             .iter()
-            .filter(|&&w| w != GPU_SCENE_LOOP)
+            .filter(|&&w| w != GPU_SCENE_LOOP && !(quick && copies > 1))
             .map(|&w| (w, split_e.clone(), format!(", split {GRAVITY_SPLIT}")))
             .collect::<Vec<_>>();
         let rows_of = which
@@ -106,7 +111,8 @@ pub fn pile_rows(
     let mut rows = Vec::new();
     let ensembles: &[usize] = if quick { &[1, 12] } else { &[1, 12, 96] };
     // --quick keeps within 3 minutes on 2 CPU cores: the grid-every-step rows (the lever table
-    // compares lists with the grid too) and the scene-loop design at x 1 (x 12 remains) go.
+    // compares lists with the grid too), the scene-loop design at x 1 (x 12 remains) and the
+    // split lever on ensembles (it is for few scenes on a large GPU) go.
     let cases = ensembles.iter().flat_map(|&copies| {
         let plain = PileCase {
             copies,
@@ -130,7 +136,7 @@ pub fn pile_rows(
             },
         ]
         .into_iter()
-        .filter(move |c| !quick || c.lists)
+        .filter(move |c| !quick || (c.lists && (c.split == 1 || c.copies == 1)))
     });
     for case in cases {
         let copies = case.copies;

@@ -3,9 +3,7 @@
 //! size). Past a factor 2 the grid has two levels (src/engine/grid_levels.rs), which keeps the
 //! cost per particle near the 1:1 scene's.
 
-use crate::engine::cpu::CpuEngine;
-use crate::engine::gpu::{AdapterPolicy, GpuEngine, Precision};
-use crate::engine::Engine;
+use super::{build, name, Which, GPU};
 use crate::engine::Ensemble;
 use anyhow::Result;
 
@@ -54,38 +52,27 @@ pub fn measure(quick: bool, gpu: bool, log: &mut impl FnMut(&str)) -> Result<Vec
         &[1.0, 2.0, 4.0, 10.0]
     };
     let mut rows = Vec::new();
-    let engines: &[&str] = if gpu && !quick {
-        &["cpu", "gpu"]
+    let engines: &[Which] = if gpu && !quick {
+        &[Which::Cpu, GPU]
     } else {
-        &["cpu"]
+        &[Which::Cpu]
     };
-    for &name in engines {
+    for &w in engines {
         for &ratio in ratios {
             let (e, small, large) = scene(ratio)?;
-            let mut eng: Box<dyn Engine> = if name == "cpu" {
-                Box::new(CpuEngine::new(e)?)
-            } else {
-                Box::new(GpuEngine::with_precision(
-                    e,
-                    AdapterPolicy::Any,
-                    Precision::F64,
-                )?)
-            };
+            let mut eng = build(w, e)?;
             eng.advance(2)?;
-            let steps = if ratio >= 10.0 || name == "gpu" {
-                10
-            } else {
-                40
-            };
+            let steps = if ratio >= 10.0 || w == GPU { 10 } else { 40 };
             let row = SizeRangeRow {
-                engine: name.into(),
+                engine: name(w).into(),
                 ratio,
                 small,
                 large,
                 seconds_per_step: super::median_seconds_per_step(eng.as_mut(), steps, 3)?,
             };
             log(&format!(
-                "{name}      size range 1:{ratio}: {small} small, {large} large, grid every step {:.2} ms/step",
+                "{:<8} size range 1:{ratio}: {small} small, {large} large, grid every step {:.2} ms/step",
+                name(w),
                 1e3 * row.seconds_per_step
             ));
             rows.push(row);

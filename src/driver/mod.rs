@@ -255,18 +255,20 @@ fn report_gravity_evaluations(eng: &mut dyn Engine) -> Result<serde_json::Value>
                 st.gravity_budget[k].worst_fraction() * held / b.tolerance,
             )
         });
-        let tree = s.tree_accuracy.map_or(String::new(), |a| {
-            format!(
-                " (held gravity's; the tree's own, measured at load on {} particles: {:.2})",
-                a.sampled,
-                a.max_error / s.gravity_budget.map_or(1.0, |b| b.tolerance)
-            )
-        });
         match worst {
-            Some((b, w)) => eprintln!(
-                "gravity, scene \"{}\": {n} full evaluations in {} steps (one per {every:.1} steps) at tolerance {:e}; largest error measured at an evaluation: {w:.2} of the tolerance{tree}",
-                s.name, st.step, b.tolerance
-            ),
+            Some((b, w)) => {
+                let tree = s.tree_accuracy.map_or(String::new(), |a| {
+                    format!(
+                        " (held gravity's; the tree's own, measured at load on {} particles: {:.2})",
+                        a.sampled,
+                        a.max_error / b.tolerance
+                    )
+                });
+                eprintln!(
+                    "gravity, scene \"{}\": {n} full evaluations in {} steps (one per {every:.1} steps) at tolerance {:e}; largest error measured at an evaluation: {w:.2} of the tolerance{tree}",
+                    s.name, st.step, b.tolerance
+                )
+            }
             None => eprintln!(
                 "gravity, scene \"{}\": {n} full evaluations in {} steps (exact sum every {} step(s))",
                 s.name, st.step, s.gravity_interval

@@ -365,3 +365,111 @@ fn a_shaken_tree_pile_stays_within_the_whole_tolerance() {
     );
     assert!(evaluations < 1200, "the budget saved no evaluation");
 }
+
+/// The tree's error is measured again at every sample, not only at load: a packed ball of
+/// 2000 spheres (theta chosen for it) flung apart tenfold by a Hubble flow is another state,
+/// where the softened close pairs no longer smooth the field. The series' first row is the
+/// load's measurement, the last row is the measurement of the final snapshot's state, the error
+/// grew, and the run says so when it leaves the tree's share.
+#[test]
+fn the_trees_error_is_measured_again_as_the_scene_expands() {
+    use rubblepile::scene::TREE_SHARE;
+    const TOL: f64 = 1e-2;
+    let dir = common::scratch("tree", "expanding");
+    let ball = |particles: serde_json::Value, gravity: serde_json::Value| {
+        serde_json::json!({
+            "name": "ball", "dt": 10.0, "gravity": gravity, "contact": { "enabled": false },
+            "species": [ { "name": "small", "count": 1000, "radius": 40.0, "density": 3000.0 },
+                         { "name": "large", "count": 1000, "radius": 80.0, "density": 3000.0 } ],
+            "particles": particles,
+            "protocol": [ { "settle": { "steps": 100 } } ],
+            "output": { "sample_every": 25, "snapshot_every": 100, "checkpoint_every": 100 }
+        })
+    };
+    let packed = common::scene_from(
+        &ball(
+            serde_json::json!({ "generator": "random_ball", "radius": 1350.0, "seed": 5 }),
+            serde_json::json!({ "method": "direct" }),
+        )
+        .to_string(),
+    )
+    .unwrap();
+    // Outward at 9 ball radii per 1000 s: the ball ends ten times its size (gravity's pull,
+    // under 1 m/s of escape speed, hardly slows it).
+    let mut p = packed.particles.clone();
+    for i in 0..p.len() {
+        p.vel[i] = p.pos[i] * (9.0 / 1000.0);
+    }
+    std::fs::write(
+        dir.join("ball.csv"),
+        rubblepile::io::snapshot::to_csv(&packed.species, &p),
+    )
+    .unwrap();
+    let tree = serde_json::json!({ "method": "tree", "tolerance": TOL });
+    let scene_json = ball(serde_json::json!({ "file": "ball.csv" }), tree).to_string();
+    std::fs::write(dir.join("ball.json"), &scene_json).unwrap();
+    let loaded = rubblepile::scene::resolve(
+        &rubblepile::config::parse_scene(&scene_json, "ball.json").unwrap(),
+        &dir,
+        "ball.json",
+    )
+    .unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_rubblepile"))
+        .args(["run", "--engine", "cpu", "--quiet", "--out"])
+        .arg(dir.join("run"))
+        .arg(dir.join("ball.json"))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{stderr}");
+    let series = std::fs::read_to_string(dir.join("run/series.csv")).unwrap();
+    let header: Vec<&str> = series.lines().next().unwrap().split(',').collect();
+    let col = header.iter().position(|c| *c == "tree_error").unwrap();
+    let errors: Vec<f64> = series
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').nth(col).unwrap().parse().unwrap())
+        .collect();
+    assert_eq!(errors.len(), 5, "{series}");
+    let at_load = loaded.tree_accuracy.unwrap().max_error;
+    assert_eq!(errors[0], at_load, "step 0 is the load's state");
+    let last = *errors.last().unwrap();
+    assert!(last > 2.0 * at_load, "load {at_load:e}, expanded {last:e}");
+    // The last row measures the final state: the tree's accelerations there against the sum's.
+    let end = |gravity: serde_json::Value| {
+        let mut v = ball(
+            serde_json::json!({ "file": "run/snapshots/ball-0000000100.csv" }),
+            gravity,
+        );
+        v["contact"] = serde_json::json!({ "enabled": false });
+        let s = rubblepile::scene::resolve(
+            &rubblepile::config::parse_scene(&v.to_string(), "end.json").unwrap(),
+            &dir,
+            "end.json",
+        )
+        .unwrap();
+        CpuEngine::new(Ensemble::new(vec![s]).unwrap())
+            .unwrap()
+            .state()
+            .unwrap()
+            .acc
+    };
+    let exact = end(serde_json::json!({ "method": "direct" }));
+    let walked = end(serde_json::json!({ "method": "tree", "theta": theta(&loaded) }));
+    let rms = (exact.iter().map(|a| a.length_squared()).sum::<f64>() / exact.len() as f64).sqrt();
+    let worst = walked
+        .iter()
+        .zip(&exact)
+        .map(|(t, x)| (*t - *x).length() / rms)
+        .fold(0.0, f64::max);
+    assert!(
+        (worst - last).abs() <= 1e-9 * worst,
+        "final state {worst:e}, series {last:e}"
+    );
+    let warned = stderr.contains("the tree's force error is");
+    assert_eq!(warned, last > TREE_SHARE * TOL, "{stderr}");
+    eprintln!(
+        "theta {}: tree error at load {at_load:.2e}, at the samples {errors:?}",
+        theta(&loaded)
+    );
+}

@@ -14,7 +14,7 @@ use crate::config::SnapshotFormat;
 use crate::engine::{self, Diagnostics, Engine, EngineChoice, Ensemble};
 use crate::io::{checkpoint, run_dir::RunDir, snapshot};
 use crate::progress::Progress;
-use crate::scene::{Particles, Scene};
+use crate::scene::{GravityMethod, Particles, Scene};
 use anyhow::{bail, Context, Result};
 use manifest::{Found, ManifestWriter};
 use std::io::Write;
@@ -175,7 +175,8 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
     } else {
         series = std::fs::File::create(dir.series())?;
         let with_spin = req.scenes.iter().any(|s| series::spin_columns(s).is_some());
-        writeln!(series, "{}", series::series_header(with_spin))?;
+        let with_tree = series::has_tree_error(&req.scenes);
+        writeln!(series, "{}", series::series_header(with_spin, with_tree))?;
     }
     let now = std::time::Instant::now();
     let mut manifest = ManifestWriter {
@@ -210,7 +211,7 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
     match result {
         Ok(diag) => {
             let mut m = manifest.value("complete", step, step);
-            m["gravity_evaluations"] = report_gravity_evaluations(&mut *eng)?;
+            m["gravity_evaluations"] = report_gravity_evaluations(&mut *eng, &dir.series())?;
             manifest.write(&m)?;
             Ok(RunOutcome {
                 already_complete: false,
@@ -238,11 +239,16 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
 }
 
 /// Say per scene how many full gravity evaluations the run made (and, with a tolerance, the
-/// largest error measured at one); the same as JSON for the manifest.
-fn report_gravity_evaluations(eng: &mut dyn Engine) -> Result<serde_json::Value> {
+/// largest error measured at one, and a tree's own error at load and at the samples); the same
+/// as JSON for the manifest.
+fn report_gravity_evaluations(
+    eng: &mut dyn Engine,
+    series: &std::path::Path,
+) -> Result<serde_json::Value> {
     let evaluations = eng.gravity_evaluations()?;
     let st = eng.state()?;
     let e = eng.ensemble();
+    let tree_errors = series::largest_tree_errors(series, e.scenes.len())?;
     let mut out = serde_json::Map::new();
     for (k, n) in evaluations.iter().enumerate() {
         let Some(n) = *n else { continue };
@@ -258,8 +264,11 @@ fn report_gravity_evaluations(eng: &mut dyn Engine) -> Result<serde_json::Value>
         match worst {
             Some((b, w)) => {
                 let tree = s.tree_accuracy.map_or(String::new(), |a| {
+                    let later = tree_errors[k].map_or(String::new(), |t| {
+                        format!(", largest at the run's samples: {:.2}", t / b.tolerance)
+                    });
                     format!(
-                        " (held gravity's; the tree's own, measured at load on {} particles: {:.2})",
+                        " (held gravity's; the tree's own on {} particles, measured at load: {:.2}{later})",
                         a.sampled,
                         a.max_error / b.tolerance
                     )
@@ -275,12 +284,32 @@ fn report_gravity_evaluations(eng: &mut dyn Engine) -> Result<serde_json::Value>
             ),
         }
         let mut v = serde_json::json!({ "evaluations": n, "steps": st.step });
-        if let Some((_, w)) = worst {
+        if let Some((b, w)) = worst {
             v["largest_measured_error_over_tolerance"] = serde_json::json!(w);
+            if let Some(t) = tree_errors[k] {
+                v["largest_tree_error_over_tolerance"] = serde_json::json!(t / b.tolerance);
+            }
         }
         out.insert(s.name.clone(), v);
     }
     Ok(serde_json::Value::Object(out))
+}
+
+/// Once per scene and run: the tree's error at a sample has left the share of the tolerance
+/// the load measured theta for (a pile dispersed by a shake, or collapsed, is another state).
+fn warn_tree_error(scene: &Scene, d: &Diagnostics, err: f64, warned: &mut bool) {
+    let (Some(b), GravityMethod::Tree(t)) = (scene.gravity_budget, scene.gravity_method) else {
+        return;
+    };
+    let share = crate::scene::TREE_SHARE * b.tolerance;
+    if err <= share || *warned {
+        return;
+    }
+    *warned = true;
+    eprintln!(
+        "warning: scene \"{}\", step {}: the tree's force error is {err:.2e} of the rms acceleration (measured against the exact sum), above its share {share:.1e} of gravity.tolerance {:e}; theta {} was measured on the starting positions and this state differs. The run goes on; to hold the tolerance here, start a scene from this step's snapshot (the tolerance chooses theta again) or set a smaller gravity.theta",
+        scene.name, d.step, b.tolerance, t.theta
+    );
 }
 
 #[allow(clippy::too_many_arguments)]
@@ -303,6 +332,8 @@ fn run_loop(
         e.scenes.iter().map(sorting::Baseline::of).collect();
     let spin_columns: Vec<_> = e.scenes.iter().map(series::spin_columns).collect();
     let with_spin = spin_columns.iter().any(Option::is_some);
+    let with_tree = series::has_tree_error(&e.scenes);
+    let mut tree_warned = vec![false; e.scenes.len()];
     loop {
         let step = eng.step_count();
         let resumed_here = skip_sample_at == Some(step);
@@ -334,9 +365,17 @@ fn run_loop(
                     (Some(_), None) => format!(",{}", crate::analysis::spin::csv_fields(None)),
                     _ => String::new(),
                 };
+                let tree = match (with_tree, d.tree_error) {
+                    (false, _) => String::new(),
+                    (true, None) => ",".into(),
+                    (true, Some(err)) => {
+                        warn_tree_error(scene, d, err, &mut tree_warned[d.scene]);
+                        format!(",{err}")
+                    }
+                };
                 // One write per row: a reader (a merge of a running task) never sees half of one.
                 let row = format!(
-                    "{},{}{spin}\n",
+                    "{},{}{spin}{tree}\n",
                     series::series_row(d, &scene.name),
                     sorting::csv_fields(sort.as_ref())
                 );

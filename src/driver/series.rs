@@ -7,14 +7,55 @@ use anyhow::{Context, Result};
 
 pub const SERIES_HEADER: &str = "scene,name,step,time,kinetic_translational,kinetic_rotational,gravitational,spring,dissipated,total_energy,px,py,pz,lx,ly,lz,contacts,max_overlap_fraction,slot_overflows";
 
-/// The header; runs with a spin-up step add the spin columns (analysis::spin).
-pub(super) fn series_header(with_spin: bool) -> String {
+/// The column of the tree's force error measured at each sample (tree scenes with a tolerance).
+pub const TREE_ERROR_COLUMN: &str = "tree_error";
+
+/// The header; runs with a spin-up step add the spin columns (analysis::spin), runs with a
+/// tree scene held to a tolerance the tree's measured error.
+pub(super) fn series_header(with_spin: bool, with_tree_error: bool) -> String {
     let spin = if with_spin {
         format!(",{}", crate::analysis::spin::CSV_HEADER)
     } else {
         String::new()
     };
-    format!("{SERIES_HEADER},{}{spin}", sorting::CSV_HEADER)
+    let tree = if with_tree_error {
+        format!(",{TREE_ERROR_COLUMN}")
+    } else {
+        String::new()
+    };
+    format!("{SERIES_HEADER},{}{spin}{tree}", sorting::CSV_HEADER)
+}
+
+/// Whether a run's series carries the tree-error column.
+pub(super) fn has_tree_error(scenes: &[crate::scene::Scene]) -> bool {
+    scenes.iter().any(|s| s.tree_accuracy.is_some())
+}
+
+/// The largest tree error per scene index over the series' rows (a resumed run's rows before
+/// the resume included); None where a scene has none.
+pub(super) fn largest_tree_errors(
+    path: &std::path::Path,
+    scenes: usize,
+) -> Result<Vec<Option<f64>>> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("cannot read {}", path.display()))?;
+    let mut lines = text.lines();
+    let header = lines.next().unwrap_or_default();
+    let mut worst = vec![None; scenes];
+    let Some(col) = header.split(',').position(|c| c == TREE_ERROR_COLUMN) else {
+        return Ok(worst);
+    };
+    for line in lines {
+        let fields: Vec<&str> = line.split(',').collect();
+        let scene = fields.first().and_then(|f| f.parse::<usize>().ok());
+        let err = fields.get(col).and_then(|f| f.parse::<f64>().ok());
+        if let (Some(k), Some(err)) = (scene, err) {
+            if let Some(w) = worst.get_mut(k) {
+                *w = Some(w.map_or(err, |w: f64| w.max(err)));
+            }
+        }
+    }
+    Ok(worst)
 }
 
 /// The axis (None: the principal axis of largest inertia at each sample) and shedding radius of

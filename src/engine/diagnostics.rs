@@ -3,6 +3,7 @@
 //! both engines are audited by the same arithmetic.
 
 use super::{EngineState, Ensemble, NO_PARTNER};
+use crate::engine::tree::accuracy::{sample, Reference};
 use crate::physics::pair::{history_energy, normal_energy};
 use crate::scene::GravityMethod;
 
@@ -24,6 +25,10 @@ pub struct Diagnostics {
     pub contacts: u64,
     pub max_overlap_fraction: f64,
     pub slot_overflows: u64,
+    /// For a tree scene with `gravity.tolerance`: the tree's largest force error at this state
+    /// over the rms acceleration, measured against the exact sum as at load (the load chose
+    /// theta on the starting positions; a pile that disperses or collapses changes the error).
+    pub tree_error: Option<f64>,
 }
 
 impl Diagnostics {
@@ -68,6 +73,7 @@ fn scene_diagnostics(e: &Ensemble, st: &EngineState, k: usize) -> Diagnostics {
         contacts: 0,
         max_overlap_fraction: 0.0,
         slot_overflows: 0,
+        tree_error: None,
     };
     let mut p = glam::DVec3::ZERO;
     let mut l = glam::DVec3::ZERO;
@@ -112,6 +118,10 @@ fn scene_diagnostics(e: &Ensemble, st: &EngineState, k: usize) -> Diagnostics {
         let mut tree = crate::engine::tree::Tree::default();
         tree.build(&b);
         d.gravitational += g * tree.potential(&b, &t);
+        if scene.tree_accuracy.is_some() {
+            let reference = Reference::new(&b, sample(b.pos.len()));
+            d.tree_error = Some(reference.max_error(&b, &tree, &t));
+        }
     }
     d.momentum = p.to_array();
     d.angular_momentum = l.to_array();

@@ -90,3 +90,35 @@ fn an_unknown_snapshot_format_names_the_field() {
         "{err}"
     );
 }
+
+/// A particle file gzip-compressed (`.csv.gz`, `.npy.gz`) reads as the file itself does, and one
+/// that is not gzip says so.
+#[test]
+fn gzip_compressed_particle_files_read_as_the_plain_ones() {
+    use std::io::Write;
+    let d = scratch("gzip");
+    let csv = run(&d, "csv");
+    let plain = csv.join("snapshots/cloud3-0000000600.csv");
+    let bytes = std::fs::read(&plain).unwrap();
+    let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    gz.write_all(&bytes).unwrap();
+    let packed = d.join("pile.csv.gz");
+    std::fs::write(&packed, gz.finish().unwrap()).unwrap();
+    assert_eq!(read_rows(&packed).unwrap(), read_rows(&plain).unwrap());
+    // The same as a scene's particle file, and a damaged one names the problem.
+    let mut v: serde_json::Value =
+        serde_json::from_str(&common::small_cloud(200, 1500.0, 3)).unwrap();
+    v["particles"] = serde_json::json!({ "file": packed });
+    assert_eq!(
+        common::scene_from(&v.to_string()).unwrap().particles.len(),
+        200
+    );
+    let broken = d.join("broken.csv.gz");
+    std::fs::write(&broken, &bytes).unwrap();
+    v["particles"] = serde_json::json!({ "file": broken });
+    let err = common::scene_from(&v.to_string()).unwrap_err();
+    assert!(
+        err.contains("particles.file") && err.contains("gzip"),
+        "{err}"
+    );
+}

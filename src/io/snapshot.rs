@@ -147,13 +147,27 @@ pub fn read_particles(path: &Path, species: &[Species]) -> Result<Particles, Sna
     particles_of(rows, species)
 }
 
-/// The rows of a snapshot file, CSV or (by its `.npy` extension) NumPy.
+/// The rows of a snapshot file, CSV or (by its `.npy` extension) NumPy, either of them
+/// gzip-compressed with `.gz` after its extension (a 10^5-particle pile is some 3 MB so, 15 as
+/// CSV).
 pub fn read_rows(path: &Path) -> Result<Vec<Row>, SnapshotError> {
-    if path.extension().is_some_and(|x| x == "npy") {
-        let bytes = std::fs::read(path).map_err(|e| SnapshotError::Read(e.to_string()))?;
+    let bytes = std::fs::read(path).map_err(|e| SnapshotError::Read(e.to_string()))?;
+    let (bytes, inner) = if path.extension().is_some_and(|x| x == "gz") {
+        let mut out = Vec::new();
+        std::io::Read::read_to_end(&mut flate2::read::GzDecoder::new(&bytes[..]), &mut out)
+            .map_err(|e| SnapshotError::Read(format!("not a readable gzip file: {e}")))?;
+        (
+            out,
+            Path::new(path.file_stem().unwrap_or_default()).to_path_buf(),
+        )
+    } else {
+        (bytes, path.to_path_buf())
+    };
+    if inner.extension().is_some_and(|x| x == "npy") {
         super::npy::parse_rows(&bytes)
     } else {
-        let text = std::fs::read_to_string(path).map_err(|e| SnapshotError::Read(e.to_string()))?;
+        let text = String::from_utf8(bytes)
+            .map_err(|_| SnapshotError::Read("a CSV snapshot must be UTF-8 text".into()))?;
         parse_rows(&text)
     }
 }

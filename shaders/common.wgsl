@@ -105,10 +105,13 @@ fn slot_partner_id(w: real) -> u32 {
     }
     return u32(w);
 }
-// Candidates a particle can hold while searching; slots per particle are at most this.
+// Candidates a particle can hold while searching: the most slots any particle has (the host
+// composes the ensemble's own).
 const MAX_CANDIDATES: u32 = 64u;
-// Verlet-list entries per particle (candidates within contact distance + skin).
-const MAX_LISTED: u32 = 64u;
+// Verlet-list entries of particle i (candidates within contact distance + skin): LIST_PER_SLOT
+// per contact slot and LIST_EXTRA more, from LIST_PER_SLOT * slot_start[i] + LIST_EXTRA * i.
+const LIST_PER_SLOT: u32 = 3u;
+const LIST_EXTRA: u32 = 16u;
 
 // Per-particle contact output: CONTACT_VEC4 vec4<real> per particle.
 //   [0] = (force.xyz, released energy)  [1] = (torque.xyz, 0)  [2] = (spring force.xyz, 0)

@@ -2,7 +2,6 @@
 // compute contacts (contacts.wgsl, scene_loop.wgsl). Those declare the bindings it reads by
 // name: scene_f, scene_u, body and pred.
 
-override MAX_SLOTS: u32 = 24u;
 // Compile-time switches: a frictionless ensemble carries no tangential or rolling code at all.
 override HAS_TANGENTIAL: bool = true;
 override HAS_ROLLING: bool = true;

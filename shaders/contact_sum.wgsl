@@ -2,8 +2,9 @@
 // sorted by id, `kept` of them): history matched against its own old slots, the pair law, new
 // slots, released history energy, contact_out and peak overlap (CPU twin:
 // src/engine/cpu/contacts.rs). The including kernel declares pos, body, contact_out and peak and
-// provides old_slot(b), set_new_slot(b, v) and fault(code, i, j): each particle reads only its own
-// old slots and writes only its own new ones, so where they live is the kernel's business.
+// provides slot_first(i), slot_count(i), old_slot(b), set_new_slot(b, v) and fault(code, i, j):
+// each particle reads only its own old slots and writes only its own new ones, so where they
+// live is the kernel's business.
 
 // Partners of this invocation's particle, sorted by id.
 var<private> found: array<u32, MAX_CANDIDATES>;
@@ -19,7 +20,8 @@ fn read_hist(base: u32) -> Hist {
 }
 
 fn contact_sum(i: u32, m: Material, kept: u32) {
-    let slot_base = SLOT_VEC4 * MAX_SLOTS * i;
+    let slot_base = SLOT_VEC4 * slot_first(i);
+    let slots_i = slot_count(i);
     let bi = body[i];
     var force = vr(0.0);
     var torque = vr(0.0);
@@ -38,7 +40,7 @@ fn contact_sum(i: u32, m: Material, kept: u32) {
             var has_past = false;
             var prev = Hist(vr(0.0), vr(0.0), vr(0.0), 0.0);
             // Slots are packed from the front: the old contacts end at the first empty one.
-            for (var o = 0u; o < MAX_SLOTS; o++) {
+            for (var o = 0u; o < slots_i; o++) {
                 let b = slot_base + SLOT_VEC4 * o;
                 let old = slot_partner(b);
                 if (old == NO_PARTNER) {
@@ -72,7 +74,7 @@ fn contact_sum(i: u32, m: Material, kept: u32) {
             }
         }
         // Contacts that ended take their history springs' energy with them.
-        for (var o = 0u; o < MAX_SLOTS; o++) {
+        for (var o = 0u; o < slots_i; o++) {
             let b = slot_base + SLOT_VEC4 * o;
             let j = slot_partner(b);
             if (j == NO_PARTNER) {
@@ -87,7 +89,7 @@ fn contact_sum(i: u32, m: Material, kept: u32) {
             }
         }
     }
-    for (var q = kept; q < MAX_SLOTS; q++) {
+    for (var q = kept; q < slots_i; q++) {
         set_new_slot(slot_base + SLOT_VEC4 * q, vec4<real>(vr(0.0), -1.0));
     }
     let o = CONTACT_VEC4 * i;

@@ -18,11 +18,13 @@
 @group(0) @binding(11) var<storage, read_write> peak: array<f32>;
 @group(0) @binding(12) var<storage, read_write> overflow: array<u32>;
 @group(0) @binding(13) var<storage, read_write> status: array<atomic<u32>>;
-// Verlet lists (CPU twin: src/engine/cpu/neighbours.rs): MAX_LISTED candidates per particle.
+// Verlet lists (CPU twin: src/engine/cpu/neighbours.rs), sized by each particle's slots.
 @group(0) @binding(14) var<storage, read> rebuild_at: array<u32>;
 @group(0) @binding(15) var<storage, read_write> listed: array<u32>;
 @group(0) @binding(16) var<storage, read_write> listed_len: array<u32>;
 @group(0) @binding(17) var<storage, read_write> built_at: array<vec4<f64>>;
+// Where each particle's slots start (n + 1; a species has its own count).
+@group(0) @binding(18) var<storage, read> slot_start: array<u32>;
 
 var<immediate> now: Now;
 
@@ -30,6 +32,26 @@ override WG: u32 = 64u;
 // Search each particle's Verlet list (rebuilt from the grid when its scene asks) instead of the
 // grid cells.
 override LISTS: bool = false;
+
+// This invocation's particle's slots: where they start and how many (set by main).
+var<private> slot_cap: u32;
+
+fn slot_first(i: u32) -> u32 {
+    return slot_start[i];
+}
+
+fn slot_count(i: u32) -> u32 {
+    return slot_start[i + 1u] - slot_start[i];
+}
+
+// Where particle i's Verlet list starts, and how many it holds (CPU twin: Ensemble::list_start).
+fn list_first(i: u32) -> u32 {
+    return LIST_PER_SLOT * slot_start[i] + LIST_EXTRA * i;
+}
+
+fn list_cap(i: u32) -> u32 {
+    return LIST_PER_SLOT * slot_count(i) + LIST_EXTRA;
+}
 
 // Old slots are those of the previous step, new ones go to the other buffer (ping-pong).
 fn old_slot(b: u32) -> vec4<real> {
@@ -50,7 +72,7 @@ fn may_touch(i: u32, j: u32, bi: vec4<f64>, bj: vec4<f64>) -> bool {
     return j != i && bi.y + bj.y != 0.0;
 }
 
-// Whether j overlaps i; overlapping partners are kept sorted by id, up to MAX_SLOTS of them.
+// Whether j overlaps i; overlapping partners are kept sorted by id, up to i's slot count.
 fn consider(i: u32, j: u32, xi: vec3<f64>, bi: vec4<f64>, kept: ptr<function, u32>, total: ptr<function, u32>) {
     let bj = body[j];
     if (!may_touch(i, j, bi, bj)) {
@@ -65,7 +87,7 @@ fn consider(i: u32, j: u32, xi: vec3<f64>, bi: vec4<f64>, kept: ptr<function, u3
     }
     if (d2 < s * s) {
         *total += 1u;
-        if (*kept < MAX_SLOTS) {
+        if (*kept < slot_cap) {
             var at = *kept;
             while (at > 0u && found[at - 1u] > j) {
                 found[at] = found[at - 1u];
@@ -87,8 +109,8 @@ fn list_candidate(i: u32, j: u32, xi: vec3<f64>, bi: vec4<f64>, skin: f64, n: pt
     let rho = pos[j].xyz - xi;
     let reach = bi.x + bj.x + skin;
     if (dot(rho, rho) < reach * reach) {
-        if (*n < MAX_LISTED) {
-            listed[MAX_LISTED * i + *n] = j;
+        if (*n < list_cap(i)) {
+            listed[list_first(i) + *n] = j;
         }
         *n += 1u;
     }
@@ -164,10 +186,11 @@ fn build_list(i: u32, k: u32, xi: vec3<f64>, bi: vec4<f64>) {
     var unused = 0u;
     var unused_total = 0u;
     search_grid(i, k, xi, bi, skin, &unused, &unused_total, &n);
-    if (n > MAX_LISTED) {
+    let cap = list_cap(i);
+    if (n > cap) {
         fault(FAULT_LIST_OVERFLOW, i, n);
     }
-    listed_len[i] = min(n, MAX_LISTED);
+    listed_len[i] = min(n, cap);
     built_at[i] = vec4<f64>(xi, 0.0);
 }
 
@@ -180,6 +203,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     let k = body_scene[i];
     let m = load_material(k);
     var kept = 0u;
+    slot_cap = slot_count(i);
 
     if ((m.flags & FLAG_CONTACTS) != 0u) {
         let xi = pos[i].xyz;
@@ -190,8 +214,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 build_list(i, k, xi, bi);
             }
             let n = listed_len[i];
+            let first = list_first(i);
             for (var q = 0u; q < n; q++) {
-                consider(i, listed[MAX_LISTED * i + q], xi, bi, &kept, &total);
+                consider(i, listed[first + q], xi, bi, &kept, &total);
             }
         } else {
             var unused = 0u;

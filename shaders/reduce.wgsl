@@ -14,8 +14,9 @@
 @group(0) @binding(8) var<storage, read> peak: array<f32>;
 @group(0) @binding(9) var<storage, read> overflow: array<u32>;
 @group(0) @binding(10) var<storage, read_write> diag: array<f64>;
+// Where each particle's slots start (n + 1; a species has its own count).
+@group(0) @binding(11) var<storage, read> slot_start: array<u32>;
 
-override MAX_SLOTS: u32 = 24u;
 const RWG: u32 = 256u;
 
 // Per-scene output layout: diag[DIAG_STRIDE * k + q].
@@ -34,7 +35,7 @@ const DIAG_STRIDE: u32 = 16u;
 var<workgroup> part: array<f64, RWG>;
 
 fn partner_of(i: u32, s: u32) -> u32 {
-    return slot_partner_id(slots[SLOT_VEC4 * (MAX_SLOTS * i + s)].w);
+    return slot_partner_id(slots[SLOT_VEC4 * (slot_start[i] + s)].w);
 }
 
 // Sum (or, with `is_max`, maximise) one quantity over the workgroup and store it for scene k.
@@ -112,7 +113,7 @@ fn main(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wid: vec
             }
         }
         if (contacts_on) {
-            for (var sl = 0u; sl < MAX_SLOTS; sl++) {
+            for (var sl = 0u; sl < slot_start[i + 1u] - slot_start[i]; sl++) {
                 let j = partner_of(i, sl);
                 if (j == NO_PARTNER) {
                     break;
@@ -122,7 +123,7 @@ fn main(@builtin(local_invocation_index) t: u32, @builtin(workgroup_id) wid: vec
                 }
                 contacts += 1.0;
                 let ov_x = max(b.x + body[j].x - distance(x, pos[j].xyz), 0.0);
-                let base = SLOT_VEC4 * (MAX_SLOTS * i + sl);
+                let base = SLOT_VEC4 * (slot_start[i] + sl);
                 let sv = vec3<f64>(slots[base].xyz);
                 var normal = 0.5 * k_n * ov_x * ov_x;
                 if (cohesion > 0.0) {

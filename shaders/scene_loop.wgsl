@@ -36,6 +36,8 @@ override WG: u32 = 1024u;
 // Gravity as r-RESPA impulses every INTERVAL steps (integrate.wgsl has the same switches).
 override IMPULSES: bool = false;
 override INTERVAL: u32 = 1u;
+// Contact slots of every particle (the host refuses species with their own count here).
+override MAX_SLOTS: u32 = 24u;
 // Positions are read in tiles of this many from storage into workgroup memory (16 KiB).
 const TILE: u32 = 256u;
 
@@ -46,6 +48,15 @@ var<workgroup> tile_body: array<vec4<f64>, TILE>;
 // the dispatch design's two bind groups do; `step_now` is the step being completed.
 var<private> even: bool;
 var<private> step_now: u32;
+
+// Every particle has MAX_SLOTS slots here (the host refuses species with their own count).
+fn slot_first(i: u32) -> u32 {
+    return MAX_SLOTS * i;
+}
+
+fn slot_count(i: u32) -> u32 {
+    return MAX_SLOTS;
+}
 
 fn old_slot(b: u32) -> vec4<real> {
     if (even) {

@@ -170,6 +170,10 @@ pub struct SpeciesConfig {
     pub count: u32,
     pub radius: f64,
     pub density: f64,
+    /// Contact-history slots of each particle of this species; absent: the scene's
+    /// `max_contacts_per_particle`. A large sphere among small ones needs more than they do.
+    #[serde(default)]
+    pub max_contacts: Option<u32>,
 }
 
 /// Exactly one of `generator`, `file`, `list`.

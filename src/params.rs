@@ -97,12 +97,19 @@ pub fn report(s: &Scene) -> String {
     }
     let total: f64 = (0..s.particles.len()).map(|i| s.mass(i)).sum();
     let _ = writeln!(o, "  total mass {total:.4e} kg");
-    let (n, slots) = (s.particles.len() as u64, s.max_slots);
+    let (n, slots) = (s.particles.len() as u64, s.total_slots());
+    let slot_words = if s.species.iter().all(|sp| sp.slots == s.max_slots) {
+        format!("{} contact slots each", s.max_slots)
+    } else {
+        let each: Vec<String> = s.species.iter().map(|sp| sp.slots.to_string()).collect();
+        format!("contact slots {} by species", each.join(" / "))
+    };
     let _ = writeln!(
         o,
-        "  memory: about {} on the host ({:.1} kB a particle, {slots} contact slots each), {} of GPU buffers with f64 forces",
+        "  memory: about {} on the host ({:.1} kB a particle, {}), {} of GPU buffers with f64 forces",
         crate::scene::memory::readable(crate::scene::memory::host_bytes(n, slots)),
-        crate::scene::memory::host_bytes(1, slots) / 1000.0,
+        crate::scene::memory::host_bytes(n, slots) / n.max(1) as f64 / 1000.0,
+        slot_words,
         crate::scene::memory::readable(crate::scene::memory::gpu_bytes(
             n,
             slots,

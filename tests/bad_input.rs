@@ -217,15 +217,16 @@ fn coarse_dt_is_refused_unless_allowed() {
     );
 }
 
-/// A size range whose largest spheres could have more contacts than the slots hold warns before
-/// the run, naming the fix; P16's 1:2 and a fixed floor sphere do not.
+/// A size range whose largest spheres could have more contacts than their slots hold warns
+/// before the run, naming the species and its fix (slots are per species); P16's 1:2 and a
+/// fixed floor sphere do not.
 #[test]
 fn a_wide_size_range_warns_about_the_slots() {
     let slot_warning = |v: &Value| {
         let s = common::scene_from(&v.to_string()).unwrap();
         s.warnings
             .into_iter()
-            .find(|w| w.contains("max_contacts_per_particle"))
+            .find(|w| w.contains("contact slots:"))
     };
     let fine = with(&["dt"], json!(0.05));
     assert_eq!(slot_warning(&fine), None, "1:2 with 24 slots");
@@ -233,13 +234,33 @@ fn a_wide_size_range_warns_about_the_slots() {
     wide["species"][0]["radius"] = json!(20.0);
     wide["dt"] = json!(0.02);
     let w = slot_warning(&wide).expect("1:4 with 24 slots warns");
-    assert!(w.contains("about 50") && w.contains("20 m"), "{w}");
+    assert!(
+        w.contains("species \"large\"")
+            && w.contains("species[1] \"max_contacts\": 50")
+            && w.contains("20 m"),
+        "{w}"
+    );
+    // The large species alone takes the slots it needs, or every particle does.
+    wide["species"][1]["max_contacts"] = json!(50);
+    assert_eq!(slot_warning(&wide), None, "1:4 with 50 slots for the large");
+    wide["species"][1]["max_contacts"] = Value::Null;
     wide["max_contacts_per_particle"] = json!(50);
-    assert_eq!(slot_warning(&wide), None, "1:4 with 50 slots");
+    assert_eq!(slot_warning(&wide), None, "1:4 with 50 slots each");
+    // 1:10 needs some 242 for the large spheres, which they may have; 1:12 cannot be held.
     wide["species"][0]["radius"] = json!(8.0);
     wide["dt"] = json!(0.005);
-    wide["max_contacts_per_particle"] = json!(64);
-    let w = slot_warning(&wide).expect("1:10 cannot be held");
+    wide["max_contacts_per_particle"] = json!(24);
+    let w = slot_warning(&wide).expect("1:10 with 24 slots warns");
+    assert!(w.contains("\"max_contacts\": 242"), "{w}");
+    wide["species"][1]["max_contacts"] = json!(242);
+    assert_eq!(
+        slot_warning(&wide),
+        None,
+        "1:10 with 242 slots for the large"
+    );
+    wide["species"][0]["radius"] = json!(80.0 / 12.0);
+    wide["dt"] = json!(0.003);
+    let w = slot_warning(&wide).expect("1:12 cannot be held");
     assert!(w.contains("narrow the size range"), "{w}");
     let mut floor = fine;
     floor["species"][1]["radius"] = json!(1.0e6);
@@ -248,6 +269,19 @@ fn a_wide_size_range_warns_about_the_slots() {
         { "species": "large", "pos": [0.0, 0.0, -1.0e6], "fixed": true },
         { "species": "small", "pos": [0.0, 0.0, 40.0] } ] });
     assert_eq!(slot_warning(&floor), None, "a fixed floor is no packing");
+}
+
+/// Slot counts out of range name their field.
+#[test]
+fn slot_counts_out_of_range_name_their_field() {
+    let mut v = with(&["dt"], json!(0.05));
+    v["species"][1]["max_contacts"] = json!(0);
+    expect_error(&v, &["species[1].max_contacts", "between 1 and 256"]);
+    v["species"][1]["max_contacts"] = json!(300);
+    expect_error(&v, &["species[1].max_contacts"]);
+    v["species"][1]["max_contacts"] = Value::Null;
+    v["max_contacts_per_particle"] = json!(257);
+    expect_error(&v, &["max_contacts_per_particle", "between 1 and 256"]);
 }
 
 #[test]

@@ -35,7 +35,7 @@ fn scene_view(e: &Ensemble, st: &EngineState, s: usize) -> Vec<String> {
     let r = e.scene_range(s);
     let base = r.start as u32;
     r.map(|i| {
-        let slots: Vec<String> = st.slots[i * e.max_slots..(i + 1) * e.max_slots]
+        let slots: Vec<String> = st.slots[e.slots_of(i)]
             .iter()
             .map(|sl| {
                 if sl.partner == NO_PARTNER {

@@ -99,7 +99,7 @@ fn scene_diagnostics(e: &Ensemble, st: &EngineState, k: usize) -> Diagnostics {
         }
         if let Some(pc) = &e.pair[k] {
             let m = &pc.m;
-            for slot in &st.slots[i * e.max_slots..(i + 1) * e.max_slots] {
+            for slot in &st.slots[e.slots_of(i)] {
                 let j = slot.partner;
                 if j == NO_PARTNER || (j as usize) < i {
                     continue;

@@ -25,8 +25,11 @@ pub const CELL_MARGIN: f64 = 1.01;
 
 /// Overlaps deeper than this fraction of the smaller radius stop the run.
 pub const DEEP_OVERLAP: f64 = 0.5;
-/// Candidates a particle may list; more is an error that names `contact.skin`.
-pub const MAX_LISTED: usize = 64;
+/// Candidates a particle may list: this many per contact slot and `LIST_EXTRA` more (88 for
+/// the default 24 slots); more is an error that names `contact.skin`. Sized by the slots, a large
+/// sphere among small ones, which has more slots, lists more.
+pub const LIST_PER_SLOT: usize = 3;
+pub const LIST_EXTRA: usize = 16;
 /// Rebuild a little before half a skin, so rounding in the distance tests cannot lose a pair.
 pub const REBUILD_FRACTION: f64 = 0.499;
 
@@ -43,6 +46,10 @@ pub struct Ensemble {
     pub scenes: Vec<Scene>,
     /// First particle id of each scene, plus the total at the end.
     pub offsets: Vec<usize>,
+    /// Where each particle's contact-history slots start in `EngineState::slots`, plus the
+    /// total at the end: each particle has its species' count (`Species::slots`).
+    pub slot_start: Vec<usize>,
+    /// The most slots any particle has (the GPU sizes its per-particle partner array by it).
     pub max_slots: usize,
     // Per-particle constants in ensemble order.
     pub scene_of: Vec<u32>,
@@ -84,7 +91,7 @@ pub enum EnsembleError {
 }
 
 impl Ensemble {
-    /// Scenes must share dt and gravity interval; the ensemble uses the largest slot count any scene asks for.
+    /// Scenes must share dt and gravity interval.
     pub fn new(scenes: Vec<Scene>) -> Result<Self, EnsembleError> {
         let first = scenes.first().ok_or(EnsembleError::Empty)?;
         let dt = first.dt;
@@ -117,11 +124,6 @@ impl Ensemble {
                 other: gravity_split,
             });
         }
-        let max_slots = scenes
-            .iter()
-            .map(|s| s.max_slots as usize)
-            .max()
-            .unwrap_or(24);
         let largest = scenes.iter().map(|s| s.particles.len()).max().unwrap_or(0);
         let mut grid_dim = MIN_GRID_DIM;
         while (grid_dim as usize).pow(3) < largest && grid_dim < MAX_GRID_DIM {
@@ -133,7 +135,8 @@ impl Ensemble {
             gravity_interval,
             gravity_split,
             offsets: vec![0],
-            max_slots,
+            slot_start: vec![0],
+            max_slots: 1,
             scene_of: vec![],
             radius: vec![],
             mass: vec![],
@@ -154,6 +157,10 @@ impl Ensemble {
                 e.inv_mass.push(if fixed { 0.0 } else { 1.0 / sp.mass });
                 e.inv_inertia
                     .push(if fixed { 0.0 } else { 1.0 / sp.inertia });
+                let slots = sp.slots as usize;
+                e.slot_start
+                    .push(e.slot_start[e.slot_start.len() - 1] + slots);
+                e.max_slots = e.max_slots.max(slots);
             }
             e.offsets.push(e.scene_of.len());
             // A cell spans the largest candidate distance, so the 27 cells around a particle
@@ -175,6 +182,39 @@ impl Ensemble {
     }
     pub fn scene_range(&self, k: usize) -> std::ops::Range<usize> {
         self.offsets[k]..self.offsets[k + 1]
+    }
+    /// Particle i's contact-history slots in `EngineState::slots`.
+    pub fn slots_of(&self, i: usize) -> std::ops::Range<usize> {
+        self.slot_start[i]..self.slot_start[i + 1]
+    }
+    /// How many contacts particle i can hold.
+    pub fn slot_count(&self, i: usize) -> usize {
+        self.slot_start[i + 1] - self.slot_start[i]
+    }
+    /// Slots of all particles together.
+    pub fn total_slots(&self) -> usize {
+        self.slot_start[self.len()]
+    }
+    /// The slots as a message says them: "24 contact slots each", or the total where species
+    /// differ.
+    pub fn slot_words(&self) -> String {
+        if self.uniform_slots() {
+            format!("{} contact slots each", self.max_slots)
+        } else {
+            format!("{} contact slots in all (by species)", self.total_slots())
+        }
+    }
+    /// Whether every particle has the same number of slots (what the scene-loop design holds).
+    pub fn uniform_slots(&self) -> bool {
+        self.total_slots() == self.len() * self.max_slots
+    }
+    /// Where particle i's Verlet list starts (i = particles: the end); see `LIST_PER_SLOT`.
+    pub fn list_start(&self, i: usize) -> usize {
+        LIST_PER_SLOT * self.slot_start[i] + LIST_EXTRA * i
+    }
+    /// How many candidates particle i can list.
+    pub fn list_capacity(&self, i: usize) -> usize {
+        self.list_start(i + 1) - self.list_start(i)
     }
     /// Whether gravity is applied as impulses every `gravity_interval` steps (r-RESPA) rather
     /// than inside every step's kicks.
@@ -267,7 +307,7 @@ impl Ensemble {
             spin: gather(|s| &s.particles.spin),
             acc: vec![DVec3::ZERO; n],
             spin_acc: vec![DVec3::ZERO; n],
-            slots: vec![Slot::EMPTY; n * self.max_slots],
+            slots: vec![Slot::EMPTY; self.total_slots()],
             dissipated: vec![0.0; n],
             peak_overlap: vec![0.0; n],
             overflow: vec![0; n],
@@ -282,6 +322,13 @@ impl Ensemble {
                 Vec::new()
             },
         }
+    }
+
+    /// The species name of global particle i (for messages).
+    pub fn species_name(&self, i: usize) -> String {
+        let (k, local) = self.locate(i);
+        let s = &self.scenes[k];
+        s.species[s.particles.species[local] as usize].name.clone()
     }
 
     /// Which scene and local index a global particle id belongs to.

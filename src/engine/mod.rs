@@ -38,7 +38,8 @@ impl Slot {
 }
 
 /// Everything needed to continue a run bit for bit: what a checkpoint holds.
-/// Per-particle arrays are in ensemble order; `slots` holds `max_slots` entries per particle.
+/// Per-particle arrays are in ensemble order; `slots` holds each particle's slots at
+/// `Ensemble::slots_of`.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EngineState {
     pub step: u64,
@@ -78,7 +79,7 @@ impl EngineState {
         ]
         .iter()
         .all(|&l| l == n)
-            && self.slots.len() == n * e.max_slots
+            && self.slots.len() == e.total_slots()
             && self.gravity_origin.len() == if e.uses_gravity_budget() { n } else { 0 }
             && self.gravity_budget.len()
                 == if e.uses_gravity_budget() {
@@ -93,7 +94,7 @@ impl EngineState {
                 "the state holds {} particles and {} slots, the ensemble needs {n} and {}",
                 self.pos.len(),
                 self.slots.len(),
-                n * e.max_slots
+                e.total_slots()
             )))
         }
     }
@@ -109,19 +110,21 @@ pub enum EngineError {
         i: usize,
         j: usize,
     },
-    #[error("scene \"{scene}\", step {step}: particle {particle} has {contacts} contacts but only {slots} history slots; raise \"max_contacts_per_particle\"")]
+    #[error("scene \"{scene}\", step {step}: particle {particle} (species \"{species}\") has {contacts} contacts but only {slots} history slots; raise its species' \"max_contacts\" (or \"max_contacts_per_particle\" for all)")]
     SlotOverflow {
         scene: String,
         step: u64,
         particle: usize,
+        species: String,
         contacts: usize,
         slots: usize,
     },
-    #[error("scene \"{scene}\", step {step}: particle {particle} has {candidates} contact candidates within contact distance + skin ({skin} m) but lists hold {listed}; lower \"contact.skin\"")]
+    #[error("scene \"{scene}\", step {step}: particle {particle} (species \"{species}\") has {candidates} contact candidates within contact distance + skin ({skin} m) but its list holds {listed} (3 per contact slot, and 16); lower \"contact.skin\", or raise its species' \"max_contacts\"")]
     ListOverflow {
         scene: String,
         step: u64,
         particle: usize,
+        species: String,
         candidates: usize,
         listed: usize,
         skin: f64,

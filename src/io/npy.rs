@@ -153,6 +153,7 @@ mod tests {
                 density: 3000.0,
                 mass: 8.04e8,
                 inertia: 1.0,
+                slots: 24,
             },
             Species {
                 name: "large".into(),
@@ -160,6 +161,7 @@ mod tests {
                 density: 3000.0,
                 mass: 6.43e9,
                 inertia: 1.0,
+                slots: 24,
             },
         ];
         let mut p = Particles::default();

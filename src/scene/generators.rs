@@ -41,9 +41,10 @@ pub(super) fn build_particles(
         }
         let counts: Vec<u32> = cfg.species.iter().map(|s| s.count).collect();
         let n: u64 = counts.iter().map(|&c| c as u64).sum();
-        if let Some(why) =
-            super::memory::refusal(n, scene.max_slots, super::memory::physical_memory())
-        {
+        let slots = (counts.iter().zip(&scene.species))
+            .map(|(&c, s)| c as u64 * s.slots as u64)
+            .sum();
+        if let Some(why) = super::memory::refusal(n, slots, super::memory::physical_memory()) {
             return Err(ck.err("species", why));
         }
         let region = match gen.as_str() {

@@ -1,20 +1,24 @@
 //! What a scene costs in memory, estimated before anything is allocated, so that a scene that
 //! cannot fit is refused at once with the estimate and the limit.
 //!
-//! Almost all of it is the contact-history slots (`max_contacts_per_particle` per particle):
+//! Almost all of it is the contact-history slots (`max_contacts_per_particle` per particle, or a
+//! species' `max_contacts`):
 //! - host (every engine keeps the state there; the CPU engine steps it): the state's slots, the
 //!   CPU engine's second set it writes each step, the copy a checkpoint or snapshot takes and
 //!   the checkpoint's bytes: four sets of `Slot`s, plus about 1 kB of per-particle arrays. With
 //!   24 slots that is 9.5 kB a particle, the peak resident memory measured on the CPU engine
 //!   (between 10^4 and 4 10^4 particles);
 //! - GPU (f64 forces): two slot buffers (ping-pong) and the readback staging copy, 96 B a slot
-//!   each, plus about 1.5 kB of per-particle buffers.
+//!   each, the Verlet lists (3 ids a slot and 16 a particle, ensemble::LIST_PER_SLOT), plus
+//!   about 1.3 kB of other per-particle buffers.
+//!
+//! `slots` below is the total of all particles' slots.
 
 use crate::engine::Slot;
 
-/// Host bytes a scene of `n` particles with `slots` contact slots each needs at its peak.
-pub fn host_bytes(n: u64, slots: u32) -> f64 {
-    n as f64 * (4.0 * slots as f64 * std::mem::size_of::<Slot>() as f64 + 1024.0)
+/// Host bytes a scene of `n` particles with `slots` contact slots in all needs at its peak.
+pub fn host_bytes(n: u64, slots: u64) -> f64 {
+    4.0 * slots as f64 * std::mem::size_of::<Slot>() as f64 + 1024.0 * n as f64
 }
 
 /// GPU bytes a particle of a tree scene adds (shaders/tree_build.wgsl): room for four cells
@@ -24,9 +28,11 @@ pub const GPU_TREE_BYTES: f64 = 4.0 * (16.0 + 128.0) + 2.0 * 16.0 + 16.0 + 4.0 +
 
 /// GPU buffer bytes of the same scene (f64 forces; f32 forces need less), with or without
 /// tree gravity.
-pub fn gpu_bytes(n: u64, slots: u32, tree: bool) -> f64 {
+pub fn gpu_bytes(n: u64, slots: u64, tree: bool) -> f64 {
+    use crate::engine::ensemble::{LIST_EXTRA, LIST_PER_SLOT};
     let tree = if tree { GPU_TREE_BYTES } else { 0.0 };
-    n as f64 * (3.0 * slots as f64 * 96.0 + 1536.0 + tree)
+    let lists = 4.0 * (LIST_PER_SLOT as f64 * slots as f64 + LIST_EXTRA as f64 * n as f64);
+    3.0 * slots as f64 * 96.0 + lists + (1280.0 + tree) * n as f64
 }
 
 /// This machine's physical memory in bytes (Linux; None where it cannot be read).
@@ -56,15 +62,16 @@ pub fn readable(bytes: f64) -> String {
 }
 
 /// Why `n` particles cannot be run here, if they cannot: more host memory than the machine has.
-pub fn refusal(n: u64, slots: u32, physical: Option<f64>) -> Option<String> {
+pub fn refusal(n: u64, slots: u64, physical: Option<f64>) -> Option<String> {
     let need = host_bytes(n, slots);
     let have = physical?;
     (need > have).then(|| {
         let fit = (have / (need / n as f64)) as u64;
         format!(
-            "{n} particles need about {} of memory ({:.1} kB each, mostly {slots} contact-history slots); this machine has {}, enough for about {fit}. Use fewer particles, or fewer slots (max_contacts_per_particle)",
+            "{n} particles need about {} of memory ({:.1} kB each, mostly {:.0} contact-history slots); this machine has {}, enough for about {fit}. Use fewer particles, or fewer slots (max_contacts_per_particle, or a species' max_contacts)",
             readable(need),
             need / n as f64 / 1000.0,
+            slots as f64 / n as f64,
             readable(have)
         )
     })
@@ -80,11 +87,11 @@ mod tests {
         assert!((per - 9.5e3).abs() < 0.1e3, "{per}");
         // 10^6 particles fit in 24 GiB; 3e9 do not, and the message says what would.
         let gib24 = 24.0 * (1u64 << 30) as f64;
-        assert!(refusal(1_000_000, 24, Some(gib24)).is_none());
-        let no = refusal(3_000_000_000, 24, Some(gib24)).expect("refused");
+        assert!(refusal(1_000_000, 24_000_000, Some(gib24)).is_none());
+        let no = refusal(3_000_000_000, 72_000_000_000, Some(gib24)).expect("refused");
         assert!(no.contains("25.8 TiB") && no.contains("24.0 GiB"), "{no}");
         assert!(no.contains("enough for about 2720629"), "{no}");
-        assert!(refusal(3_000_000_000, 24, None).is_none());
+        assert!(refusal(3_000_000_000, 72_000_000_000, None).is_none());
         // On an 80 GiB GPU, f64 forces: about 10^7 particles.
         let fit = 80.0 * (1u64 << 30) as f64 / gpu_bytes(1, 24, true);
         assert!((9e6..1.2e7).contains(&fit), "{fit}");

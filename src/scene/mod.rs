@@ -64,6 +64,8 @@ pub struct Scene {
     pub particles: Particles,
     pub protocol: Vec<ProtocolStep>,
     pub output: OutputConfig,
+    /// The most contact-history slots a particle of the scene has (the largest of its species'
+    /// `Species::slots`).
     pub max_slots: u32,
     /// Verlet skin of the contact candidate lists (m); 0 = grid search every step.
     pub skin: f64,
@@ -72,6 +74,12 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// Contact-history slots of all the scene's particles together.
+    pub fn total_slots(&self) -> u64 {
+        (self.particles.species.iter())
+            .map(|&k| self.species[k as usize].slots as u64)
+            .sum()
+    }
     pub fn radius(&self, i: usize) -> f64 {
         self.species[self.particles.species[i] as usize].radius
     }
@@ -196,7 +204,6 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
         None => DVec3::ZERO,
     };
     let material = resolve_material(&ck, cfg)?;
-    let species = resolve_species(&ck, cfg)?;
     if !(1..=slots::MAX_SLOTS).contains(&cfg.max_contacts_per_particle) {
         return Err(ck.err(
             "max_contacts_per_particle",
@@ -207,11 +214,13 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
             ),
         ));
     }
+    let species = resolve_species(&ck, cfg)?;
     check_protocol(&ck, &cfg.protocol)?;
     if cfg.output.sample_every == 0 {
         return Err(ck.err("output.sample_every", "must be at least 1 step"));
     }
 
+    let max_slots = species.iter().map(|s| s.slots).max().unwrap_or(1);
     let mut scene = Scene {
         name: cfg.name.clone(),
         dt: cfg.dt,
@@ -227,7 +236,7 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
         particles: Particles::default(),
         protocol: cfg.protocol.clone(),
         output: cfg.output.clone(),
-        max_slots: cfg.max_contacts_per_particle,
+        max_slots,
         skin: 0.0,
         warnings: Vec::new(),
     };
@@ -239,7 +248,7 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
         check_dt(&ck, cfg, &m, &mut scene)?;
         check_cohesion(&ck, &m, &scene)?;
     }
-    scene.warnings.extend(slots::slot_warning(&scene));
+    scene.warnings.extend(slots::slot_warnings(&scene));
     check_gravity_interval(&ck, cfg, &scene)?;
     Ok(scene)
 }
@@ -343,6 +352,16 @@ fn resolve_species(ck: &Checker, cfg: &SceneConfig) -> Result<Vec<Species>, Conf
         }
         ck.positive(&path("radius"), s.radius, "a radius")?;
         ck.positive(&path("density"), s.density, "a density")?;
+        let slots = s.max_contacts.unwrap_or(cfg.max_contacts_per_particle);
+        if !(1..=slots::MAX_SLOTS).contains(&slots) {
+            return Err(ck.err(
+                path("max_contacts"),
+                format!(
+                    "must be between 1 and {}, got {slots}; `rubblepile params` advises a count per species from the size range",
+                    slots::MAX_SLOTS
+                ),
+            ));
+        }
         let mass = physics::sphere_mass(s.radius, s.density);
         out.push(Species {
             name: s.name.clone(),
@@ -350,6 +369,7 @@ fn resolve_species(ck: &Checker, cfg: &SceneConfig) -> Result<Vec<Species>, Conf
             density: s.density,
             mass,
             inertia: 0.4 * mass * s.radius * s.radius,
+            slots,
         });
     }
     Ok(out)

@@ -10,6 +10,9 @@ pub struct Species {
     pub density: f64,
     pub mass: f64,
     pub inertia: f64,
+    /// Contact-history slots of each particle of the species: the most contacts it can hold
+    /// (`max_contacts`, or the scene's `max_contacts_per_particle`).
+    pub slots: u32,
 }
 
 /// Particle arrays of one scene, in id order. Radius and mass come from the species.

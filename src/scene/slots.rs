@@ -1,9 +1,11 @@
-//! Whether a scene's contact-history slots (`max_contacts_per_particle`) are enough for its size
-//! range. A large sphere among small ones can touch many of them: up to the kissing bound, the
-//! number of spherical caps of half-angle asin(r / (R + r)) that fit on a sphere, 2 / (1 - cos).
-//! Random packings reach about half of that (monodisperse: some 6 of the 12 a sphere can touch),
-//! so a scene whose slots are below half the bound for its largest and smallest species gets a
-//! warning before it runs, rather than a slot overflow hours into a formation.
+//! Whether each species' contact-history slots (`max_contacts`, or the scene's
+//! `max_contacts_per_particle`) are enough for the scene's size range. A large sphere among
+//! small ones can touch many of them: up to the kissing bound, the number of spherical caps of
+//! half-angle asin(r / (R + r)) that fit on a sphere, 2 / (1 - cos). Random packings reach about
+//! half of that (monodisperse: some 6 of the 12 a sphere can touch), so a species whose slots are
+//! below half the bound against the smallest species gets a warning before it runs, rather than
+//! a slot overflow hours into a formation. Slots are per species, so the few large spheres of a
+//! wide size range can have many without the many small ones paying for them.
 
 use super::Scene;
 
@@ -13,50 +15,64 @@ pub fn kissing_bound(big: f64, r: f64) -> f64 {
     2.0 / (1.0 - (1.0 - sin * sin).sqrt())
 }
 
-/// Most slots a scene may have: the GPU gather holds at most this many partners a particle.
-pub const MAX_SLOTS: u32 = 64;
+/// Most slots a particle may have (a range of 1:10 needs about 240 for its largest spheres).
+pub const MAX_SLOTS: u32 = 256;
 
-/// A warning where the largest species of free particles could have more contacts with the
-/// smallest than the scene's slots hold in a packed pile; None where the slots suffice or there
-/// are no contacts.
-pub fn slot_warning(scene: &Scene) -> Option<String> {
-    scene.material?;
+/// The slots a species of radius `big` needs in a packed pile with spheres of radius `small`.
+pub fn packed_contacts(big: f64, small: f64) -> f64 {
+    0.5 * kissing_bound(big, small)
+}
+
+/// A warning for each species of free particles that could have more contacts with the
+/// smallest species than its slots hold in a packed pile; none where the slots suffice or
+/// there are no contacts.
+pub fn slot_warnings(scene: &Scene) -> Vec<String> {
+    if scene.material.is_none() {
+        return Vec::new();
+    }
     // The radii of free particles: a fixed sphere is a wall or a floor, not part of a packing.
     let p = &scene.particles;
     let mut free = vec![false; scene.species.len()];
     for (&k, &fixed) in p.species.iter().zip(&p.fixed) {
         free[k as usize] |= !fixed;
     }
-    let radii = scene
+    let small = (scene.species.iter().zip(&free))
+        .filter(|(_, &f)| f)
+        .map(|(s, _)| s.radius)
+        .fold(f64::INFINITY, f64::min);
+    if !(small > 0.0 && small.is_finite()) {
+        return Vec::new();
+    }
+    let mut out = Vec::new();
+    for (i, (s, _)) in scene
         .species
         .iter()
         .zip(&free)
-        .filter(|(_, &f)| f)
-        .map(|(s, _)| s.radius);
-    let (small, big) = radii.fold((f64::INFINITY, 0.0f64), |(a, b), r| (a.min(r), b.max(r)));
-    if !(small > 0.0 && small.is_finite()) {
-        return None;
+        .enumerate()
+        .filter(|(_, (_, &f))| f)
+    {
+        let bound = kissing_bound(s.radius, small);
+        let packed = packed_contacts(s.radius, small);
+        if packed <= s.slots as f64 {
+            continue;
+        }
+        let fix = if packed <= MAX_SLOTS as f64 {
+            format!(
+                "give species[{i}] \"max_contacts\": {:.0} (slots are per species: the others keep theirs)",
+                packed.ceil()
+            )
+        } else {
+            format!(
+                "even the largest allowed, {MAX_SLOTS}, may not hold them: narrow the size range (the largest allowed ratio for {MAX_SLOTS} slots is about {:.1})",
+                largest_ratio(MAX_SLOTS)
+            )
+        };
+        out.push(format!(
+            "species \"{}\": a {} m sphere can touch up to {bound:.0} spheres of {small} m, and in a packed pile about half as many ({packed:.0}), more than its {} contact slots: a formation or a settle may stop with a slot overflow; {fix}",
+            s.name, s.radius, s.slots
+        ));
     }
-    let bound = kissing_bound(big, small);
-    let packed = 0.5 * bound;
-    if packed <= scene.max_slots as f64 {
-        return None;
-    }
-    let fix = if packed <= MAX_SLOTS as f64 {
-        format!(
-            "raise max_contacts_per_particle to about {:.0}",
-            packed.ceil()
-        )
-    } else {
-        format!(
-            "even the largest allowed, {MAX_SLOTS}, may not hold them: narrow the size range (the largest allowed ratio for {MAX_SLOTS} slots is about {:.1})",
-            largest_ratio(MAX_SLOTS)
-        )
-    };
-    Some(format!(
-        "a {big} m sphere can touch up to {bound:.0} spheres of {small} m, and a packed pile about half as many ({packed:.0}), more than max_contacts_per_particle = {}: a formation or a settle may stop with a slot overflow; {fix}",
-        scene.max_slots
-    ))
+    out
 }
 
 /// The largest size ratio R / r whose packed contacts (half the kissing bound) fit in `slots`:
@@ -85,9 +101,10 @@ mod tests {
     }
 
     #[test]
-    fn the_largest_ratio_for_64_slots_is_between_4_and_5() {
+    fn the_largest_ratio_for_64_slots_is_between_4_and_5_and_for_the_most_beyond_10() {
         let r = largest_ratio(64);
         assert!(r > 4.0 && r < 5.0, "{r}");
-        assert!(0.5 * kissing_bound(r, 1.0) <= 64.0 + 1e-6);
+        assert!(packed_contacts(r, 1.0) <= 64.0 + 1e-6);
+        assert!(largest_ratio(MAX_SLOTS) > 10.0 && packed_contacts(10.0, 1.0) < MAX_SLOTS as f64);
     }
 }

@@ -77,8 +77,8 @@ impl ParticleContacts {
 
 /// The slots particle i used last step.
 fn old_of<'a>(c: &ContactInputs<'a>, i: usize) -> &'a [Slot] {
-    let ms = c.e.max_slots;
-    &c.old_slots[i * ms..i * ms + c.old_len[i] as usize]
+    let start = c.e.slot_start[i];
+    &c.old_slots[start..start + c.old_len[i] as usize]
 }
 
 /// Pass 1 for particles `first..first + counts.len()`: the pair law for each overlapping pair
@@ -121,7 +121,6 @@ fn pair_pass_lanes(
     counts: &mut [HalfCount],
 ) -> Option<(usize, EngineError)> {
     let e = c.e;
-    let ms = e.max_slots;
     let base = c.lists.pair_start(first);
     counts.fill(HalfCount::default());
     let mut batch = Batch::default();
@@ -147,7 +146,7 @@ fn pair_pass_lanes(
         }
         let count = &mut counts[p - first];
         count.total += 1;
-        if (count.kept as usize) < ms {
+        if (count.kept as usize) < e.slot_count(p) {
             let Some(pc) = &e.pair[e.scene_of[p] as usize] else {
                 continue;
             };
@@ -265,17 +264,18 @@ fn side(c: &ContactInputs, i: [usize; LANES]) -> Side {
 /// Contacts each particle has with lower partners: where their results lie in `half`.
 #[derive(Debug, Clone, Default)]
 pub struct LowerLinks {
-    /// `max_slots` entries per particle: indices into `half`, in partner order.
+    /// As many entries per particle as it has slots (at `Ensemble::slots_of`): indices into
+    /// `half`, in partner order.
     at: Vec<u32>,
-    /// How many there are (more than `max_slots` means overflow; those are not stored).
+    /// How many there are (more than the slots means overflow; those are not stored).
     total: Vec<u32>,
 }
 
 impl LowerLinks {
-    pub fn new(n: usize, ms: usize) -> Self {
+    pub fn new(e: &Ensemble) -> Self {
         LowerLinks {
-            at: vec![0; n * ms],
-            total: vec![0; n],
+            at: vec![0; e.total_slots()],
+            total: vec![0; e.len()],
         }
     }
 }
@@ -299,15 +299,15 @@ pub fn link_lower(
     counts: &[HalfCount],
     links: &mut LowerLinks,
 ) {
-    let ms = c.e.max_slots;
+    let e = c.e;
     links.total.fill(0);
     for p in 0..counts.len() {
         let start = c.lists.pair_start(p);
         for (s, h) in (start..).zip(own_of(c, half, counts, p)) {
             let n = h.partner as usize;
             let t = links.total[n] as usize;
-            if t < ms {
-                links.at[n * ms + t] = s as u32;
+            if t < e.slot_count(n) {
+                links.at[e.slot_start[n] + t] = s as u32;
             }
             links.total[n] += 1;
         }
@@ -324,8 +324,9 @@ pub struct Evaluated<'a> {
 
 /// Pass 2 for particles `first..first + out.len()`: each one's contacts in partner-id order
 /// (lower partners' results through `links`, then its own), summed into forces and torques and
-/// written to its new slots. Slots from the new count up to `stale_len` (what the buffer held
-/// before) are cleared. Returns the lowest particle that failed, with its error.
+/// written to its new slots (`slots` is the block's, from `slot_start[first]`). Slots from the
+/// new count up to `stale_len` (what the buffer held before) are cleared. Returns the lowest
+/// particle that failed, with its error.
 pub fn gather_pass(
     c: &ContactInputs,
     pairs: &Evaluated,
@@ -334,7 +335,7 @@ pub fn gather_pass(
     slots: &mut [Slot],
     out: &mut [ParticleContacts],
 ) -> Option<(usize, EngineError)> {
-    let ms = c.e.max_slots;
+    let e = c.e;
     let Evaluated {
         half,
         counts,
@@ -345,8 +346,12 @@ pub fn gather_pass(
     let m = out.len();
     let (lower_totals, own_counts) = (&links.total[first..first + m], &counts[first..first + m]);
     let (old_lens, stale_lens) = (&c.old_len[first..first + m], &stale_len[first..first + m]);
-    for (l, (out, slots)) in out.iter_mut().zip(slots.chunks_mut(ms)).enumerate() {
+    let block_start = e.slot_start[first];
+    for (l, out) in out.iter_mut().enumerate() {
         let i = first + l;
+        let ms = e.slot_count(i);
+        let own_start = e.slot_start[i];
+        let slots = &mut slots[own_start - block_start..own_start - block_start + ms];
         let (lower_total, own_total) = (lower_totals[l] as usize, own_counts[l].total as usize);
         let stale = stale_lens[l] as usize;
         if lower_total + own_total + old_lens[l] as usize + stale == 0 {
@@ -361,7 +366,7 @@ pub fn gather_pass(
         // Summed in a local and stored once (reading back a just-stored vector stalls).
         let mut sum = ParticleContacts::default();
         let mut used = 0;
-        let lower = &links.at[i * ms..i * ms + lower_total.min(ms)];
+        let lower = &links.at[own_start..own_start + lower_total.min(ms)];
         let own = own_of(c, half, counts, i);
         let contacts = lower
             .iter()
@@ -393,7 +398,7 @@ fn sum_contacts<'h>(
     let e = c.e;
     let k = e.scene_of[i] as usize;
     let Some(pc) = &e.pair[k] else { return Ok(()) };
-    for (i_is_p, j, r) in contacts.take(e.max_slots) {
+    for (i_is_p, j, r) in contacts.take(e.slot_count(i)) {
         if i_is_p {
             out.force += r.force_p;
             out.torque += r.torque_p;
@@ -437,9 +442,13 @@ fn sum_contacts<'h>(
 }
 
 /// Slots in use in each particle's block of `slots` (they are packed from the front).
-pub fn slots_in_use(slots: &[Slot], ms: usize) -> Vec<u32> {
-    slots
-        .chunks(ms)
-        .map(|b| b.iter().position(|s| s.partner == NO_PARTNER).unwrap_or(ms) as u32)
+pub fn slots_in_use(e: &Ensemble, slots: &[Slot]) -> Vec<u32> {
+    (0..e.len())
+        .map(|i| {
+            let own = &slots[e.slots_of(i)];
+            own.iter()
+                .position(|s| s.partner == NO_PARTNER)
+                .unwrap_or(own.len()) as u32
+        })
         .collect()
 }

@@ -104,7 +104,7 @@ impl CpuEngine {
 
     fn with_state(e: Ensemble, st: EngineState, workers: Workers) -> Self {
         let n = e.len();
-        let slot_len = slots_in_use(&st.slots, e.max_slots);
+        let slot_len = slots_in_use(&e, &st.slots);
         let blocks: Vec<usize> = (0..e.scenes.len())
             .flat_map(|k| e.scene_range(k).step_by(gravity::LANES))
             .collect();
@@ -129,7 +129,7 @@ impl CpuEngine {
             slot_len,
             half: Vec::new(),
             half_counts: vec![HalfCount::default(); n],
-            links: LowerLinks::new(n, e.max_slots),
+            links: LowerLinks::new(&e),
             sums: vec![ParticleContacts::default(); n],
             next_pos: vec![DVec3::ZERO; n],
             workers,
@@ -183,7 +183,6 @@ impl CpuEngine {
             old_slots: &self.st.slots,
             old_len: &self.slot_len,
         };
-        let ms = e.max_slots;
         // Last step's contacts (each counted from both sides) stand for this step's.
         let contacts = self.slot_len.iter().map(|&n| n as usize).sum::<usize>() / 2;
         let parallel = self.lists.candidates() + CONTACT_COST * contacts >= PARALLEL_WORK;
@@ -204,10 +203,10 @@ impl CpuEngine {
             links: &self.links,
         };
         let stale_len = &self.new_len;
-        let gathered = self.workers.for_blocks(
+        let gathered = self.workers.for_ragged_blocks(
             parallel,
             &mut self.new_slots,
-            ms,
+            |i| e.slot_start[i],
             &mut self.sums,
             |first, slots, out| gather_pass(&inputs, &pairs_done, stale_len, first, slots, out),
         );
@@ -230,8 +229,9 @@ impl CpuEngine {
             scene: self.e.scenes[k].name.clone(),
             step: self.st.step,
             particle: local,
-            contacts: self.e.max_slots + self.sums[i].overflow,
-            slots: self.e.max_slots,
+            species: self.e.species_name(i),
+            contacts: self.e.slot_count(i) + self.sums[i].overflow,
+            slots: self.e.slot_count(i),
         }
     }
 

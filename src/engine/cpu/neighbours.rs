@@ -9,7 +9,7 @@
 
 use super::grid::Grid;
 use super::workers::Workers;
-use crate::engine::ensemble::{MAX_LISTED, REBUILD_FRACTION};
+use crate::engine::ensemble::REBUILD_FRACTION;
 use crate::engine::{EngineError, Ensemble};
 use glam::DVec3;
 
@@ -27,8 +27,11 @@ pub struct CandidatePair {
 
 #[derive(Debug, Clone)]
 pub struct NeighbourLists {
-    /// `MAX_LISTED` entries per particle, the first `len[i]` in use.
+    /// `Ensemble::list_capacity` entries per particle at `Ensemble::list_start`, the first
+    /// `len[i]` in use.
     ids: Vec<u32>,
+    /// Where each particle's entries start (n + 1, `Ensemble::list_start`).
+    list_start: Vec<usize>,
     len: Vec<u32>,
     /// Every candidate pair once, sorted: the contact pass's one flat loop. Particle p's pairs
     /// are `pairs[pair_start[p]..pair_start[p + 1]]`.
@@ -47,7 +50,8 @@ pub struct NeighbourLists {
 impl NeighbourLists {
     pub fn new(e: &Ensemble) -> Self {
         NeighbourLists {
-            ids: vec![0; e.len() * MAX_LISTED],
+            ids: vec![0; e.list_start(e.len())],
+            list_start: (0..=e.len()).map(|i| e.list_start(i)).collect(),
             len: vec![0; e.len()],
             pairs: Vec::new(),
             pair_start: vec![0; e.len() + 1],
@@ -73,7 +77,8 @@ impl NeighbourLists {
         self.pairs.clear();
         for i in 0..self.len.len() {
             self.pair_start[i] = self.pairs.len() as u32;
-            let list = &self.ids[i * MAX_LISTED..i * MAX_LISTED + self.len[i] as usize];
+            let start = self.list_start[i];
+            let list = &self.ids[start..start + self.len[i] as usize];
             let higher = list.partition_point(|&j| (j as usize) < i);
             self.pairs.extend(list[higher..].iter().map(|&j| {
                 let s = radius[i] + radius[j as usize];
@@ -141,24 +146,25 @@ impl NeighbourLists {
             }
             let r = e.scene_range(k);
             let listed = e.keeps_lists(k);
-            let ids = &mut self.ids[r.start * MAX_LISTED..r.end * MAX_LISTED];
-            let built = workers.for_each(
+            let starts = &self.list_start;
+            let built = workers.for_each_ragged(
                 r.len() >= PARALLEL_LIST_MIN,
-                ids,
-                MAX_LISTED,
+                &mut self.ids,
+                |l| starts[r.start + l],
                 &mut self.len[r.clone()],
                 |l, out, len| {
                     let i = r.start + l;
                     let n = list_of(e, pos, grid, i, out);
-                    if n > MAX_LISTED {
+                    if n > out.len() {
                         let (_, local) = e.locate(i);
                         return Err(if listed {
                             EngineError::ListOverflow {
                                 scene: e.scenes[k].name.clone(),
                                 step,
                                 particle: local,
+                                species: e.species_name(i),
                                 candidates: n,
-                                listed: MAX_LISTED,
+                                listed: out.len(),
                                 skin: e.skin[k],
                             }
                         } else {
@@ -166,8 +172,9 @@ impl NeighbourLists {
                                 scene: e.scenes[k].name.clone(),
                                 step,
                                 particle: local,
+                                species: e.species_name(i),
                                 contacts: n,
-                                slots: e.max_slots,
+                                slots: e.slot_count(i),
                             }
                         });
                     }
@@ -229,6 +236,7 @@ fn list_of(e: &Ensemble, pos: &[DVec3], grid: &Grid, i: usize, out: &mut [u32]) 
         }
     }
     // In id order: the contact passes take lower and higher partners apart by it.
-    out[..n.min(MAX_LISTED)].sort_unstable();
+    let kept = n.min(out.len());
+    out[..kept].sort_unstable();
     n
 }

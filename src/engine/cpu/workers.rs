@@ -59,11 +59,27 @@ impl Workers {
         r: &mut [R],
         f: impl Fn(usize, &mut [A], &mut R) -> Result<(), EngineError> + Sync,
     ) -> Result<(), EngineError> {
-        self.for_blocks(parallel, a, per, r, |first, a, r| {
+        debug_assert_eq!(a.len(), r.len() * per);
+        self.for_each_ragged(parallel, a, |i| i * per, r, f)
+    }
+
+    /// Like `for_each`, where item i's entries in `a` are `start(i)..start(i + 1)`.
+    pub fn for_each_ragged<A: Send, R: Send>(
+        &self,
+        parallel: bool,
+        a: &mut [A],
+        start: impl Fn(usize) -> usize + Sync,
+        r: &mut [R],
+        f: impl Fn(usize, &mut [A], &mut R) -> Result<(), EngineError> + Sync,
+    ) -> Result<(), EngineError> {
+        self.for_ragged_blocks(parallel, a, &start, r, |first, a, r| {
             let mut failed = None;
-            for (k, (ai, ri)) in a.chunks_mut(per).zip(r.iter_mut()).enumerate() {
-                if let Err(err) = f(first + k, ai, ri) {
-                    failed.get_or_insert((first + k, err));
+            let base = start(first);
+            for (k, ri) in r.iter_mut().enumerate() {
+                let i = first + k;
+                let ai = &mut a[start(i) - base..start(i + 1) - base];
+                if let Err(err) = f(i, ai, ri) {
+                    failed.get_or_insert((i, err));
                 }
             }
             failed

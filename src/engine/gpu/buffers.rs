@@ -30,13 +30,17 @@ pub struct Buffers {
     pub grav_partial: wgpu::Buffer,
     /// Contact histories, ping-pong: after step s the current ones are in `slots[s % 2]`.
     pub slots: [wgpu::Buffer; 2],
+    /// Where each particle's slots start (n + 1 u32, `Ensemble::slot_start`); its Verlet list
+    /// starts at LIST_PER_SLOT times that plus LIST_EXTRA per particle before it.
+    pub slot_start: wgpu::Buffer,
     pub contact_out: wgpu::Buffer,
     pub dissipated: wgpu::Buffer,
     pub peak: wgpu::Buffer,
     pub overflow: wgpu::Buffer,
     pub status: wgpu::Buffer,
     /// Verlet lists: per scene the step whose contacts rebuild them (u32), per particle the
-    /// position they were built at, MAX_LISTED candidate ids and how many are in use.
+    /// position they were built at, `Ensemble::list_capacity` candidate ids (at
+    /// `Ensemble::list_start`) and how many are in use.
     pub rebuild_at: wgpu::Buffer,
     pub built_at: wgpu::Buffer,
     pub listed: wgpu::Buffer,
@@ -137,6 +141,7 @@ impl Buffers {
             "slots_out" => &self.slots[1 - parity],
             "slots_a" => &self.slots[0],
             "slots_b" => &self.slots[1],
+            "slot_start" => &self.slot_start,
             "contact_out" => &self.contact_out,
             "dissipated" => &self.dissipated,
             "peak" => &self.peak,
@@ -168,7 +173,7 @@ impl Buffers {
 
     /// Bytes of one contact-slot buffer, the largest storage buffer (two are made).
     pub fn slot_bytes(e: &Ensemble, p: Precision) -> u64 {
-        e.len() as u64 * (e.max_slots * SLOT_VEC4) as u64 * 4 * p.bytes() as u64
+        (e.total_slots() * SLOT_VEC4) as u64 * 4 * p.bytes() as u64
     }
 
     /// Bytes of the readback staging buffer: the whole state, or the grid for the tests.
@@ -269,7 +274,12 @@ impl Buffers {
             status: init(device, "status", &status_reset()),
             rebuild_at: storage(device, "rebuild_at", e.scenes.len() as u64 * 4),
             built_at: storage(device, "built_at", n * VEC4_F64),
-            listed: storage(device, "listed", n * layout::MAX_LISTED as u64 * 4),
+            listed: storage(device, "listed", e.list_start(e.len()) as u64 * 4),
+            slot_start: init(
+                device,
+                "slot_start",
+                &u32_bytes(e.slot_start.iter().map(|&s| s as u32)),
+            ),
             listed_len: storage(device, "listed_len", n * 4),
             rebuilds: storage(device, "rebuilds", 4),
             // Unused, they still hold one element: a binding is never smaller than its type.

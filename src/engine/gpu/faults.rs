@@ -63,16 +63,18 @@ impl GpuEngine {
                     scene,
                     step,
                     particle: local,
+                    species: self.ensemble.species_name(i),
                     candidates: other,
-                    listed: MAX_LISTED,
+                    listed: self.ensemble.list_capacity(i),
                     skin: self.ensemble.skin[k],
                 },
                 _ => EngineError::SlotOverflow {
                     scene,
                     step,
                     particle: local,
+                    species: self.ensemble.species_name(i),
                     contacts: other,
-                    slots: self.ensemble.max_slots,
+                    slots: self.ensemble.slot_count(i),
                 },
             });
         }

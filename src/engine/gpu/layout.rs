@@ -80,8 +80,8 @@ pub const D_CONTACTS: usize = 11;
 pub const D_PEAK: usize = 12;
 pub const D_OVERFLOW: usize = 13;
 pub const CONTACT_VEC4: usize = 3;
-pub const MAX_CANDIDATES: usize = 64;
-pub const MAX_LISTED: usize = crate::engine::ensemble::MAX_LISTED;
+pub const LIST_PER_SLOT: usize = crate::engine::ensemble::LIST_PER_SLOT;
+pub const LIST_EXTRA: usize = crate::engine::ensemble::LIST_EXTRA;
 pub const STATUS_WORDS: usize = 20;
 pub const FAULT_COINCIDENT: usize = 0;
 pub const FAULT_OVERFLOW: usize = 1;
@@ -283,8 +283,8 @@ mod tests {
             ("FLAG_COHESION", FLAG_COHESION),
             ("SLOT_VEC4", SLOT_VEC4 as u32),
             ("CONTACT_VEC4", CONTACT_VEC4 as u32),
-            ("MAX_CANDIDATES", MAX_CANDIDATES as u32),
-            ("MAX_LISTED", MAX_LISTED as u32),
+            ("LIST_PER_SLOT", LIST_PER_SLOT as u32),
+            ("LIST_EXTRA", LIST_EXTRA as u32),
             ("STATUS_WORDS", STATUS_WORDS as u32),
             ("FAULT_COINCIDENT", FAULT_COINCIDENT as u32),
             ("FAULT_OVERFLOW", FAULT_OVERFLOW as u32),

@@ -123,9 +123,9 @@ impl GpuEngine {
             return Ok(());
         };
         Err(EngineError::Gpu(format!(
-            "{} particles with {} contact slots each need {} for {what}; {adapter} allows {} a buffer. Use fewer particles, fewer slots (max_contacts_per_particle) or f32 forces (--engine gpu-f32), or run the CPU engine",
+            "{} particles with {} need {} for {what}; {adapter} allows {} a buffer. Use fewer particles, fewer slots (max_contacts_per_particle, or a species' max_contacts) or f32 forces (--engine gpu-f32), or run the CPU engine",
             e.len(),
-            e.max_slots,
+            e.slot_words(),
             size(need),
             size(allows)
         )))
@@ -151,6 +151,8 @@ impl GpuEngine {
                 "the scene-loop GPU design sums gravity directly; scene \"{}\" uses gravity.method \"tree\", which needs the dispatch design (--engine gpu)",
                 s.name
             ))
+        } else if !e.uniform_slots() {
+            Some("the scene-loop GPU design gives every particle the same contact slots; a species with its own max_contacts needs the dispatch design (--engine gpu)".into())
         } else if e.uses_gravity_budget() {
             Some("the scene-loop GPU design evaluates gravity every step; gravity.tolerance needs the dispatch design (--engine gpu)".into())
         } else if e.gravity_split > 1 {
@@ -359,7 +361,7 @@ impl Engine for GpuEngine {
         };
         let acc = buffers::decode_vec4s(&r[3]);
         let mut slots = buffers::decode_slots(self.precision, &r[4]);
-        slots.truncate(self.ensemble.len() * self.ensemble.max_slots);
+        slots.truncate(self.ensemble.total_slots());
         Ok(EngineState {
             step: self.step,
             pos: buffers::decode_vec4s(&r[0]),

@@ -51,6 +51,7 @@ const REAL_LINE: &str = "alias real = f32;";
 const GRID_LINE: &str = "const GRID_DIM: u32 = 16u;";
 const CELLS_LINE: &str = "const CELLS_PER_SCENE: u32 = 4096u;";
 const LEVEL_LINE: &str = "const LEVEL_CELLS: u32 = 4096u;";
+const CANDIDATES_LINE: &str = "const MAX_CANDIDATES: u32 = 64u;";
 
 /// What the prelude is composed with: the force precision and the ensemble's grid size.
 #[derive(Debug, Clone, Copy)]
@@ -59,11 +60,20 @@ pub struct Prelude {
     pub grid_dim: u32,
     /// Levels of each scene's grid (src/engine/grid_levels.rs): 1 or 2.
     pub grid_levels: u32,
+    /// The most contact slots a particle has (`Ensemble::max_slots`): the size of each
+    /// invocation's partner array.
+    pub max_slots: u32,
 }
 
 /// The prelude with the chosen precision and grid size, then the kernel's parts in order.
 pub fn compose(parts: &[&str], prelude: Prelude) -> String {
-    for line in [REAL_LINE, GRID_LINE, CELLS_LINE, LEVEL_LINE] {
+    for line in [
+        REAL_LINE,
+        GRID_LINE,
+        CELLS_LINE,
+        LEVEL_LINE,
+        CANDIDATES_LINE,
+    ] {
         assert!(COMMON.contains(line), "common.wgsl must declare `{line}`");
     }
     let d = prelude.grid_dim;
@@ -72,6 +82,10 @@ pub fn compose(parts: &[&str], prelude: Prelude) -> String {
         .replace(
             LEVEL_LINE,
             &format!("const LEVEL_CELLS: u32 = {}u;", d * d * d),
+        )
+        .replace(
+            CANDIDATES_LINE,
+            &format!("const MAX_CANDIDATES: u32 = {}u;", prelude.max_slots),
         )
         .replace(
             CELLS_LINE,
@@ -105,6 +119,7 @@ mod tests {
                         precision,
                         grid_dim: 64,
                         grid_levels: 2,
+                        max_slots: 64,
                     },
                 );
                 let module = naga::front::wgsl::parse_str(&text).unwrap_or_else(|e| {

@@ -172,6 +172,7 @@ impl Kernels {
             precision: p,
             grid_dim: e.grid_dim,
             grid_levels: crate::engine::grid_levels::levels_per_scene(e),
+            max_slots: e.max_slots as u32,
         };
         let per_particle = (e.len() as u32).div_ceil(WG);
         let per_scene = e.scenes.len() as u32;
@@ -324,7 +325,6 @@ impl Constants {
         let bin = ("BIN", flag(need.contacts && !need.lists));
         let contact_law = vec![
             wg,
-            ("MAX_SLOTS", e.max_slots as f64),
             ("HAS_TANGENTIAL", flag(need.tangential)),
             ("HAS_ROLLING", flag(need.rolling)),
             ("HAS_SPRING_ROLLING", flag(need.spring_rolling)),
@@ -333,6 +333,7 @@ impl Constants {
         let mut scene_loop = contact_law.clone();
         scene_loop[0] = ("WG", SCENE_LOOP_WG as f64);
         scene_loop.extend_from_slice(&integrate[1..3]);
+        scene_loop.push(("MAX_SLOTS", e.max_slots as f64));
         Constants {
             wg: vec![wg],
             drift: vec![wg, bin, lists, budget],
@@ -345,7 +346,7 @@ impl Constants {
                 budget,
             ],
             contacts: [contact_law.as_slice(), &[lists]].concat(),
-            reduce: vec![("MAX_SLOTS", e.max_slots as f64)],
+            reduce: Vec::new(),
             scene_loop,
             tree: vec![wg, budget],
             tree_plan: vec![

@@ -182,6 +182,7 @@ mod tests {
                     precision: super::super::super::Precision::F64,
                     grid_dim: 16,
                     grid_levels: 1,
+                    max_slots: 24,
                 },
             );
             let module = naga::front::wgsl::parse_str(&text).expect("parses");

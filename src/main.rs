@@ -176,6 +176,11 @@ enum Cmd {
         /// N and opening angles, and its cost beside the direct sum on each engine.
         #[arg(long, conflicts_with_all = ["per_core", "cycles"])]
         tree: bool,
+        /// Only the shipped 10^5-particle pile (configs/large/shake_bidisperse.json): a step of
+        /// its settle with tree gravity and the tolerance, beside one with the exact direct sum
+        /// (CPU engine; about a quarter of an hour on 2 cores).
+        #[arg(long, conflicts_with_all = ["per_core", "cycles", "tree", "quick"])]
+        large: bool,
     },
     /// Adapters found, the one chosen and why.
     Info,
@@ -256,6 +261,14 @@ fn real_main() -> Result<()> {
             cases,
         } => validate(engine, json, cases),
         Cmd::Bench {
+            json, large: true, ..
+        } => {
+            let row =
+                rubblepile::bench::large_pile::measure(&mut |line: &str| eprintln!("{line}"))?;
+            print!("{}", rubblepile::bench::large_pile_markdown(&row));
+            write_json(json, &row)
+        }
+        Cmd::Bench {
             quick,
             json,
             tree: true,
@@ -299,6 +312,7 @@ fn real_main() -> Result<()> {
             per_core: None,
             cycles: false,
             tree: false,
+            large: false,
         } => {
             // Each line with the seconds since the start: where a long bench spends its time.
             let t0 = std::time::Instant::now();

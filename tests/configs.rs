@@ -74,3 +74,28 @@ fn p16_runs_use_the_ladder_of_the_formed_aggregate() {
         assert_eq!(friction, k >= 6, "{file}: runs 7-12 have friction");
     }
 }
+
+/// The shipped 10^5-particle pile is formed (bound, packed well above the cloud it came from) and
+/// at rest, and its shake is stated as P16's 23.10 % of that pile's escape speed.
+#[test]
+fn the_large_shake_starts_from_a_formed_pile_at_rest() {
+    let s = scene::load(Path::new("configs/large/shake_bidisperse.json")).unwrap();
+    assert_eq!(s.particles.len(), 100_000);
+    assert!(s.particles.vel.iter().all(|v| *v == glam::DVec3::ZERO));
+    let bulk = rubblepile::params::scene_bulk(&s, s.gravity.unwrap());
+    // The cloud it collapsed from had 0.86 g/cm^3 inside its outer radius.
+    assert!(
+        bulk.density > 1200.0 && bulk.density < 2000.0,
+        "bulk density {}",
+        bulk.density
+    );
+    let ProtocolStep::Shake(sh) = &s.protocol[0] else {
+        panic!("a shake protocol")
+    };
+    assert_eq!(sh.settle_steps, 200_000);
+    assert!(
+        (sh.v_max / bulk.escape_speed * 100.0 - 23.10).abs() < 1e-3,
+        "{} of v_esc",
+        sh.v_max / bulk.escape_speed
+    );
+}

@@ -56,6 +56,9 @@ pub fn markdown(r: &Report) -> String {
     s += &per_core_markdown(&r.cpu_per_core);
     s += &tree_markdown(&r.tree);
     s += &size_range_markdown(&r.size_range);
+    if let Some(large) = &r.large_pile {
+        s += &large_pile_markdown(large);
+    }
     s += "\n| lever | engine | steps/s | max position error (m) | energy audit error | shell count change | steps per list rebuild | gravity evaluations per step | realised gravity error / tolerance |\n|---|---|---|---|---|---|---|---|---|\n";
     let opt =
         |v: Option<f64>, digits: usize| v.map(|x| format!("{x:.digits$}")).unwrap_or("-".into());
@@ -176,4 +179,23 @@ pub fn tree_markdown(rows: &[super::tree::TreeRow]) -> String {
         );
     }
     s
+}
+
+/// The 10^5-particle pile's step with its tolerance beside the direct sum's.
+pub fn large_pile_markdown(x: &super::large_pile::LargePileRow) -> String {
+    format!(
+        "\nThe shipped 10^5-particle pile ({}, CPU engine, all threads): {} particles, {} contacts; tree gravity at theta {} chosen by gravity.tolerance {:e}; ready to step {:.1} s after reading the scene.\n\n| case | steps | gravity evaluations | ms/step | against the direct sum |\n|---|---|---|---|---|\n| tree, tolerance {:e}, amortised over a settle | {} | {} | {:.1} | {:.0}x faster |\n| exact direct sum every step | 1 | 1 | {:.0} | 1x |\n",
+        super::large_pile::SCENE,
+        x.particles,
+        x.contacts,
+        x.theta,
+        x.tolerance,
+        x.start_seconds,
+        x.tolerance,
+        x.settle_steps,
+        x.evaluations,
+        1e3 * x.seconds_per_step,
+        x.direct_seconds_per_step / x.seconds_per_step,
+        1e3 * x.direct_seconds_per_step,
+    )
 }

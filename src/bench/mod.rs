@@ -2,6 +2,7 @@
 //! accuracy lever, measured in one run so ratios compare like with like.
 
 mod cycles;
+pub mod large_pile;
 mod levers;
 mod markdown;
 pub mod per_core;
@@ -11,7 +12,8 @@ mod throughput;
 pub mod tree;
 
 pub use markdown::{
-    cycles_markdown, markdown, per_core_markdown, size_range_markdown, tree_markdown,
+    cycles_markdown, large_pile_markdown, markdown, per_core_markdown, size_range_markdown,
+    tree_markdown,
 };
 
 use crate::config::parse_scene;
@@ -85,6 +87,9 @@ pub struct Report {
     pub tree: Vec<tree::TreeRow>,
     /// The uniform grid's contact search across a range of radii (CPU engine).
     pub size_range: Vec<size_range::SizeRangeRow>,
+    /// The shipped 10^5-particle pile: a step amortised over a settle beside the direct sum's
+    /// (full bench only).
+    pub large_pile: Option<large_pile::LargePileRow>,
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -410,6 +415,11 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
     let p16_cycle_projection_hours = cycles::projection(&p16_cycles);
     let tree = tree::measure(quick, &engines, &mut log)?;
     let size_range = size_range::measure(quick, engines.contains(&GPU), &mut log)?;
+    let large_pile = if quick {
+        None
+    } else {
+        Some(large_pile::measure(&mut log)?)
+    };
     Ok(Report {
         machine: machine(),
         adapters,
@@ -421,6 +431,7 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
         cpu_per_core,
         tree,
         size_range,
+        large_pile,
     })
 }
 

@@ -78,16 +78,16 @@ pub fn measure(log: &mut impl FnMut(&str)) -> Result<LargePileRow> {
     let before = eng.gravity_evaluations()?[0].unwrap_or(0);
     let t1 = Instant::now();
     // In chunks, with a line for each: the settle takes minutes on a small machine.
+    let mut evaluations = 0;
     for done in (CHUNK..=SETTLE_STEPS).step_by(CHUNK as usize) {
         eng.advance(CHUNK)?;
-        let evaluations = eng.gravity_evaluations()?[0].unwrap_or(0) - before;
+        evaluations = eng.gravity_evaluations()?[0].unwrap_or(0) - before;
         log(&format!(
             "cpu      large pile: step {done} of {SETTLE_STEPS}, {:.1} ms/step so far, {evaluations} gravity evaluations",
             1e3 * t1.elapsed().as_secs_f64() / done as f64
         ));
     }
     let seconds_per_step = t1.elapsed().as_secs_f64() / SETTLE_STEPS as f64;
-    let evaluations = eng.gravity_evaluations()?[0].unwrap_or(0) - before;
     let contacts = eng.diagnostics()?[0].contacts;
     log(&format!(
         "cpu      large pile: settle of {SETTLE_STEPS} steps {:.1} ms/step, {evaluations} gravity evaluations, {contacts} contacts",

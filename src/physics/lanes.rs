@@ -230,6 +230,15 @@ impl V {
         z: F([0.0; LANES]),
     };
 
+    /// The same vector in every lane.
+    #[inline(always)]
+    pub fn splat(v: DVec3) -> V {
+        V {
+            x: F::splat(v.x),
+            y: F::splat(v.y),
+            z: F::splat(v.z),
+        }
+    }
     #[inline(always)]
     pub fn from_fn(f: impl Fn(usize) -> DVec3) -> V {
         let v: [DVec3; LANES] = each!(l => f(l));

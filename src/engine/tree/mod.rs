@@ -22,6 +22,7 @@ pub mod accuracy;
 pub mod morton;
 pub mod multipole;
 
+use crate::physics::lanes::{each, F, LANES, M, V};
 use glam::DVec3;
 use multipole::Quadrupole;
 
@@ -82,8 +83,19 @@ impl<'a> Bodies<'a> {
     }
 }
 
+/// Up to LANES members of a leaf and their sums so far.
+struct MemberLanes {
+    len: usize,
+    id: [u32; LANES],
+    pos: V,
+    radius: F,
+    acc: V,
+    tidal: F,
+}
+
 /// What acts on a leaf's members, in walk order: a cell taken whole, or another leaf's members
 /// (the group's own leaf included) summed one by one.
+#[derive(Clone, Copy)]
 enum Act<'t> {
     Far(&'t Cell),
     Near(&'t [u32]),
@@ -201,7 +213,8 @@ impl Tree {
     /// What acts on the members of leaf `leaf`, in walk order, handed to `act`. A cell is taken
     /// whole only if it is far from, and cannot touch, every member: the leaf's sphere of radius
     /// b_max about its centre holds them all.
-    fn walk(&self, leaf: usize, t: &TreeSettings, mut act: impl FnMut(Act)) {
+    #[inline(always)]
+    fn walk<'t>(&'t self, leaf: usize, t: &TreeSettings, mut act: impl FnMut(Act<'t>)) {
         let group = &self.cells[self.leaves[leaf] as usize];
         let inv_theta2 = 1.0 / (t.theta * t.theta);
         let mut at = 0;
@@ -233,6 +246,9 @@ impl Tree {
 
     /// Accelerations over G and tidal coefficients (sum of m / d^3, the gravity budget's) of the
     /// members of leaf `leaf`, as (scene-local id, acceleration, tidal) into `out`.
+    ///
+    /// The members go LANES at a time through every interaction (`physics::lanes`: each lane the
+    /// scalar formula's bits), compiled for AVX2 where the processor has it.
     pub fn leaf_field(
         &self,
         b: &Bodies,
@@ -240,35 +256,87 @@ impl Tree {
         t: &TreeSettings,
         out: &mut Vec<(u32, DVec3, f64)>,
     ) {
-        out.clear();
-        out.extend(self.members(leaf).iter().map(|&j| (j, DVec3::ZERO, 0.0)));
-        self.walk(leaf, t, |act| match act {
-            Act::Far(c) => {
-                let quad = t.quadrupole.then_some(&c.quad);
-                for (i, a, tidal) in out.iter_mut() {
-                    let (da, dt) = multipole::field(c.mass, quad, b.pos[*i as usize] - c.centre);
-                    *a += da;
-                    *tidal += dt;
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has the feature the function is compiled for.
+            return unsafe { self.leaf_field_avx2(b, leaf, t, out) };
+        }
+        self.leaf_field_lanes(b, leaf, t, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn leaf_field_avx2(
+        &self,
+        b: &Bodies,
+        leaf: usize,
+        t: &TreeSettings,
+        out: &mut Vec<(u32, DVec3, f64)>,
+    ) {
+        self.leaf_field_lanes(b, leaf, t, out)
+    }
+
+    #[inline(always)]
+    fn leaf_field_lanes(
+        &self,
+        b: &Bodies,
+        leaf: usize,
+        t: &TreeSettings,
+        out: &mut Vec<(u32, DVec3, f64)>,
+    ) {
+        // Groups of up to LANES members; a short group repeats its last member in the empty
+        // lanes, whose results are dropped.
+        let members = self.members(leaf);
+        let mut groups: Vec<MemberLanes> = members
+            .chunks(LANES)
+            .map(|g| {
+                let id = each!(l => g[l.min(g.len() - 1)]);
+                MemberLanes {
+                    len: g.len(),
+                    id,
+                    pos: V::from_fn(|l| b.pos[id[l] as usize]),
+                    radius: F::from_fn(|l| b.radius[id[l] as usize]),
+                    acc: V::ZERO,
+                    tidal: F::splat(0.0),
                 }
-            }
-            Act::Near(others) => {
-                for (i, a, tidal) in out.iter_mut() {
-                    let i = *i as usize;
-                    let (ri, si) = (b.pos[i], b.radius[i]);
-                    for &j in others {
-                        let j = j as usize;
-                        if j == i {
-                            continue;
+            })
+            .collect();
+        // The walk first, then its list (a closure would not be compiled for the caller's
+        // vector instructions).
+        let mut acts = Vec::with_capacity(1024);
+        self.walk(leaf, t, |act| acts.push(act));
+        for act in &acts {
+            match *act {
+                Act::Far(c) => {
+                    let quad = t.quadrupole.then_some(&c.quad);
+                    for g in &mut groups {
+                        let r = g.pos - V::splat(c.centre);
+                        let (da, dt) = multipole::field_lanes(c.mass, quad, r);
+                        g.acc = g.acc + da;
+                        g.tidal = g.tidal + dt;
+                    }
+                }
+                Act::Near(others) => {
+                    for g in &mut groups {
+                        for &j in others {
+                            // A member's own term is left out (not added as zero: the sum
+                            // keeps the bits of the scalar loop that skips it).
+                            let other = M::from_fn(|l| g.id[l] != j);
+                            let j = j as usize;
+                            let rho = V::splat(b.pos[j]) - g.pos;
+                            let d = rho.dot(rho).sqrt().max(g.radius + F::splat(b.radius[j]));
+                            let w = F::splat(b.mass[j]) / (d * d * d);
+                            g.acc = other.select_v(g.acc + rho * w, g.acc);
+                            g.tidal = other.select(g.tidal + w, g.tidal);
                         }
-                        let rho = b.pos[j] - ri;
-                        let d = rho.length().max(si + b.radius[j]);
-                        let w = b.mass[j] / (d * d * d);
-                        *a += rho * w;
-                        *tidal += w;
                     }
                 }
             }
-        });
+        }
+        out.clear();
+        for g in &groups {
+            out.extend((0..g.len).map(|l| (g.id[l], g.acc.lane(l), g.tidal.0[l])));
+        }
     }
 
     /// The scene's gravitational potential energy over G, sum over pairs of U_ij / G (the

@@ -3,6 +3,7 @@
 //! there). The field at r (R = r - centre, acceleration over G):
 //!   a = -M R / |R|^3 + Q R / |R|^5 - (5/2) (R . Q R) R / |R|^7.
 
+use crate::physics::lanes::{F, V};
 use glam::DVec3;
 
 /// Q as (xx, yy, zz, xy, xz, yz).
@@ -50,6 +51,27 @@ pub fn field(m: f64, q: Option<&Quadrupole>, r: DVec3) -> (DVec3, f64) {
     (a, m * inv3)
 }
 
+/// `field` for LANES offsets at once (each lane the scalar's bits).
+#[inline(always)]
+pub fn field_lanes(m: f64, q: Option<&Quadrupole>, r: V) -> (V, F) {
+    let r2 = r.dot(r);
+    let inv = F::splat(1.0) / r2.sqrt();
+    let inv3 = inv * inv * inv;
+    let mut a = r * (F::splat(-m) * inv3);
+    if let Some(q) = q {
+        let s = |k: usize| F::splat(q[k]);
+        let (xx, yy, zz, xy, xz, yz) = (s(0), s(1), s(2), s(3), s(4), s(5));
+        let qr = V {
+            x: xx * r.x + xy * r.y + xz * r.z,
+            y: xy * r.x + yy * r.y + yz * r.z,
+            z: xz * r.x + yz * r.y + zz * r.z,
+        };
+        let inv5 = inv3 * inv * inv;
+        a = a + (qr * inv5 - r * (F::splat(2.5) * r.dot(qr) * inv5 * inv * inv));
+    }
+    (a, F::splat(m) * inv3)
+}
+
 /// Potential over G at offset `r` from a cell: -m / |r| - (r . Q r) / (2 |r|^5).
 pub fn potential(m: f64, q: Option<&Quadrupole>, r: DVec3) -> f64 {
     let inv = 1.0 / r.length();
@@ -64,6 +86,30 @@ pub fn potential(m: f64, q: Option<&Quadrupole>, r: DVec3) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The lane field is the scalar field's bits, lane by lane, with and without a quadrupole.
+    #[test]
+    fn the_lane_field_gives_the_scalar_bits() {
+        let mut q = [0.0; 6];
+        add(&mut q, &point_quadrupole(3.0, DVec3::new(0.3, -0.7, 0.2)));
+        add(&mut q, &point_quadrupole(1.5, DVec3::new(-0.6, 1.4, -0.4)));
+        let offsets = [
+            DVec3::new(20.0, 1.0, -3.0),
+            DVec3::new(-7.5, 12.25, 0.1),
+            DVec3::new(1e-3, -4e4, 2.0),
+            DVec3::new(0.0, -0.0, 9.0),
+        ];
+        let r = V::from_fn(|l| offsets[l]);
+        for quad in [None, Some(&q)] {
+            let (a, tidal) = field_lanes(4.5, quad, r);
+            for (l, &offset) in offsets.iter().enumerate() {
+                let (want, want_tidal) = field(4.5, quad, offset);
+                let bits = |v: DVec3| v.to_array().map(f64::to_bits);
+                assert_eq!(bits(a.lane(l)), bits(want), "lane {l}");
+                assert_eq!(tidal.0[l].to_bits(), want_tidal.to_bits(), "lane {l}");
+            }
+        }
+    }
 
     /// Two masses on the x axis: the quadrupole field matches the exact field to the order
     /// the expansion promises ((size / distance)^3 relative).

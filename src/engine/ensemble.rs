@@ -262,6 +262,14 @@ impl Ensemble {
     pub fn keeps_lists(&self, k: usize) -> bool {
         self.pair[k].is_some() && self.skin[k] > 0.0
     }
+    /// Whether scene k's contacts are frictionless (no tangential, rolling or twisting
+    /// friction): their torques are zero and their history changes no result, so the CPU
+    /// engine keeps neither (the state's slots are written from the contacts when asked for).
+    pub fn frictionless(&self, k: usize) -> bool {
+        self.pair[k]
+            .as_ref()
+            .is_some_and(|pc| !pc.m.has_tangential() && !pc.m.has_rolling())
+    }
     /// Whether any scene computes its gravity with a tree (`gravity.method`).
     pub fn uses_tree(&self) -> bool {
         self.scenes

@@ -12,7 +12,7 @@ use super::neighbours::NeighbourLists;
 use crate::engine::ensemble::DEEP_OVERLAP;
 use crate::engine::{EngineError, Ensemble, Slot, NO_PARTNER};
 use crate::physics::lanes::{each, F, LANES, V};
-use crate::physics::pair::{history_energy, History, PairConstants, PairResult};
+use crate::physics::pair::{history_energy, History, PairConstants};
 use crate::physics::pair_lanes::{self, Side};
 use glam::DVec3;
 
@@ -31,12 +31,25 @@ pub struct ContactInputs<'a> {
     pub old_len: &'a [u32],
 }
 
-/// A pair evaluated by its lower id p (`owner`), kept with p for the partner's gather.
+/// A pair evaluated by its lower id p (`owner`), kept with p for the partner's gather: what
+/// every contact has (a frictionless one has nothing else, and 64 bytes are one cache line).
 #[derive(Debug, Clone, Copy, Default)]
 pub struct HalfContact {
     pub owner: u32,
     pub partner: u32,
-    pub r: PairResult,
+    pub force_p: DVec3,
+    pub spring_force_p: DVec3,
+    pub overlap: f64,
+}
+
+/// The rest of a pair's result, kept (at the same index as its `HalfContact`) only for scenes
+/// with friction.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct HalfFriction {
+    pub torque_p: DVec3,
+    pub torque_n: DVec3,
+    pub released: f64,
+    pub history: History,
 }
 
 /// How many contacts with higher partners a particle has, and how many of them it kept.
@@ -91,7 +104,7 @@ fn old_of<'a>(c: &ContactInputs<'a>, i: usize) -> &'a [Slot] {
 pub fn pair_pass(
     c: &ContactInputs,
     first: usize,
-    half: &mut [HalfContact],
+    half: Halves,
     counts: &mut [HalfCount],
 ) -> Option<(usize, EngineError)> {
     #[cfg(target_arch = "x86_64")]
@@ -107,7 +120,7 @@ pub fn pair_pass(
 fn pair_pass_avx2(
     c: &ContactInputs,
     first: usize,
-    half: &mut [HalfContact],
+    half: Halves,
     counts: &mut [HalfCount],
 ) -> Option<(usize, EngineError)> {
     pair_pass_lanes(c, first, half, counts)
@@ -117,10 +130,11 @@ fn pair_pass_avx2(
 fn pair_pass_lanes(
     c: &ContactInputs,
     first: usize,
-    half: &mut [HalfContact],
+    (half, friction): Halves,
     counts: &mut [HalfCount],
 ) -> Option<(usize, EngineError)> {
     let e = c.e;
+    let mut out = (half, friction);
     let base = c.lists.pair_start(first);
     counts.fill(HalfCount::default());
     let mut batch = Batch::default();
@@ -150,18 +164,27 @@ fn pair_pass_lanes(
             let Some(pc) = &e.pair[e.scene_of[p] as usize] else {
                 continue;
             };
-            let prev = old.find(c, p, n);
+            // A frictionless pair's history changes none of its results.
+            let prev = if e.frictionless(e.scene_of[p] as usize) {
+                None
+            } else {
+                old.find(c, p, n)
+            };
             let at = c.lists.pair_start(p) - base + count.kept as usize;
             count.kept += 1;
             if !batch.takes(pc) {
-                batch.flush(c, half);
+                batch.flush(c, &mut out);
             }
             batch.push(pc, at, p, n, rho, prev);
         }
     }
-    batch.flush(c, half);
+    batch.flush(c, &mut out);
     None
 }
+
+/// A block of pair results: the contacts, and their friction parts (empty when no scene has
+/// friction).
+pub type Halves<'a> = (&'a mut [HalfContact], &'a mut [HalfFriction]);
 
 /// Finds a pair's history in p's old slots. The slots are sorted by partner and p's pairs come
 /// in partner order, so one walk along them serves all of p's pairs.
@@ -227,7 +250,7 @@ impl<'a> Batch<'a> {
     /// Evaluate the waiting pairs (a short batch repeats its first pair in the empty lanes, whose
     /// results are dropped) and store their results.
     #[inline(always)]
-    fn flush(&mut self, c: &ContactInputs, half: &mut [HalfContact]) {
+    fn flush(&mut self, c: &ContactInputs, (half, friction): &mut Halves) {
         let Some(pc) = self.pc.filter(|_| self.len > 0) else {
             return;
         };
@@ -241,8 +264,18 @@ impl<'a> Batch<'a> {
             half[self.at[l]] = HalfContact {
                 owner: self.p[l] as u32,
                 partner: self.n[l] as u32,
-                r,
+                force_p: r.force_p,
+                spring_force_p: r.spring_force_p,
+                overlap: r.overlap,
             };
+            if !friction.is_empty() {
+                friction[self.at[l]] = HalfFriction {
+                    torque_p: r.torque_p,
+                    torque_n: r.torque_n,
+                    released: r.released,
+                    history: r.history,
+                };
+            }
         }
         self.len = 0;
     }
@@ -318,6 +351,8 @@ pub fn link_lower(
 #[derive(Clone, Copy)]
 pub struct Evaluated<'a> {
     pub half: &'a [HalfContact],
+    /// Empty when no scene has friction.
+    pub friction: &'a [HalfFriction],
     pub counts: &'a [HalfCount],
     pub links: &'a LowerLinks,
 }
@@ -338,6 +373,7 @@ pub fn gather_pass(
     let e = c.e;
     let Evaluated {
         half,
+        friction,
         counts,
         links,
     } = *pairs;
@@ -367,16 +403,16 @@ pub fn gather_pass(
         let mut sum = ParticleContacts::default();
         let mut used = 0;
         let lower = &links.at[own_start..own_start + lower_total.min(ms)];
-        let own = own_of(c, half, counts, i);
-        let contacts = lower
-            .iter()
-            .map(|&s| (false, half[s as usize].owner as usize, &half[s as usize].r))
-            .chain(own.iter().map(|h| (true, h.partner as usize, &h.r)));
-        if let Err(err) = sum_contacts(c, i, contacts, slots, &mut used, &mut sum) {
+        let own = c.lists.pair_start(i);
+        let contacts = (lower.iter().map(|&s| (false, s as usize)))
+            .chain((own..own + own_counts[l].kept as usize).map(|s| (true, s)));
+        let frictionless = e.frictionless(e.scene_of[i] as usize);
+        let results = (half, friction);
+        if let Err(err) = sum_contacts(c, i, results, contacts, slots, &mut used, &mut sum) {
             failed.get_or_insert((i, err));
         }
         sum.overflow = (lower_total + own_total).saturating_sub(ms);
-        if used < stale {
+        if !frictionless && used < stale {
             slots[used..stale].fill(Slot::EMPTY);
         }
         sum.slots_used = used as u32;
@@ -385,12 +421,14 @@ pub fn gather_pass(
     failed
 }
 
-/// The sums over particle i's contacts (`(i is p, partner, pair)`, in partner order), its new
-/// slots, and the energy of the history springs of contacts that ended.
-fn sum_contacts<'h>(
+/// The sums over particle i's contacts (`(i is p, index in the results)`, in partner order);
+/// with friction also its new slots and the energy of the history springs of contacts that
+/// ended. `used` counts the contacts summed (the slots written, with friction).
+fn sum_contacts(
     c: &ContactInputs,
     i: usize,
-    contacts: impl Iterator<Item = (bool, usize, &'h PairResult)>,
+    (half, friction): (&[HalfContact], &[HalfFriction]),
+    contacts: impl Iterator<Item = (bool, usize)>,
     slots: &mut [Slot],
     used: &mut usize,
     out: &mut ParticleContacts,
@@ -398,23 +436,29 @@ fn sum_contacts<'h>(
     let e = c.e;
     let k = e.scene_of[i] as usize;
     let Some(pc) = &e.pair[k] else { return Ok(()) };
-    for (i_is_p, j, r) in contacts.take(e.slot_count(i)) {
+    // Frictionless: torques and released energies are +0, and adding them would change no bit.
+    let frictionless = e.frictionless(k);
+    for (i_is_p, s) in contacts.take(e.slot_count(i)) {
+        let h = &half[s];
+        let j = if i_is_p { h.partner } else { h.owner } as usize;
         if i_is_p {
-            out.force += r.force_p;
-            out.torque += r.torque_p;
-            out.spring_force += r.spring_force_p;
+            out.force += h.force_p;
+            out.spring_force += h.spring_force_p;
         } else {
-            out.force -= r.force_p;
-            out.torque += r.torque_n;
-            out.spring_force -= r.spring_force_p;
+            out.force -= h.force_p;
+            out.spring_force -= h.spring_force_p;
         }
-        slots[*used] = Slot {
-            partner: j as u32,
-            history: r.history,
-        };
+        if !frictionless {
+            let f = &friction[s];
+            out.torque += if i_is_p { f.torque_p } else { f.torque_n };
+            slots[*used] = Slot {
+                partner: j as u32,
+                history: f.history,
+            };
+            out.released += 0.5 * f.released;
+        }
         *used += 1;
-        out.released += 0.5 * r.released;
-        let frac = r.overlap / e.radius[i].min(e.radius[j]);
+        let frac = h.overlap / e.radius[i].min(e.radius[j]);
         out.peak_overlap = out.peak_overlap.max(frac);
         if frac > DEEP_OVERLAP {
             let (p, n) = (i.min(j), i.max(j));
@@ -427,6 +471,9 @@ fn sum_contacts<'h>(
                 fraction: frac,
             });
         }
+    }
+    if frictionless {
+        return Ok(());
     }
     // Contacts that ended take their history springs' energy with them. Old and new slots are
     // both sorted by partner (both engines write them so): one walk finds the old ones missing.

@@ -13,7 +13,7 @@ use super::gravity_budget::{BudgetConstants, Measured};
 use super::{Engine, EngineError, EngineState, Ensemble, Slot};
 use crate::scene::GravityMethod;
 use contacts::{gather_pass, link_lower, pair_pass, slots_in_use, ContactInputs};
-use contacts::{Evaluated, HalfContact, HalfCount, LowerLinks, ParticleContacts};
+use contacts::{Evaluated, HalfContact, HalfCount, HalfFriction, LowerLinks, ParticleContacts};
 use glam::DVec3;
 use grid::Grid;
 use integrate::Predicted;
@@ -61,6 +61,8 @@ pub struct CpuEngine {
     slot_len: Vec<u32>,
     /// Pairs evaluated by their lower id (room for each candidate pair) and their counts.
     half: Vec<HalfContact>,
+    /// The friction parts of `half` (empty when every scene is frictionless).
+    half_friction: Vec<HalfFriction>,
     half_counts: Vec<HalfCount>,
     links: LowerLinks,
     sums: Vec<ParticleContacts>,
@@ -69,6 +71,9 @@ pub struct CpuEngine {
     workers: Workers,
     /// Steps whose contact passes were split over the threads (for the thread-count test).
     split_steps: u64,
+    /// Whether steps were taken since the state was set: then frictionless scenes' slots in
+    /// `st.slots` are not current (the steps do not keep them) and `state` writes them.
+    stepped: bool,
 }
 
 impl CpuEngine {
@@ -128,12 +133,14 @@ impl CpuEngine {
             new_len: slot_len.clone(),
             slot_len,
             half: Vec::new(),
+            half_friction: Vec::new(),
             half_counts: vec![HalfCount::default(); n],
             links: LowerLinks::new(&e),
             sums: vec![ParticleContacts::default(); n],
             next_pos: vec![DVec3::ZERO; n],
             workers,
             split_steps: 0,
+            stepped: false,
             e,
             st,
         }
@@ -187,11 +194,15 @@ impl CpuEngine {
         let contacts = self.slot_len.iter().map(|&n| n as usize).sum::<usize>() / 2;
         let parallel = self.lists.candidates() + CONTACT_COST * contacts >= PARALLEL_WORK;
         self.split_steps += u64::from(parallel && self.workers.threads() > 1);
-        self.half
-            .resize(self.lists.candidates(), HalfContact::default());
-        let pairs = self.workers.for_ragged_blocks(
+        let candidates = self.lists.candidates();
+        self.half.resize(candidates, HalfContact::default());
+        if (0..e.scenes.len()).any(|k| e.pair[k].is_some() && !e.frictionless(k)) {
+            self.half_friction
+                .resize(candidates, HalfFriction::default());
+        }
+        let pairs = self.workers.for_ragged_split(
             parallel,
-            &mut self.half,
+            (&mut self.half[..], &mut self.half_friction[..]),
             |p| self.lists.pair_start(p),
             &mut self.half_counts,
             |first, half, counts| pair_pass(&inputs, first, half, counts),
@@ -199,6 +210,7 @@ impl CpuEngine {
         link_lower(&inputs, &self.half, &self.half_counts, &mut self.links);
         let pairs_done = Evaluated {
             half: &self.half,
+            friction: &self.half_friction,
             counts: &self.half_counts,
             links: &self.links,
         };
@@ -360,8 +372,49 @@ impl CpuEngine {
         }
     }
 
+    /// The slots of the frictionless scenes, which the steps do not keep: their contacts at
+    /// the current positions (where the last step found them) in partner order, each with the
+    /// history the pair law gives a frictionless contact (its normal alone), as the GPU engine
+    /// stores them.
+    fn write_frictionless_slots(&mut self) {
+        let e = &self.e;
+        let frictionless: Vec<bool> = (0..e.scenes.len()).map(|k| e.frictionless(k)).collect();
+        let mut written = vec![0usize; e.len()];
+        for k in (0..e.scenes.len()).filter(|&k| frictionless[k]) {
+            let r = e.scene_range(k);
+            self.st.slots[e.slot_start[r.start]..e.slot_start[r.end]].fill(Slot::EMPTY);
+        }
+        let pos = &self.st.pos;
+        // Pairs in (p, n) order: each particle meets its lower partners first, in order.
+        for pair in self.lists.pairs_of(0, e.len()) {
+            let (p, n) = (pair.p as usize, pair.n as usize);
+            if !frictionless[e.scene_of[p] as usize] {
+                continue;
+            }
+            let rho = pos[n] - pos[p];
+            let d2 = rho.length_squared();
+            if d2 >= pair.reach2 || d2 == 0.0 {
+                continue;
+            }
+            let history = crate::physics::pair::History {
+                n_old: rho / rho.length(),
+                ..Default::default()
+            };
+            for (i, j) in [(p, n), (n, p)] {
+                if written[i] < e.slot_count(i) {
+                    self.st.slots[e.slot_start[i] + written[i]] = Slot {
+                        partner: j as u32,
+                        history,
+                    };
+                }
+                written[i] += 1;
+            }
+        }
+    }
+
     /// `steps` steps.
     fn advance_steps(&mut self, steps: u64) -> Result<(), EngineError> {
+        self.stepped |= steps > 0;
         let impulses = self.e.gravity_impulses();
         // Whether the coming step's kick_drift was done by the last step's end.
         let mut drifted = false;
@@ -439,6 +492,10 @@ impl Engine for CpuEngine {
         }
     }
     fn state(&mut self) -> Result<EngineState, EngineError> {
+        if self.stepped && (0..self.e.scenes.len()).any(|k| self.e.frictionless(k)) {
+            self.write_frictionless_slots();
+            self.stepped = false;
+        }
         Ok(self.st.clone())
     }
     fn set_state(&mut self, state: &EngineState) -> Result<(), EngineError> {

@@ -112,8 +112,20 @@ impl Workers {
         r: &mut [R],
         f: impl Fn(usize, &mut [A], &mut [R]) -> Option<(usize, EngineError)> + Sync,
     ) -> Option<(usize, EngineError)> {
+        self.for_ragged_split(parallel, a, start, r, f)
+    }
+
+    /// Like `for_ragged_blocks`, over any storage that splits into blocks (`Blocks`).
+    pub fn for_ragged_split<A: Blocks, R: Send>(
+        &self,
+        parallel: bool,
+        a: A,
+        start: impl Fn(usize) -> usize,
+        r: &mut [R],
+        f: impl Fn(usize, A, &mut [R]) -> Option<(usize, EngineError)> + Sync,
+    ) -> Option<(usize, EngineError)> {
         let n = r.len();
-        let a = &mut a[start(0)..start(n)];
+        let a = a.range(start(0), start(n));
         match &self.pool {
             Some(pool) if parallel && n >= 2 * MIN_BLOCK => {
                 let block = n.div_ceil(self.threads * BLOCKS_PER_THREAD).max(MIN_BLOCK);
@@ -121,7 +133,7 @@ impl Workers {
                 let (mut a, mut r) = (a, r);
                 for first in (0..n).step_by(block) {
                     let end = (first + block).min(n);
-                    let (ab, a_rest) = a.split_at_mut(start(end) - start(first));
+                    let (ab, a_rest) = a.split_at(start(end) - start(first));
                     let (rb, r_rest) = r.split_at_mut(end - first);
                     blocks.push((first, ab, rb));
                     (a, r) = (a_rest, r_rest);
@@ -135,5 +147,56 @@ impl Workers {
             }
             _ => f(0, a, r),
         }
+    }
+}
+
+/// Storage that the workers split into disjoint blocks: a slice, or two slices split alike.
+pub trait Blocks: Send + Sized {
+    /// Entries `start..end`.
+    fn range(self, start: usize, end: usize) -> Self;
+    /// The first `mid` entries and the rest.
+    fn split_at(self, mid: usize) -> (Self, Self);
+}
+
+impl<T: Send> Blocks for &mut [T] {
+    fn range(self, start: usize, end: usize) -> Self {
+        &mut self[start..end]
+    }
+    fn split_at(self, mid: usize) -> (Self, Self) {
+        self.split_at_mut(mid)
+    }
+}
+
+/// Two slices with entries at the same places; the second may be empty (not kept), and then
+/// every block's is.
+impl<A: Blocks, B: Blocks + IsEmpty> Blocks for (A, B) {
+    fn range(self, start: usize, end: usize) -> Self {
+        let b = if self.1.is_empty() {
+            self.1
+        } else {
+            self.1.range(start, end)
+        };
+        (self.0.range(start, end), b)
+    }
+    fn split_at(self, mid: usize) -> (Self, Self) {
+        let (a0, a1) = self.0.split_at(mid);
+        if self.1.is_empty() {
+            let (b0, b1) = self.1.split_at(0);
+            ((a0, b0), (a1, b1))
+        } else {
+            let (b0, b1) = self.1.split_at(mid);
+            ((a0, b0), (a1, b1))
+        }
+    }
+}
+
+/// Whether a block holds no entries.
+pub trait IsEmpty {
+    fn is_empty(&self) -> bool;
+}
+
+impl<T> IsEmpty for &mut [T] {
+    fn is_empty(&self) -> bool {
+        <[T]>::is_empty(self)
     }
 }

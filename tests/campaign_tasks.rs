@@ -407,3 +407,70 @@ fn a_split_checks_all_scenes_together_and_never_takes_over_a_run() {
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(t.join("manifest.json").exists());
 }
+
+/// A campaign whose tasks write different series columns (a tree scene held to a tolerance adds
+/// its measured error; a direct-sum scene has none) merges to the single process's series, the
+/// direct scene's tree-error fields left empty as one run leaves them.
+#[test]
+fn tasks_with_tree_and_direct_scenes_merge_to_the_single_process_series() {
+    let d = scratch("tree-direct");
+    for (k, gravity) in [
+        (0, r#"{ "G": 6.674e-8 }"#),
+        (
+            1,
+            r#"{ "G": 6.674e-8, "method": "tree", "tolerance": 1e-2 }"#,
+        ),
+    ] {
+        let scene = format!(
+            r#"{{ "name": "g{k}", "dt": 0.05, "gravity": {gravity},
+      "contact": {{ "k_n": 4.856e9, "eps_n": 0.2, "eps_t": 0.5, "mu_s": 0.0, "mu_r": 0.0 }},
+      "species": [ {{ "name": "small", "count": 20, "radius": 40.0, "density": 3000.0 }},
+                   {{ "name": "large", "count": 10, "radius": 80.0, "density": 3000.0 }} ],
+      "particles": {{ "generator": "random_cube", "side": 520.0, "seed": {} }},
+      "protocol": [ {{ "settle": {{ "steps": 200 }} }} ],
+      "output": {{ "sample_every": 50, "snapshot_every": 200, "checkpoint_every": 100 }} }}"#,
+            3 + k
+        );
+        std::fs::write(d.join(format!("g{k}.json")), scene).unwrap();
+    }
+    let c = d.join("campaign.json");
+    std::fs::write(
+        &c,
+        r#"{ "name": "mixed", "scenes": ["g0.json", "g1.json"] }"#,
+    )
+    .unwrap();
+    let single = d.join("single");
+    let o = campaign(&c, &single, &[]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let split = d.join("split");
+    for k in ["0", "1"] {
+        let o = campaign(&c, &split, &["--tasks", "2", "--task", k]);
+        assert!(o.status.success(), "task {k}: {}", stderr(&o));
+    }
+    let header = |p: PathBuf| {
+        let text = std::fs::read_to_string(p).unwrap();
+        text.lines().next().unwrap().to_string()
+    };
+    let (h0, h1) = (
+        header(split.join("task-0/series.csv")),
+        header(split.join("task-1/series.csv")),
+    );
+    assert!(
+        !h0.contains("tree_error") && h1.ends_with(",tree_error"),
+        "the tasks write different columns: {h0} / {h1}"
+    );
+    let r = rubblepile(&["report", split.to_str().unwrap()]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    let merged = std::fs::read_to_string(split.join("series.csv")).unwrap();
+    assert_eq!(
+        merged,
+        std::fs::read_to_string(single.join("series.csv")).unwrap(),
+        "merged series"
+    );
+    let tree_rows = merged
+        .lines()
+        .skip(1)
+        .filter(|l| l.starts_with("1,") && !l.ends_with(','))
+        .count();
+    assert!(tree_rows >= 5, "the tree scene's errors are kept: {merged}");
+}

@@ -103,31 +103,33 @@ pub fn merge(out: &Path) -> Result<String> {
 /// order one ensemble writes them (at each sample step every scene, in scene order); and the
 /// number of rows.
 fn merged_series(runs: &[TaskRun]) -> Result<(String, usize)> {
-    let mut header: Option<String> = None;
-    let mut rows: Vec<(u64, usize, String)> = Vec::new();
-    let mut offset = 0;
+    let mut texts = Vec::with_capacity(runs.len());
     for run in runs {
         let path = run.dir.series();
         let text = std::fs::read_to_string(&path)
             .with_context(|| format!("task {}: cannot read {}", run.index, path.display()))?;
+        texts.push(text);
+    }
+    let header = merged_header(runs, &texts)?;
+    let merged: Vec<&str> = header.split(',').collect();
+    let mut rows: Vec<(u64, usize, String)> = Vec::new();
+    let mut offset = 0;
+    for (run, text) in runs.iter().zip(&texts) {
+        let path = run.dir.series();
         let mut lines = text.lines();
-        let h = lines.next().unwrap_or_default().to_string();
-        match &header {
-            None => header = Some(h),
-            Some(first) if *first != h => bail!(
-                "task {}: {} has other columns than task 0's; the tasks were run by different rubblepile versions",
-                run.index,
-                path.display()
-            ),
-            _ => {}
-        }
-        let columns = header.as_ref().map_or(0, |h| h.split(',').count());
+        let own: Vec<&str> = lines.next().unwrap_or_default().split(',').collect();
+        // Where each merged column is in this task's rows (None: a column it does not write,
+        // left empty as a run with both kinds of scene leaves it for the other kind).
+        let from: Vec<Option<usize>> = merged
+            .iter()
+            .map(|c| own.iter().position(|o| o == c))
+            .collect();
         for line in lines {
             // A task still running may have a row half written at the end: leave it out.
-            if line.split(',').count() != columns {
+            let fields: Vec<&str> = line.split(',').collect();
+            if fields.len() != own.len() {
                 continue;
             }
-            let (scene, rest) = line.split_once(',').unwrap_or((line, ""));
             let bad = || {
                 anyhow!(
                     "task {}: {} has a malformed row: {line}",
@@ -135,24 +137,49 @@ fn merged_series(runs: &[TaskRun]) -> Result<(String, usize)> {
                     path.display()
                 )
             };
-            let local: usize = scene.parse().map_err(|_| bad())?;
-            let step: u64 = rest
-                .split(',')
-                .nth(1)
-                .and_then(|s| s.parse().ok())
-                .ok_or_else(bad)?;
-            rows.push((step, offset + local, format!("{},{rest}", offset + local)));
+            let local: usize = fields[0].parse().map_err(|_| bad())?;
+            let step: u64 = fields[2].parse().map_err(|_| bad())?;
+            let scene = (offset + local).to_string();
+            let row: Vec<&str> = from
+                .iter()
+                .enumerate()
+                .map(|(c, at)| match (c, at) {
+                    (0, _) => scene.as_str(),
+                    (_, Some(at)) => fields[*at],
+                    (_, None) => "",
+                })
+                .collect();
+            rows.push((step, offset + local, row.join(",")));
         }
         offset += run.manifest["scenes"].as_array().map_or(0, Vec::len);
     }
     rows.sort_by_key(|&(step, scene, _)| (step, scene));
-    let mut series = header.unwrap_or_default();
+    let mut series = header;
     series.push('\n');
     for (_, _, row) in &rows {
         series.push_str(row);
         series.push('\n');
     }
     Ok((series, rows.len()))
+}
+
+/// The merged series' header: the one a single run of all the tasks' scenes writes (the spin
+/// and tree-error columns where any task has them). A header of another layout means another
+/// rubblepile version wrote that task.
+fn merged_header(runs: &[TaskRun], texts: &[String]) -> Result<String> {
+    let (mut spin, mut tree) = (false, false);
+    for (run, text) in runs.iter().zip(texts) {
+        let h = text.lines().next().unwrap_or_default();
+        let Some((s, t)) = crate::driver::series::optional_columns(h) else {
+            bail!(
+                "task {}: {} has columns this rubblepile does not write; the task was run by another rubblepile version",
+                run.index,
+                run.dir.series().display()
+            );
+        };
+        (spin, tree) = (spin | s, tree | t);
+    }
+    Ok(crate::driver::series::series_header(spin, tree))
 }
 
 /// The tasks' snapshots in `merged`'s snapshot folder, as hard links (copies where the file

@@ -4,7 +4,7 @@
 
 mod manifest;
 mod protocol;
-mod series;
+pub mod series;
 
 pub use protocol::{schedule, shake_velocities, Segment, Shake};
 pub use series::SERIES_HEADER;

@@ -12,7 +12,7 @@ pub const TREE_ERROR_COLUMN: &str = "tree_error";
 
 /// The header; runs with a spin-up step add the spin columns (analysis::spin), runs with a
 /// tree scene held to a tolerance the tree's measured error.
-pub(super) fn series_header(with_spin: bool, with_tree_error: bool) -> String {
+pub fn series_header(with_spin: bool, with_tree_error: bool) -> String {
     let spin = if with_spin {
         format!(",{}", crate::analysis::spin::CSV_HEADER)
     } else {
@@ -24,6 +24,14 @@ pub(super) fn series_header(with_spin: bool, with_tree_error: bool) -> String {
         String::new()
     };
     format!("{SERIES_HEADER},{}{spin}{tree}", sorting::CSV_HEADER)
+}
+
+/// The columns a series with the given header holds beyond the common ones: (spin, tree
+/// error); None for a header no layout of this version writes.
+pub fn optional_columns(header: &str) -> Option<(bool, bool)> {
+    let spin = header.contains(crate::analysis::spin::CSV_HEADER);
+    let tree = header.ends_with(&format!(",{TREE_ERROR_COLUMN}"));
+    (series_header(spin, tree) == header).then_some((spin, tree))
 }
 
 /// Whether a run's series carries the tree-error column.

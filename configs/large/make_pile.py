@@ -5,8 +5,11 @@
 2. Relax at the true G by quenching: short settles of shake_bidisperse.json's scene, each from the
    last one's end with every velocity set to zero (16 of 60 steps, then 10 of 200), which lets the
    pile shed the collapse's compression without bouncing.
-Each stage's end is written centred on the centre of mass, at rest, positions to 0.1 mm, gzipped.
+Each stage's end is written centred on the centre of mass, at rest, positions to 0.1 mm, in Morton
+(Z-curve) order of position, gzipped. The order changes no physics; it puts neighbours at nearby
+ids, which halves the CPU engine's contact work per step at this size (memory locality).
 About 1.5 h on 2 cores (CPU engine). Usage: configs/large/make_pile.py RUBBLEPILE WORK_DIR
+A particle file put in Morton order (ids renumbered): configs/large/make_pile.py --sort IN OUT
 """
 import csv, gzip, json, pathlib, subprocess, sys
 
@@ -14,9 +17,47 @@ HERE = pathlib.Path(__file__).resolve().parent
 QUENCHES = [(60, 16), (200, 10)]  # (steps per settle, how many settles)
 
 
+MORTON_BITS = 21  # per axis: 63-bit keys
+
+
+def spread(v):
+    """The bits of v with two zero bits after each."""
+    out = 0
+    for b in range(MORTON_BITS):
+        out |= ((v >> b) & 1) << (3 * b)
+    return out
+
+
+def morton_sorted(rows):
+    """The rows in Morton order of their positions in the bounding cube (ties in file order)."""
+    xyz = [[float(r[k]) for k in "xyz"] for r in rows]
+    lo = [min(p[a] for p in xyz) for a in range(3)]
+    span = max(max(p[a] for p in xyz) - lo[a] for a in range(3)) or 1.0
+    top = (1 << MORTON_BITS) - 1
+
+    def key(p):
+        q = [min(top, int((p[a] - lo[a]) / span * (top + 1))) for a in range(3)]
+        return spread(q[0]) | spread(q[1]) << 1 | spread(q[2]) << 2
+
+    return [rows[i] for i in sorted(range(len(rows)), key=lambda i: key(xyz[i]))]
+
+
+def sort_file(src, out):
+    """A particle file's rows in Morton order, ids renumbered, everything else as it was."""
+    opener = gzip.open if str(src).endswith(".gz") else open
+    with opener(src, "rt") as f:
+        reader = csv.DictReader(f)
+        fields, rows = reader.fieldnames, list(reader)
+    with gzip.open(out, "wt", compresslevel=9) as f:
+        f.write(",".join(fields) + "\n")
+        for i, r in enumerate(morton_sorted(rows)):
+            r["id"] = str(i)
+            f.write(",".join(r[k] for k in fields) + "\n")
+
+
 def at_rest(snapshot, out):
     """A snapshot CSV written as a resting particle file (see the module docstring)."""
-    rows = list(csv.DictReader(open(snapshot)))
+    rows = morton_sorted(list(csv.DictReader(open(snapshot))))
     m = [float(r["mass"]) for r in rows]
     com = [sum(mi * float(r[k]) for mi, r in zip(m, rows)) / sum(m) for k in "xyz"]
     with gzip.open(out, "wt", compresslevel=9) as f:
@@ -57,6 +98,9 @@ def main(exe, work):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 3:
+    if len(sys.argv) == 4 and sys.argv[1] == "--sort":
+        sort_file(sys.argv[2], sys.argv[3])
+    elif len(sys.argv) == 3:
+        main(sys.argv[1], sys.argv[2])
+    else:
         sys.exit(__doc__)
-    main(sys.argv[1], sys.argv[2])

@@ -55,8 +55,6 @@ pub struct Buffers {
     pub grav_change: wgpu::Buffer,
     pub refresh_at: wgpu::Buffer,
     pub grav_budget: wgpu::Buffer,
-    /// Per-scene diagnostics written by reduce.wgsl (DIAG_STRIDE f64 per scene).
-    pub diag: wgpu::Buffer,
     /// Tree gravity (tree_build.wgsl; one element each without a tree scene): per scene its
     /// bounding cube and cell count, per particle the sort entries (ping-pong), levels, cells
     /// before it and its leaf, the cells, and the plan's indirect workgroup counts.
@@ -116,8 +114,8 @@ pub fn status_reset() -> Vec<u8> {
 
 impl Buffers {
     /// The buffer a shader binds under `name` (its WGSL declaration's name). The slots are
-    /// ping-pong: bind group `parity` reads `slots[parity]` (as `slots_in`, or `slots` in
-    /// reduce.wgsl) and writes `slots[1 - parity]` (`slots_out`); the scene loop binds both.
+    /// ping-pong: bind group `parity` reads `slots[parity]` (as `slots_in`) and writes
+    /// `slots[1 - parity]` (`slots_out`); the scene loop binds both.
     pub fn bound(&self, name: &str, parity: usize) -> Option<&wgpu::Buffer> {
         Some(match name {
             "pos" => &self.pos,
@@ -156,7 +154,6 @@ impl Buffers {
             "grav_change" => &self.grav_change,
             "refresh_at" => &self.refresh_at,
             "grav_budget" => &self.grav_budget,
-            "diag" => &self.diag,
             "tree_box" => &self.tree_box,
             "tree_in" => &self.tree_sort[parity],
             "tree_out" => &self.tree_sort[1 - parity],
@@ -290,11 +287,6 @@ impl Buffers {
                 device,
                 "grav_budget",
                 (budget * e.scenes.len() as u64).max(1) * (layout::BUDGET_STRIDE * 8) as u64,
-            ),
-            diag: storage(
-                device,
-                "diag",
-                (e.scenes.len() * layout::DIAG_STRIDE * 8) as u64,
             ),
             staging: device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("staging"),

@@ -67,18 +67,6 @@ pub const FLAG_ROLLING_SPRING: u32 = 16;
 pub const FLAG_COHESION: u32 = 32;
 
 pub const SLOT_VEC4: usize = 3;
-/// reduce.wgsl's per-scene output: f64 words per scene and their meaning.
-pub const DIAG_STRIDE: usize = 16;
-pub const D_KE_T: usize = 0;
-pub const D_KE_R: usize = 1;
-pub const D_GRAV: usize = 2;
-pub const D_SPRING: usize = 3;
-pub const D_DISS: usize = 4;
-pub const D_PX: usize = 5;
-pub const D_LX: usize = 8;
-pub const D_CONTACTS: usize = 11;
-pub const D_PEAK: usize = 12;
-pub const D_OVERFLOW: usize = 13;
 pub const CONTACT_VEC4: usize = 3;
 pub const LIST_PER_SLOT: usize = crate::engine::ensemble::LIST_PER_SLOT;
 pub const LIST_EXTRA: usize = crate::engine::ensemble::LIST_EXTRA;

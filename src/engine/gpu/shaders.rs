@@ -28,19 +28,17 @@ pub const TREE_BUILD: &[&str] = &[TREE_BUILD_MAIN, TREE_CELLS, TREE_DUE];
 /// The tree walk: the direct sum's module (its bindings and `store`), the walk, then the cell
 /// layout it reads and its predicate.
 pub const GRAVITY_TREE: &[&str] = &[GRAVITY, TREE_WALK, TREE_CELLS, TREE_DUE];
-pub const REDUCE: &str = include_str!("../../../shaders/reduce.wgsl");
 pub const SCENE_LOOP_MAIN: &str = include_str!("../../../shaders/scene_loop.wgsl");
 /// The scene-loop kernel: the step arithmetic, the pair law, the per-particle sum, then the loop
 /// over steps.
 pub const SCENE_LOOP: &[&str] = &[LEAPFROG, CONTACT_LAW, CONTACT_SUM, SCENE_LOOP_MAIN];
 
 /// Every kernel source, by name (for the naga validation test and for errors).
-pub const KERNELS: [(&str, &[&str]); 9] = [
+pub const KERNELS: [(&str, &[&str]); 8] = [
     ("grid", &[GRID]),
     ("gravity", &[GRAVITY]),
     ("contacts", CONTACTS),
     ("integrate", INTEGRATE),
-    ("reduce", &[REDUCE]),
     ("scene_loop", SCENE_LOOP),
     ("tree_plan", TREE_PLAN),
     ("tree_build", TREE_BUILD),

@@ -108,8 +108,6 @@ pub struct Kernels {
     /// After a shake: each scene's displacement limit back to its rigorous floor.
     pub gravity_budget_reset: Option<Kernel>,
     pub contacts: Kernel,
-    /// Per-scene diagnostics; bind group `s % 2` reads the slots current after step s.
-    pub reduce: Kernel,
     /// One workgroup per scene looping whole steps (the scene-loop design), where built.
     pub scene_loop: Option<Kernel>,
     /// With a tree scene: the tree's build and walk after the direct sum, in order
@@ -191,7 +189,6 @@ impl Kernels {
         let budget = e.uses_gravity_budget();
         // Step s+1 reads the slots of step s: bind group `parity` reads slots[parity].
         let cont = Module::new(device, "contacts", shaders::CONTACTS, pre, true);
-        let red = Module::new(device, "reduce", &[shaders::REDUCE], pre, false);
         let scene_loop = scene_loop.then(|| {
             let m = Module::new(device, "scene_loop", shaders::SCENE_LOOP, pre, true);
             m.kernel(b, "main", &c.scene_loop, 1, per_scene)
@@ -223,7 +220,6 @@ impl Kernels {
             gravity_budget_reset: budget.then(|| gravity_kernel("budget_reset", scene_threads)),
             gravity_combine: (split > 1).then(|| gravity_kernel("combine", per_particle)),
             contacts: cont.kernel(b, "main", &c.contacts, 2, per_particle),
-            reduce: red.kernel(b, "main", &c.reduce, 2, per_scene),
             tree: tree_kernels(device, e, b, pre, &c),
         }
     }
@@ -303,7 +299,6 @@ struct Constants {
     fused: Overrides,
     gravity: Overrides,
     contacts: Overrides,
-    reduce: Overrides,
     scene_loop: Overrides,
     tree: Overrides,
     tree_plan: Overrides,
@@ -346,7 +341,6 @@ impl Constants {
                 budget,
             ],
             contacts: [contact_law.as_slice(), &[lists]].concat(),
-            reduce: Vec::new(),
             scene_loop,
             tree: vec![wg, budget],
             tree_plan: vec![

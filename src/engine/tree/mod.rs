@@ -58,10 +58,23 @@ struct Cell {
 #[derive(Debug, Clone, Default)]
 pub struct Tree {
     cells: Vec<Cell>,
+    /// What the walk's test reads of each cell, packed apart from the moments (which only a
+    /// cell taken whole needs), so the walk streams through less memory.
+    opening: Vec<Opening>,
     order: Vec<u32>,
     keys: Vec<u64>,
     /// Indices of the leaf cells, in storage order.
     leaves: Vec<u32>,
+}
+
+/// A cell as the walk's opening test sees it (a copy of `Cell`'s fields).
+#[derive(Debug, Clone, Copy, Default)]
+struct Opening {
+    centre: DVec3,
+    b_max: f64,
+    s_max: f64,
+    next: u32,
+    leaf: bool,
 }
 
 /// The particles a tree is built on and walked for: one scene's positions, masses and radii.
@@ -81,6 +94,17 @@ impl<'a> Bodies<'a> {
             radius: &e.radius[r],
         }
     }
+}
+
+/// `diagnostics::pair_potential(1, 1, m, d, s)` for LANES pairs (each lane its bits): the
+/// direct sum's pair potential over G, linear inside contact.
+#[inline(always)]
+fn pair_potential_lanes(m: f64, d: F, s: F) -> F {
+    // -G m_1 m_2 with G = m_1 = 1: exactly -m.
+    let neg_m = F::splat(-m);
+    let apart = neg_m / d;
+    let inside = neg_m * (F::splat(3.0) * s * s - d * d) / (F::splat(2.0) * s * s * s);
+    s.le(d).select(apart, inside)
 }
 
 /// Up to LANES members of a leaf and their sums so far.
@@ -129,6 +153,14 @@ impl Tree {
         self.leaves.clear();
         let leaves = self.cells.iter().enumerate().filter(|(_, c)| c.leaf);
         self.leaves.extend(leaves.map(|(k, _)| k as u32));
+        self.opening.clear();
+        self.opening.extend(self.cells.iter().map(|c| Opening {
+            centre: c.centre,
+            b_max: c.b_max,
+            s_max: c.s_max,
+            next: c.next,
+            leaf: c.leaf,
+        }));
     }
 
     /// Append the cell of order[lo..hi] at `level` and its subtree; returns its index.
@@ -218,19 +250,20 @@ impl Tree {
         let group = &self.cells[self.leaves[leaf] as usize];
         let inv_theta2 = 1.0 / (t.theta * t.theta);
         let mut at = 0;
-        while at < self.cells.len() {
-            let c = &self.cells[at];
+        while at < self.opening.len() {
+            let c = &self.opening[at];
             // The nearest any member can be to c's centre.
             let reach = (group.centre - c.centre).length() - group.b_max;
             let whole = reach > 0.0
                 && reach * reach > c.b_max * c.b_max * inv_theta2
                 && reach - c.b_max > group.s_max + c.s_max;
             if whole {
-                act(Act::Far(c));
+                act(Act::Far(&self.cells[at]));
                 at = c.next as usize;
             } else if c.leaf {
+                let cell = &self.cells[at];
                 act(Act::Near(
-                    &self.order[c.first as usize..(c.first + c.count) as usize],
+                    &self.order[cell.first as usize..(cell.first + cell.count) as usize],
                 ));
                 at = c.next as usize;
             } else {
@@ -284,28 +317,8 @@ impl Tree {
         t: &TreeSettings,
         out: &mut Vec<(u32, DVec3, f64)>,
     ) {
-        // Groups of up to LANES members; a short group repeats its last member in the empty
-        // lanes, whose results are dropped.
-        let members = self.members(leaf);
-        let mut groups: Vec<MemberLanes> = members
-            .chunks(LANES)
-            .map(|g| {
-                let id = each!(l => g[l.min(g.len() - 1)]);
-                MemberLanes {
-                    len: g.len(),
-                    id,
-                    pos: V::from_fn(|l| b.pos[id[l] as usize]),
-                    radius: F::from_fn(|l| b.radius[id[l] as usize]),
-                    acc: V::ZERO,
-                    tidal: F::splat(0.0),
-                }
-            })
-            .collect();
-        // The walk first, then its list (a closure would not be compiled for the caller's
-        // vector instructions).
-        let mut acts = Vec::with_capacity(1024);
-        self.walk(leaf, t, |act| acts.push(act));
-        for act in &acts {
+        let mut groups = self.member_lanes(b, leaf);
+        for act in &self.acts(leaf, t) {
             match *act {
                 Act::Far(c) => {
                     let quad = t.quadrupole.then_some(&c.quad);
@@ -339,6 +352,35 @@ impl Tree {
         }
     }
 
+    /// Leaf `leaf`'s members in groups of up to LANES; a short group repeats its last member in
+    /// the empty lanes, whose results are dropped.
+    #[inline(always)]
+    fn member_lanes(&self, b: &Bodies, leaf: usize) -> Vec<MemberLanes> {
+        self.members(leaf)
+            .chunks(LANES)
+            .map(|g| {
+                let id = each!(l => g[l.min(g.len() - 1)]);
+                MemberLanes {
+                    len: g.len(),
+                    id,
+                    pos: V::from_fn(|l| b.pos[id[l] as usize]),
+                    radius: F::from_fn(|l| b.radius[id[l] as usize]),
+                    acc: V::ZERO,
+                    tidal: F::splat(0.0),
+                }
+            })
+            .collect()
+    }
+
+    /// The walk of leaf `leaf` as a list, for the lane loops to run through (a closure would not
+    /// be compiled for their caller's vector instructions).
+    #[inline(always)]
+    fn acts(&self, leaf: usize, t: &TreeSettings) -> Vec<Act<'_>> {
+        let mut acts = Vec::with_capacity(1024);
+        self.walk(leaf, t, |act| acts.push(act));
+        acts
+    }
+
     /// The scene's gravitational potential energy over G, sum over pairs of U_ij / G (the
     /// direct sum's pair potential, linear inside contact, for leaves summed member by member;
     /// the cells' multipoles, -M / |R| - (R . Q R) / (2 |R|^5), for cells taken whole), as half
@@ -353,38 +395,55 @@ impl Tree {
         per_leaf.iter().sum()
     }
 
-    /// Half of sum m_i phi_i / G over the members of leaf `leaf`.
+    /// Half of sum m_i phi_i / G over the members of leaf `leaf`, the members LANES at a time
+    /// as in `leaf_field` (each lane the scalar sum's bits).
     fn leaf_potential(&self, b: &Bodies, leaf: usize, t: &TreeSettings) -> f64 {
-        let members = self.members(leaf);
-        let mut phi = vec![0.0; members.len()];
-        self.walk(leaf, t, |act| match act {
-            Act::Far(c) => {
-                let quad = t.quadrupole.then_some(&c.quad);
-                for (k, &i) in members.iter().enumerate() {
-                    phi[k] += multipole::potential(c.mass, quad, b.pos[i as usize] - c.centre);
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the processor has the feature the function is compiled for.
+            return unsafe { self.leaf_potential_avx2(b, leaf, t) };
+        }
+        self.leaf_potential_lanes(b, leaf, t)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn leaf_potential_avx2(&self, b: &Bodies, leaf: usize, t: &TreeSettings) -> f64 {
+        self.leaf_potential_lanes(b, leaf, t)
+    }
+
+    #[inline(always)]
+    fn leaf_potential_lanes(&self, b: &Bodies, leaf: usize, t: &TreeSettings) -> f64 {
+        let groups = self.member_lanes(b, leaf);
+        let mut phi: Vec<F> = vec![F::splat(0.0); groups.len()];
+        for act in &self.acts(leaf, t) {
+            match *act {
+                Act::Far(c) => {
+                    let quad = t.quadrupole.then_some(&c.quad);
+                    for (g, phi) in groups.iter().zip(&mut phi) {
+                        let r = g.pos - V::splat(c.centre);
+                        *phi = *phi + multipole::potential_lanes(c.mass, quad, r);
+                    }
                 }
-            }
-            Act::Near(others) => {
-                for (k, &i) in members.iter().enumerate() {
-                    let i = i as usize;
-                    for &j in others {
-                        let j = j as usize;
-                        if j != i {
-                            let d = b.pos[i].distance(b.pos[j]);
-                            let s = b.radius[i] + b.radius[j];
-                            phi[k] += crate::engine::diagnostics::pair_potential(
-                                1.0, 1.0, b.mass[j], d, s,
-                            );
+                Act::Near(others) => {
+                    for (g, phi) in groups.iter().zip(&mut phi) {
+                        for &j in others {
+                            let other = M::from_fn(|l| g.id[l] != j);
+                            let j = j as usize;
+                            let d = (g.pos - V::splat(b.pos[j])).length();
+                            let s = g.radius + F::splat(b.radius[j]);
+                            let term = pair_potential_lanes(b.mass[j], d, s);
+                            *phi = other.select(*phi + term, *phi);
                         }
                     }
                 }
             }
-        });
-        members
+        }
+        let per_member = groups
             .iter()
             .zip(&phi)
-            .map(|(&i, p)| 0.5 * b.mass[i as usize] * p)
-            .sum()
+            .flat_map(|(g, phi)| (0..g.len).map(move |l| (g.id[l], phi.0[l])));
+        per_member.map(|(i, p)| 0.5 * b.mass[i as usize] * p).sum()
     }
 
     /// Every particle's (acceleration over G, tidal coefficient), by scene-local id: the leaves

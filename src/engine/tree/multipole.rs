@@ -83,13 +83,33 @@ pub fn potential(m: f64, q: Option<&Quadrupole>, r: DVec3) -> f64 {
     phi
 }
 
+/// `potential` for LANES offsets at once (each lane the scalar's bits).
+#[inline(always)]
+pub fn potential_lanes(m: f64, q: Option<&Quadrupole>, r: V) -> F {
+    let inv = F::splat(1.0) / r.length();
+    let mut phi = F::splat(-m) * inv;
+    if let Some(q) = q {
+        let s = |k: usize| F::splat(q[k]);
+        let (xx, yy, zz, xy, xz, yz) = (s(0), s(1), s(2), s(3), s(4), s(5));
+        let qr = V {
+            x: xx * r.x + xy * r.y + xz * r.z,
+            y: xy * r.x + yy * r.y + yz * r.z,
+            z: xz * r.x + yz * r.y + zz * r.z,
+        };
+        let inv5 = inv * inv * inv * inv * inv;
+        phi = phi - F::splat(0.5) * r.dot(qr) * inv5;
+    }
+    phi
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
-    /// The lane field is the scalar field's bits, lane by lane, with and without a quadrupole.
+    /// The lane field and potential are the scalar ones' bits, lane by lane, with and without a
+    /// quadrupole.
     #[test]
-    fn the_lane_field_gives_the_scalar_bits() {
+    fn the_lane_field_and_potential_give_the_scalar_bits() {
         let mut q = [0.0; 6];
         add(&mut q, &point_quadrupole(3.0, DVec3::new(0.3, -0.7, 0.2)));
         add(&mut q, &point_quadrupole(1.5, DVec3::new(-0.6, 1.4, -0.4)));
@@ -107,6 +127,12 @@ mod tests {
                 let bits = |v: DVec3| v.to_array().map(f64::to_bits);
                 assert_eq!(bits(a.lane(l)), bits(want), "lane {l}");
                 assert_eq!(tidal.0[l].to_bits(), want_tidal.to_bits(), "lane {l}");
+                let phi = potential_lanes(4.5, quad, r).0[l];
+                assert_eq!(
+                    phi.to_bits(),
+                    potential(4.5, quad, offset).to_bits(),
+                    "lane {l}"
+                );
             }
         }
     }

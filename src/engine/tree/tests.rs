@@ -195,3 +195,16 @@ fn the_potential_matches_the_pair_sum() {
     assert!(rel(1e-4) < 1e-12, "{:e}", rel(1e-4));
     assert!(rel(0.5) < 1e-3 && rel(0.5) > 0.0, "{:e}", rel(0.5));
 }
+
+/// The lane pair potential is the direct sum's, bit for bit, apart and inside contact.
+#[test]
+fn the_lane_pair_potential_gives_the_direct_sums_bits() {
+    use crate::physics::lanes::F;
+    let d = F([250.0, 119.5, 80.0, 1e-3]);
+    let s = F([120.0, 120.0, 80.0, 160.0]);
+    let got = super::pair_potential_lanes(7.5e9, d, s);
+    for l in 0..4 {
+        let want = crate::engine::diagnostics::pair_potential(1.0, 1.0, 7.5e9, d.0[l], s.0[l]);
+        assert_eq!(got.0[l].to_bits(), want.to_bits(), "lane {l}");
+    }
+}

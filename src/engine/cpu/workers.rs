@@ -152,6 +152,8 @@ impl Workers {
 
 /// Storage that the workers split into disjoint blocks: a slice, or two slices split alike.
 pub trait Blocks: Send + Sized {
+    /// Whether it holds no entries.
+    fn is_empty(&self) -> bool;
     /// Entries `start..end`.
     fn range(self, start: usize, end: usize) -> Self;
     /// The first `mid` entries and the rest.
@@ -159,6 +161,9 @@ pub trait Blocks: Send + Sized {
 }
 
 impl<T: Send> Blocks for &mut [T] {
+    fn is_empty(&self) -> bool {
+        <[T]>::is_empty(self)
+    }
     fn range(self, start: usize, end: usize) -> Self {
         &mut self[start..end]
     }
@@ -169,7 +174,10 @@ impl<T: Send> Blocks for &mut [T] {
 
 /// Two slices with entries at the same places; the second may be empty (not kept), and then
 /// every block's is.
-impl<A: Blocks, B: Blocks + IsEmpty> Blocks for (A, B) {
+impl<A: Blocks, B: Blocks> Blocks for (A, B) {
+    fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
     fn range(self, start: usize, end: usize) -> Self {
         let b = if self.1.is_empty() {
             self.1
@@ -179,24 +187,9 @@ impl<A: Blocks, B: Blocks + IsEmpty> Blocks for (A, B) {
         (self.0.range(start, end), b)
     }
     fn split_at(self, mid: usize) -> (Self, Self) {
+        let kept = !self.1.is_empty();
         let (a0, a1) = self.0.split_at(mid);
-        if self.1.is_empty() {
-            let (b0, b1) = self.1.split_at(0);
-            ((a0, b0), (a1, b1))
-        } else {
-            let (b0, b1) = self.1.split_at(mid);
-            ((a0, b0), (a1, b1))
-        }
-    }
-}
-
-/// Whether a block holds no entries.
-pub trait IsEmpty {
-    fn is_empty(&self) -> bool;
-}
-
-impl<T> IsEmpty for &mut [T] {
-    fn is_empty(&self) -> bool {
-        <[T]>::is_empty(self)
+        let (b0, b1) = self.1.split_at(if kept { mid } else { 0 });
+        ((a0, b0), (a1, b1))
     }
 }

@@ -51,6 +51,18 @@ pub fn field(m: f64, q: Option<&Quadrupole>, r: DVec3) -> (DVec3, f64) {
     (a, m * inv3)
 }
 
+/// `times` for LANES vectors at once (each lane its bits).
+#[inline(always)]
+fn times_lanes(q: &Quadrupole, r: V) -> V {
+    let s = |k: usize| F::splat(q[k]);
+    let (xx, yy, zz, xy, xz, yz) = (s(0), s(1), s(2), s(3), s(4), s(5));
+    V {
+        x: xx * r.x + xy * r.y + xz * r.z,
+        y: xy * r.x + yy * r.y + yz * r.z,
+        z: xz * r.x + yz * r.y + zz * r.z,
+    }
+}
+
 /// `field` for LANES offsets at once (each lane the scalar's bits).
 #[inline(always)]
 pub fn field_lanes(m: f64, q: Option<&Quadrupole>, r: V) -> (V, F) {
@@ -59,13 +71,7 @@ pub fn field_lanes(m: f64, q: Option<&Quadrupole>, r: V) -> (V, F) {
     let inv3 = inv * inv * inv;
     let mut a = r * (F::splat(-m) * inv3);
     if let Some(q) = q {
-        let s = |k: usize| F::splat(q[k]);
-        let (xx, yy, zz, xy, xz, yz) = (s(0), s(1), s(2), s(3), s(4), s(5));
-        let qr = V {
-            x: xx * r.x + xy * r.y + xz * r.z,
-            y: xy * r.x + yy * r.y + yz * r.z,
-            z: xz * r.x + yz * r.y + zz * r.z,
-        };
+        let qr = times_lanes(q, r);
         let inv5 = inv3 * inv * inv;
         a = a + (qr * inv5 - r * (F::splat(2.5) * r.dot(qr) * inv5 * inv * inv));
     }
@@ -89,15 +95,8 @@ pub fn potential_lanes(m: f64, q: Option<&Quadrupole>, r: V) -> F {
     let inv = F::splat(1.0) / r.length();
     let mut phi = F::splat(-m) * inv;
     if let Some(q) = q {
-        let s = |k: usize| F::splat(q[k]);
-        let (xx, yy, zz, xy, xz, yz) = (s(0), s(1), s(2), s(3), s(4), s(5));
-        let qr = V {
-            x: xx * r.x + xy * r.y + xz * r.z,
-            y: xy * r.x + yy * r.y + yz * r.z,
-            z: xz * r.x + yz * r.y + zz * r.z,
-        };
         let inv5 = inv * inv * inv * inv * inv;
-        phi = phi - F::splat(0.5) * r.dot(qr) * inv5;
+        phi = phi - F::splat(0.5) * r.dot(times_lanes(q, r)) * inv5;
     }
     phi
 }

@@ -207,6 +207,7 @@ pub struct ListEntry {
 #[serde(rename_all = "snake_case", deny_unknown_fields)]
 pub enum ProtocolStep {
     Settle(SettleStep),
+    Relax(RelaxStep),
     Shake(ShakeStep),
     SpinUp(SpinUpStep),
 }
@@ -215,7 +216,7 @@ pub enum ProtocolStep {
 pub fn shake_speeds(protocol: &[ProtocolStep]) -> impl Iterator<Item = f64> + '_ {
     protocol.iter().filter_map(|p| match p {
         ProtocolStep::Shake(sh) => Some(sh.v_max),
-        ProtocolStep::Settle(_) | ProtocolStep::SpinUp(_) => None,
+        ProtocolStep::Settle(_) | ProtocolStep::Relax(_) | ProtocolStep::SpinUp(_) => None,
     })
 }
 
@@ -223,6 +224,22 @@ pub fn shake_speeds(protocol: &[ProtocolStep]) -> impl Iterator<Item = f64> + '_
 #[serde(deny_unknown_fields)]
 pub struct SettleStep {
     pub steps: u64,
+}
+
+/// A settle that drains kinetic energy: every `check_every` steps, a scene whose kinetic energy
+/// is falling (the power of all forces on its particles is negative: it has passed a peak) is
+/// stopped, every velocity and spin set to zero. Brings a formed pile to rest in far fewer
+/// steps than its own damping would (docs/MODEL.md, "Relaxation").
+#[derive(Debug, Clone, Deserialize, serde::Serialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct RelaxStep {
+    pub steps: u64,
+    #[serde(default = "default_check_every")]
+    pub check_every: u64,
+}
+
+fn default_check_every() -> u64 {
+    10
 }
 
 /// Raise the pile's spin about `axis` through its centre of mass to each period in turn, holding

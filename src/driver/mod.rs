@@ -418,6 +418,13 @@ fn run_loop(
             protocol::apply_spins(eng, e, step)?;
         }
         let mut next = seg.start + seg.steps;
+        if let Some(every) = seg.relax_every {
+            let into = step - seg.start;
+            if into.is_multiple_of(every) {
+                protocol::apply_quenches(eng, e)?;
+            }
+            next = next.min(seg.start + (into / every + 1) * every);
+        }
         for every in [out.sample_every, out.snapshot_every, out.checkpoint_every] {
             if let Some(done) = step.checked_div(every) {
                 next = next.min((done + 1) * every);

@@ -34,6 +34,8 @@ pub struct Segment {
     pub steps: u64,
     pub shake: Option<Shake>,
     pub spin: Option<Spin>,
+    /// A relax: the steps between two looks at each scene's kinetic energy.
+    pub relax_every: Option<u64>,
 }
 
 pub fn schedule(scene: &Scene) -> Vec<Segment> {
@@ -47,6 +49,17 @@ pub fn schedule(scene: &Scene) -> Vec<Segment> {
                     steps: s.steps,
                     shake: None,
                     spin: None,
+                    relax_every: None,
+                });
+                t += s.steps;
+            }
+            ProtocolStep::Relax(s) => {
+                out.push(Segment {
+                    start: t,
+                    steps: s.steps,
+                    shake: None,
+                    spin: None,
+                    relax_every: Some(s.check_every),
                 });
                 t += s.steps;
             }
@@ -61,6 +74,7 @@ pub fn schedule(scene: &Scene) -> Vec<Segment> {
                             seed: s.seed,
                         }),
                         spin: None,
+                        relax_every: None,
                     });
                     t += s.settle_steps;
                 }
@@ -76,6 +90,7 @@ pub fn schedule(scene: &Scene) -> Vec<Segment> {
                             axis,
                             omega: 2.0 * std::f64::consts::PI / period,
                         }),
+                        relax_every: None,
                     });
                     t += s.hold_steps;
                 }
@@ -123,6 +138,7 @@ pub(super) fn common_schedule(scenes: &[Scene]) -> Result<Vec<Segment>> {
                     && a.steps == b.steps
                     && a.shake.is_some() == b.shake.is_some()
                     && a.spin.is_some() == b.spin.is_some()
+                    && a.relax_every == b.relax_every
             });
         if !same {
             bail!("scene \"{}\" has a different protocol shape from \"{}\"; scenes run together need the same step counts", s.name, scenes[0].name);
@@ -171,4 +187,29 @@ pub(super) fn apply_spins(eng: &mut dyn Engine, e: &Ensemble, step: u64) -> Resu
     eng.set_velocities(&vel)?;
     eng.set_spins(&spin)?;
     Ok(())
+}
+
+/// The power of all forces and torques on scene k's particles: d(kinetic energy)/dt at this
+/// step boundary (the accelerations are those at the current positions).
+pub fn power(e: &Ensemble, st: &crate::engine::Motion, k: usize) -> f64 {
+    e.scene_range(k)
+        .filter(|&i| e.inv_mass[i] > 0.0)
+        .map(|i| {
+            let (m, inertia) = (1.0 / e.inv_mass[i], 1.0 / e.inv_inertia[i]);
+            m * st.acc[i].dot(st.vel[i]) + inertia * st.spin_acc[i].dot(st.spin[i])
+        })
+        .sum()
+}
+
+/// A relax's look at step `step`: the scenes whose kinetic energy is falling are stopped.
+/// Returns how many were.
+pub(super) fn apply_quenches(eng: &mut dyn Engine, e: &Ensemble) -> Result<usize> {
+    let st = eng.motion()?;
+    let falling: Vec<usize> = (0..e.scenes.len())
+        .filter(|&k| power(e, &st, k) < 0.0)
+        .collect();
+    if !falling.is_empty() {
+        eng.stop_scenes(&falling)?;
+    }
+    Ok(falling.len())
 }

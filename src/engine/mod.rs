@@ -63,6 +63,16 @@ pub struct EngineState {
     pub gravity_budget: Vec<gravity_budget::SceneBudget>,
 }
 
+/// The part of the state that says how the particles move: velocities and spins, and the
+/// accelerations at the current positions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Motion {
+    pub vel: Vec<DVec3>,
+    pub spin: Vec<DVec3>,
+    pub acc: Vec<DVec3>,
+    pub spin_acc: Vec<DVec3>,
+}
+
 impl EngineState {
     /// A state restored from a file must fit the ensemble it is loaded into.
     pub fn check_shape(&self, e: &Ensemble) -> Result<(), EngineError> {
@@ -167,6 +177,10 @@ pub trait Engine {
     fn set_velocities(&mut self, vel: &[DVec3]) -> Result<(), EngineError>;
     /// Replace the spins of all particles (spin-up); positions, velocities and histories stay.
     fn set_spins(&mut self, spin: &[DVec3]) -> Result<(), EngineError>;
+    /// Stop every particle of the given scenes: velocities and spins become zero (a relax's
+    /// quench). Positions, forces, histories and the gravity budget stay: held gravity depends
+    /// on positions alone, and the motion after a quench follows the same forces as before it.
+    fn stop_scenes(&mut self, scenes: &[usize]) -> Result<(), EngineError>;
     /// Forget peak overlaps (called after each sample so peaks are per sample interval).
     fn reset_peaks(&mut self) -> Result<(), EngineError>;
 
@@ -184,6 +198,17 @@ pub trait Engine {
             st.step,
             &counted,
         ))
+    }
+
+    /// Velocities, spins and their accelerations (what a relax looks at): less than the state.
+    fn motion(&mut self) -> Result<Motion, EngineError> {
+        let st = self.state()?;
+        Ok(Motion {
+            vel: st.vel,
+            spin: st.spin,
+            acc: st.acc,
+            spin_acc: st.spin_acc,
+        })
     }
 
     /// Positions only (what the sorting analysis needs at a sample).

@@ -116,6 +116,7 @@ impl Scene {
             .iter()
             .map(|p| match p {
                 ProtocolStep::Settle(s) => s.steps,
+                ProtocolStep::Relax(s) => s.steps,
                 ProtocolStep::Shake(s) => s.cycles * s.settle_steps,
                 ProtocolStep::SpinUp(s) => s.periods.len() as u64 * s.hold_steps,
             })
@@ -380,6 +381,21 @@ fn check_protocol(ck: &Checker, protocol: &[ProtocolStep]) -> Result<(), ConfigE
         match p {
             ProtocolStep::Settle(s) if s.steps == 0 => {
                 return Err(ck.err(format!("protocol[{i}].settle.steps"), "must be at least 1"));
+            }
+            ProtocolStep::Relax(s) => {
+                if s.steps == 0 {
+                    return Err(ck.err(format!("protocol[{i}].relax.steps"), "must be at least 1"));
+                }
+                if s.check_every == 0 || s.check_every > s.steps {
+                    return Err(ck.err(
+                        format!("protocol[{i}].relax.check_every"),
+                        format!(
+                            "must be between 1 and relax.steps ({}): the steps between two looks at \
+                             the kinetic energy (10 sees each peak of a contact's oscillation)",
+                            s.steps
+                        ),
+                    ));
+                }
             }
             ProtocolStep::Shake(s) => {
                 ck.non_negative(

@@ -532,6 +532,22 @@ impl Engine for CpuEngine {
         copy_free(&mut self.st.spin, spin, &self.e.inv_mass);
         Ok(())
     }
+    fn motion(&mut self) -> Result<super::Motion, EngineError> {
+        Ok(super::Motion {
+            vel: self.st.vel.clone(),
+            spin: self.st.spin.clone(),
+            acc: self.st.acc.clone(),
+            spin_acc: self.st.spin_acc.clone(),
+        })
+    }
+    fn stop_scenes(&mut self, scenes: &[usize]) -> Result<(), EngineError> {
+        for &k in scenes {
+            let r = self.e.scene_range(k);
+            self.st.vel[r.clone()].fill(DVec3::ZERO);
+            self.st.spin[r].fill(DVec3::ZERO);
+        }
+        Ok(())
+    }
     fn reset_peaks(&mut self) -> Result<(), EngineError> {
         self.st.peak_overlap.fill(0.0);
         Ok(())

@@ -405,6 +405,30 @@ impl Engine for GpuEngine {
         Ok(())
     }
 
+    fn motion(&mut self) -> Result<super::Motion, EngineError> {
+        let n = self.ensemble.len() as u64;
+        let b = &self.buffers;
+        let r = self.read(&[(&b.vel, n * 32), (&b.spin, n * 32), (&b.acc, 2 * n * 32)])?;
+        let acc = buffers::decode_vec4s(&r[2]);
+        Ok(super::Motion {
+            vel: buffers::decode_vec4s(&r[0]),
+            spin: buffers::decode_vec4s(&r[1]),
+            acc: acc.iter().step_by(2).copied().collect(),
+            spin_acc: acc.iter().skip(1).step_by(2).copied().collect(),
+        })
+    }
+
+    fn stop_scenes(&mut self, scenes: &[usize]) -> Result<(), EngineError> {
+        for &k in scenes {
+            let r = self.ensemble.scene_range(k);
+            let zeros = buffers::vec4s(&vec![DVec3::ZERO; r.len()]);
+            let offset = (r.start * 32) as u64;
+            self.queue.write_buffer(&self.buffers.vel, offset, &zeros);
+            self.queue.write_buffer(&self.buffers.spin, offset, &zeros);
+        }
+        Ok(())
+    }
+
     fn reset_peaks(&mut self) -> Result<(), EngineError> {
         self.queue
             .write_buffer(&self.buffers.peak, 0, &vec![0u8; self.ensemble.len() * 4]);

@@ -62,6 +62,15 @@ impl Progress {
         }
     }
 
+    /// A line about an event of the run (above the bar on a terminal; nothing when hidden).
+    pub fn note(&self, line: &str) {
+        match self {
+            Progress::Hidden => {}
+            Progress::Bar(bar) => bar.println(line),
+            Progress::Lines(_) => eprintln!("{line}"),
+        }
+    }
+
     /// The closing line (log mode) or clearing the bar; `step` is where the run stopped.
     pub fn finish(&mut self, step: u64) {
         match self {

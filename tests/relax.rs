@@ -45,14 +45,14 @@ fn run(scene: &str, dir: &Path, engine: &str, extra: &[&str]) -> std::process::O
         .arg(&path)
         .arg("--out")
         .arg(dir.join("out"))
-        .args(["--engine", engine, "--quiet"])
+        .args(["--engine", engine])
         .args(extra)
         .output()
         .unwrap()
 }
 
 fn ran(scene: &str, dir: &Path, engine: &str) -> PathBuf {
-    let o = run(scene, dir, engine, &[]);
+    let o = run(scene, dir, engine, &["--quiet"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     dir.join("out")
 }
@@ -120,7 +120,7 @@ fn a_relax_resumes_between_two_looks_to_the_same_bits() {
     );
     std::fs::remove_file(out.join("checkpoint/step-000000001010.ckpt")).unwrap();
     std::fs::remove_file(&snapshot).unwrap();
-    let r = run(&scene, &d, "cpu", &["--resume"]);
+    let r = run(&scene, &d, "cpu", &["--resume", "--quiet"]);
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(r.status.success(), "{err}");
     assert!(err.contains("resuming") && err.contains("765"), "{err}");
@@ -183,7 +183,12 @@ fn a_bad_check_every_is_refused_with_its_field_named() {
             "must be between 1 and relax.steps",
         ),
     ] {
-        let r = run(&shaken_pile(body, 100_000), &d, "cpu", &["--force"]);
+        let r = run(
+            &shaken_pile(body, 100_000),
+            &d,
+            "cpu",
+            &["--force", "--quiet"],
+        );
         let err = String::from_utf8_lossy(&r.stderr);
         assert!(!r.status.success());
         assert!(

@@ -421,7 +421,12 @@ fn run_loop(
         if let Some(every) = seg.relax_every {
             let into = step - seg.start;
             if into.is_multiple_of(every) {
-                protocol::apply_quenches(eng, e)?;
+                for (k, kinetic) in protocol::apply_quenches(eng, e)? {
+                    progress.note(&format!(
+                        "relax, scene \"{}\": stopped at step {step}, its kinetic energy {kinetic:.3e} J past a peak",
+                        e.scenes[k].name
+                    ));
+                }
             }
             next = next.min(seg.start + (into / every + 1) * every);
         }

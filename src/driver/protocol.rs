@@ -201,9 +201,20 @@ pub fn power(e: &Ensemble, st: &crate::engine::Motion, k: usize) -> f64 {
         .sum()
 }
 
-/// A relax's look at step `step`: the scenes whose kinetic energy is falling are stopped.
-/// Returns how many were.
-pub(super) fn apply_quenches(eng: &mut dyn Engine, e: &Ensemble) -> Result<usize> {
+/// Kinetic energy of scene k's particles, translational and rotational.
+fn kinetic(e: &Ensemble, st: &crate::engine::Motion, k: usize) -> f64 {
+    e.scene_range(k)
+        .filter(|&i| e.inv_mass[i] > 0.0)
+        .map(|i| {
+            let (m, inertia) = (1.0 / e.inv_mass[i], 1.0 / e.inv_inertia[i]);
+            0.5 * (m * st.vel[i].length_squared() + inertia * st.spin[i].length_squared())
+        })
+        .sum()
+}
+
+/// A relax's look: the scenes whose kinetic energy is falling are stopped. Returns each stopped
+/// scene with the kinetic energy it had.
+pub(super) fn apply_quenches(eng: &mut dyn Engine, e: &Ensemble) -> Result<Vec<(usize, f64)>> {
     let st = eng.motion()?;
     let falling: Vec<usize> = (0..e.scenes.len())
         .filter(|&k| power(e, &st, k) < 0.0)
@@ -211,5 +222,8 @@ pub(super) fn apply_quenches(eng: &mut dyn Engine, e: &Ensemble) -> Result<usize
     if !falling.is_empty() {
         eng.stop_scenes(&falling)?;
     }
-    Ok(falling.len())
+    Ok(falling
+        .into_iter()
+        .map(|k| (k, kinetic(e, &st, k)))
+        .collect())
 }

@@ -234,12 +234,15 @@ pub struct SettleStep {
 #[serde(deny_unknown_fields)]
 pub struct RelaxStep {
     pub steps: u64,
-    #[serde(default = "default_check_every")]
-    pub check_every: u64,
+    /// Absent: every 10 steps (or every step of a relax shorter than that).
+    #[serde(default)]
+    pub check_every: Option<u64>,
 }
 
-fn default_check_every() -> u64 {
-    10
+impl RelaxStep {
+    pub fn check_every(&self) -> u64 {
+        self.check_every.unwrap_or(self.steps.min(10))
+    }
 }
 
 /// Raise the pile's spin about `axis` through its centre of mass to each period in turn, holding

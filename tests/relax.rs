@@ -82,7 +82,11 @@ const RELAX: &str = r#"{ "relax": { "steps": 1000, "check_every": 10 } }"#;
 #[test]
 fn a_relax_drains_a_shaken_piles_motion_that_a_settle_keeps() {
     let d = common::scratch("relax", "drains");
-    let relaxed = kinetic(&ran(&shaken_pile(RELAX, 100_000), &d.join("relax"), "cpu"));
+    // Not quiet: the run says where it stopped the scene.
+    let o = run(&shaken_pile(RELAX, 100_000), &d.join("relax"), "cpu", &[]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    let relaxed = kinetic(&d.join("relax/out"));
     let settled = kinetic(&ran(
         &shaken_pile(r#"{ "settle": { "steps": 1000 } }"#, 100_000),
         &d.join("settle"),
@@ -91,19 +95,18 @@ fn a_relax_drains_a_shaken_piles_motion_that_a_settle_keeps() {
     // The same shake: identical up to the relax's first look (a row shows the state before the
     // protocol acts at its step).
     assert_eq!(relaxed[..2], settled[..2]);
-    let shaken = relaxed[1].1;
-    assert!(shaken > 0.0);
     let (end_relaxed, end_settled) = (relaxed.last().unwrap().1, settled.last().unwrap().1);
     assert!(
         end_relaxed < 0.01 * end_settled,
         "after 1000 steps the relaxed pile keeps {end_relaxed:.3e} J, the settled one {end_settled:.3e} J"
     );
-    // Between two looks the energy can only have built up from rest since the last quench, or
-    // gone on falling from where the look left it: never above the shake's, after the first look.
-    let peak_after = relaxed[2..].iter().map(|r| r.1).fold(0.0, f64::max);
+    // Only the looks that find the energy falling stop the scene: some do, not all 100.
+    let stops = err
+        .matches("relax, scene \"pile1000\": stopped at step")
+        .count();
     assert!(
-        peak_after < shaken,
-        "the relax's largest kinetic energy after its first look, {peak_after:.3e} J, is below the shake's {shaken:.3e} J"
+        stops > 0 && stops < 100,
+        "{stops} of 100 looks stopped the pile: {err}"
     );
 }
 
@@ -112,7 +115,21 @@ fn a_relax_resumes_between_two_looks_to_the_same_bits() {
     let d = common::scratch("relax", "resume");
     // Checkpoints at 255, 510, 765 and 1010: 765 lies halfway between two looks.
     let scene = shaken_pile(RELAX, 255);
-    let out = ran(&scene, &d, "cpu");
+    resumes_to_the_same_bits(&d, &scene, 765);
+}
+
+#[test]
+fn a_relax_resumes_at_a_look_to_the_same_bits() {
+    // Checkpoints at 250, ..., 1000 and 1010: 1000 is a look, and its checkpoint holds the
+    // state before the look acts.
+    let d = common::scratch("relax", "resume-look");
+    resumes_to_the_same_bits(&d, &shaken_pile(RELAX, 250), 1000);
+}
+
+/// Run `scene` through, drop its last checkpoint and final snapshot, resume (from `from`), and
+/// get the same final snapshot and series.
+fn resumes_to_the_same_bits(d: &Path, scene: &str, from: u64) {
+    let out = ran(scene, d, "cpu");
     let snapshot = out.join("snapshots/pile1000-0000001010.csv");
     let (final_snapshot, final_series) = (
         std::fs::read(&snapshot).unwrap(),
@@ -120,10 +137,13 @@ fn a_relax_resumes_between_two_looks_to_the_same_bits() {
     );
     std::fs::remove_file(out.join("checkpoint/step-000000001010.ckpt")).unwrap();
     std::fs::remove_file(&snapshot).unwrap();
-    let r = run(&scene, &d, "cpu", &["--resume", "--quiet"]);
+    let r = run(scene, d, "cpu", &["--resume", "--quiet"]);
     let err = String::from_utf8_lossy(&r.stderr);
     assert!(r.status.success(), "{err}");
-    assert!(err.contains("resuming") && err.contains("765"), "{err}");
+    assert!(
+        err.contains(&format!("resuming {} at step {from} ", out.display())),
+        "{err}"
+    );
     assert_eq!(std::fs::read(&snapshot).unwrap(), final_snapshot);
     assert_eq!(std::fs::read(out.join("series.csv")).unwrap(), final_series);
 }
@@ -196,4 +216,58 @@ fn a_bad_check_every_is_refused_with_its_field_named() {
             "{err}"
         );
     }
+    // With impulse gravity the accelerations hold no gravity: refused, naming the step.
+    let impulses = shaken_pile(RELAX, 100_000)
+        .replace(r#""G": 6.674e-9 }"#, r#""G": 6.674e-9, "interval": 2 }"#);
+    assert!(impulses.contains("\"interval\": 2"));
+    let r = run(&impulses, &d, "cpu", &["--force", "--quiet"]);
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success());
+    assert!(
+        err.contains("protocol[1].relax") && err.contains("gravity.interval = 2"),
+        "{err}"
+    );
+    // A relax shorter than the default look interval looks at every step instead.
+    let short = shaken_pile(r#"{ "relax": { "steps": 5 } }"#, 100_000);
+    let r = run(&short, &d, "cpu", &["--force", "--quiet"]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+}
+
+/// Stopping one scene of an ensemble stops exactly its particles, on both engines alike: the
+/// other scene moves on untouched (its bits are those of a run without the stop).
+#[test]
+fn stopping_one_scene_leaves_the_others_on_both_engines() {
+    use rubblepile::engine::cpu::CpuEngine;
+    use rubblepile::engine::gpu::Precision;
+    use rubblepile::engine::{Engine, Ensemble};
+    let scene = |seed: u64| common::scene_from(&common::small_cloud(200, 2000.0, seed)).unwrap();
+    let e = Ensemble::new(vec![scene(1), scene(2)]).unwrap();
+    let mut cpu = CpuEngine::new(e.clone()).unwrap();
+    cpu.advance(20).unwrap();
+    cpu.stop_scenes(&[1]).unwrap();
+    let stopped = cpu.motion().unwrap();
+    let (r0, r1) = (e.scene_range(0), e.scene_range(1));
+    assert!(stopped.vel[r1.clone()]
+        .iter()
+        .all(|v| *v == glam::DVec3::ZERO));
+    assert!(stopped.spin[r1].iter().all(|w| *w == glam::DVec3::ZERO));
+    assert!(stopped.vel[r0.clone()]
+        .iter()
+        .any(|v| *v != glam::DVec3::ZERO));
+    cpu.advance(20).unwrap();
+    let want = cpu.state().unwrap();
+
+    // Scene 0 goes on as if nothing had happened to scene 1.
+    let mut alone = CpuEngine::new(Ensemble::new(vec![scene(1)]).unwrap()).unwrap();
+    alone.advance(40).unwrap();
+    assert_eq!(alone.state().unwrap().pos[..], want.pos[r0]);
+
+    let Some(mut gpu) = common::gpu(e, Precision::F64) else {
+        return;
+    };
+    gpu.advance(20).unwrap();
+    gpu.stop_scenes(&[1]).unwrap();
+    assert_eq!(gpu.motion().unwrap(), stopped);
+    gpu.advance(20).unwrap();
+    common::assert_same_state(&gpu.state().unwrap(), &want, "GPU against CPU");
 }

@@ -5,16 +5,20 @@
 2. Relax at the true G by quenching: short settles of shake_bidisperse.json's scene, each from the
    last one's end with every velocity set to zero (16 of 60 steps, then 10 of 200), which lets the
    pile shed the collapse's compression without bouncing.
+3. Compact it: the protocol step "relax" (stopped whenever its kinetic energy passes a peak), first
+   3000 steps at the scene's gravity.tolerance 1e-3, then 40,000 more at 1e-2 (a cheaper
+   tree, five times the steps per second), each from the last one's end at rest.
 Each stage's end is written centred on the centre of mass, at rest, positions to 0.1 mm, in Morton
 (Z-curve) order of position, gzipped. The order changes no physics; it puts neighbours at nearby
 ids, which halves the CPU engine's contact work per step at this size (memory locality).
-About 1.5 h on 2 cores (CPU engine). Usage: configs/large/make_pile.py RUBBLEPILE WORK_DIR
+About 3 h on 2 cores (CPU engine). Usage: configs/large/make_pile.py RUBBLEPILE WORK_DIR
 A particle file put in Morton order (ids renumbered): configs/large/make_pile.py --sort IN OUT
 """
 import csv, gzip, json, pathlib, subprocess, sys
 
 HERE = pathlib.Path(__file__).resolve().parent
 QUENCHES = [(60, 16), (200, 10)]  # (steps per settle, how many settles)
+RELAXES = [(1e-3, 3000), (1e-2, 40000)]  # (gravity.tolerance, relax steps)
 
 
 MORTON_BITS = 21  # per axis: 63-bit keys
@@ -68,7 +72,7 @@ def at_rest(snapshot, out):
 
 
 def run(exe, scene, out):
-    subprocess.run([exe, "run", "--engine", "cpu", "--quiet", "--force", "--out", out, scene], check=True)
+    subprocess.run([exe, "run", "--engine", "cpu", "--force", "--out", out, scene], check=True)
     return sorted(pathlib.Path(out, "snapshots").glob("*.csv"))[-1]
 
 
@@ -94,6 +98,19 @@ def main(exe, work):
             pile = work / f"quench{k:02}.csv.gz"
             at_rest(run(exe, str(path), str(work / "quench")), pile)
             print(f"quench {k}: {steps} steps -> {pile}", flush=True)
+    for k, (tolerance, steps) in enumerate(RELAXES, 1):
+        scene["gravity"]["tolerance"] = tolerance
+        scene.update(
+            name=f"relax{k}",
+            particles={"file": str(pile)},
+            protocol=[{"relax": {"steps": steps, "check_every": 10}}],
+            output={"sample_every": 100, "snapshot_every": steps, "checkpoint_every": 2000},
+        )
+        path = work / "relax.json"
+        path.write_text(json.dumps(scene))
+        pile = work / f"relax{k}.csv.gz"
+        at_rest(run(exe, str(path), str(work / f"relax{k}")), pile)
+        print(f"relax {k}: {steps} steps at tolerance {tolerance:g} -> {pile}", flush=True)
     print(f"the pile: {pile} (copy it to {HERE / 'pile_bidisperse.csv.gz'})")
 
 

@@ -59,7 +59,7 @@ pub fn schedule(scene: &Scene) -> Vec<Segment> {
                     steps: s.steps,
                     shake: None,
                     spin: None,
-                    relax_every: Some(s.check_every),
+                    relax_every: Some(s.check_every()),
                 });
                 t += s.steps;
             }

@@ -19,7 +19,8 @@
 //!   below the floor. Every measured E is kept: the largest, over tol a_rms, is reported.
 //!
 //! A velocity change from outside (a shake) resets the limit to the floor, since the measured
-//! rate belongs to the motion before it. The comparisons are on squares: no square roots.
+//! rate belongs to the motion before it. A relax's quench (every velocity zero) does not: the
+//! motion after it starts from rest under the same forces. The comparisons are on squares: no square roots.
 
 use super::Ensemble;
 

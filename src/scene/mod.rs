@@ -386,12 +386,14 @@ fn check_protocol(ck: &Checker, protocol: &[ProtocolStep]) -> Result<(), ConfigE
                 if s.steps == 0 {
                     return Err(ck.err(format!("protocol[{i}].relax.steps"), "must be at least 1"));
                 }
-                if s.check_every == 0 || s.check_every > s.steps {
+                let every = s.check_every();
+                if every == 0 || every > s.steps {
                     return Err(ck.err(
                         format!("protocol[{i}].relax.check_every"),
                         format!(
                             "must be between 1 and relax.steps ({}): the steps between two looks at \
-                             the kinetic energy (10 sees each peak of a contact's oscillation)",
+                             the kinetic energy (absent: 10, a look within each contact's collision \
+                             at a dt that resolves it with 12 steps)",
                             s.steps
                         ),
                     ));

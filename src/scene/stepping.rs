@@ -102,6 +102,20 @@ pub(super) fn check_gravity_interval(
             format!("is {k} but gravity is off; remove \"interval\" or enable gravity"),
         ));
     }
+    if let Some(i) = cfg
+        .protocol
+        .iter()
+        .position(|p| matches!(p, ProtocolStep::Relax(_)))
+    {
+        return Err(ck.err(
+            format!("protocol[{i}].relax"),
+            format!(
+                "cannot run with gravity.interval = {k}: a relax judges the kinetic energy from \
+                 the accelerations, which hold no gravity between impulses; set gravity.interval \
+                 to 1 (gravity.tolerance is the cheap gravity a relax can use)"
+            ),
+        ));
+    }
     if let Some(most) = max_gravity_interval(scene) {
         if k > most {
             return Err(ck.err(
@@ -130,7 +144,7 @@ pub(super) fn check_gravity_interval(
             }
             ProtocolStep::Relax(s) => {
                 cadences.push((format!("protocol[{i}].relax.steps"), s.steps));
-                cadences.push((format!("protocol[{i}].relax.check_every"), s.check_every));
+                cadences.push((format!("protocol[{i}].relax.check_every"), s.check_every()));
             }
             ProtocolStep::Shake(s) => {
                 cadences.push((format!("protocol[{i}].shake.settle_steps"), s.settle_steps))

@@ -99,3 +99,47 @@ fn the_large_shake_starts_from_a_formed_pile_at_rest() {
         sh.v_max / bulk.escape_speed
     );
 }
+
+/// The relaxed 10^5-particle pile loads in place of the first (no overlap beyond the loader's
+/// limit, at rest) and is the same 100,000 spheres, packed more densely.
+#[test]
+fn the_relaxed_large_pile_loads_and_is_denser() {
+    let dir = env!("CARGO_MANIFEST_DIR");
+    let text = std::fs::read_to_string(format!("{dir}/configs/large/shake_bidisperse.json"))
+        .unwrap()
+        .replace(
+            r#""file": "pile_bidisperse.csv.gz""#,
+            &format!(r#""file": "{dir}/configs/large/pile_bidisperse_relaxed.csv.gz""#),
+        );
+    assert!(
+        text.contains("relaxed"),
+        "the shake scene names its pile file"
+    );
+    let cfg = rubblepile::config::parse_scene(&text, "relaxed").unwrap();
+    let relaxed = scene::resolve(&cfg, Path::new(dir), "relaxed").unwrap();
+    let first = scene::load(Path::new("configs/large/shake_bidisperse.json")).unwrap();
+    assert_eq!(relaxed.particles.len(), 100_000);
+    assert!(relaxed
+        .particles
+        .vel
+        .iter()
+        .all(|v| *v == glam::DVec3::ZERO));
+    let count = |s: &scene::Scene, k: usize| {
+        s.particles
+            .species
+            .iter()
+            .filter(|&&x| x as usize == k)
+            .count()
+    };
+    assert_eq!(
+        (count(&relaxed, 0), count(&relaxed, 1)),
+        (count(&first, 0), count(&first, 1))
+    );
+    let density = |s: &scene::Scene| rubblepile::params::scene_bulk(s, s.gravity.unwrap()).density;
+    assert!(
+        density(&relaxed) > density(&first),
+        "bulk density {} against {}",
+        density(&relaxed),
+        density(&first)
+    );
+}

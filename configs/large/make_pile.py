@@ -1,12 +1,13 @@
 #!/usr/bin/env python3
-"""Form the shipped 10^5-particle pile (pile_bidisperse.csv.gz) again, from nothing.
+"""Form the shipped 10^5-particle piles again, from nothing: pile_bidisperse.csv.gz (stages 1-2)
+and pile_bidisperse_relaxed.csv.gz (stage 3 on top).
 
 1. Collapse: formation_bidisperse_fast.json (G x 10, a 4650 m ball) for 8000 steps.
 2. Relax at the true G by quenching: short settles of shake_bidisperse.json's scene, each from the
    last one's end with every velocity set to zero (16 of 60 steps, then 10 of 200), which lets the
    pile shed the collapse's compression without bouncing.
 3. Compact it: the protocol step "relax" (stopped whenever its kinetic energy passes a peak), first
-   3000 steps at the scene's gravity.tolerance 1e-3, then 40,000 more at 1e-2 (a cheaper
+   3000 steps at the scene's gravity.tolerance 1e-3, then 36,000 more at 1e-2 (a cheaper
    tree, five times the steps per second), each from the last one's end at rest.
 Each stage's end is written centred on the centre of mass, at rest, positions to 0.1 mm, in Morton
 (Z-curve) order of position, gzipped. The order changes no physics; it puts neighbours at nearby
@@ -18,7 +19,7 @@ import csv, gzip, json, pathlib, subprocess, sys
 
 HERE = pathlib.Path(__file__).resolve().parent
 QUENCHES = [(60, 16), (200, 10)]  # (steps per settle, how many settles)
-RELAXES = [(1e-3, 3000), (1e-2, 40000)]  # (gravity.tolerance, relax steps)
+RELAXES = [(1e-3, 3000), (1e-2, 36000)]  # (gravity.tolerance, relax steps)
 
 
 MORTON_BITS = 21  # per axis: 63-bit keys
@@ -98,6 +99,7 @@ def main(exe, work):
             pile = work / f"quench{k:02}.csv.gz"
             at_rest(run(exe, str(path), str(work / "quench")), pile)
             print(f"quench {k}: {steps} steps -> {pile}", flush=True)
+    print(f"the pile: {pile} (copy it to {HERE / 'pile_bidisperse.csv.gz'})", flush=True)
     for k, (tolerance, steps) in enumerate(RELAXES, 1):
         scene["gravity"]["tolerance"] = tolerance
         scene.update(
@@ -111,7 +113,7 @@ def main(exe, work):
         pile = work / f"relax{k}.csv.gz"
         at_rest(run(exe, str(path), str(work / f"relax{k}")), pile)
         print(f"relax {k}: {steps} steps at tolerance {tolerance:g} -> {pile}", flush=True)
-    print(f"the pile: {pile} (copy it to {HERE / 'pile_bidisperse.csv.gz'})")
+    print(f"the relaxed pile: {pile} (copy it to {HERE / 'pile_bidisperse_relaxed.csv.gz'})")
 
 
 if __name__ == "__main__":

@@ -149,3 +149,17 @@ pub fn scratch(tag: &str, name: &str) -> std::path::PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+/// The bench's settled 1000-particle pile (configs/bench/pile1000.json, frictionless, G x 100)
+/// read from its particle file, in contact from the start: the config's JSON text.
+pub fn bench_pile_json() -> String {
+    let dir = env!("CARGO_MANIFEST_DIR");
+    let json = std::fs::read_to_string(format!("{dir}/configs/bench/pile1000.json"))
+        .unwrap()
+        .replace(
+            r#""generator": "random_cube", "side": 2000.0, "seed": 1"#,
+            &format!(r#""file": "{dir}/configs/bench/pile1000.csv""#),
+        );
+    assert!(json.contains("pile1000.csv"), "the pile's file is named");
+    json
+}

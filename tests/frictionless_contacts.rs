@@ -10,22 +10,14 @@ use rubblepile::engine::{Engine, Ensemble, NO_PARTNER};
 /// The bench's settled 1000-particle pile (frictionless, G x 100), in contact from the start;
 /// `friction` gives it static friction instead.
 fn pile(friction: bool) -> Ensemble {
-    let dir = env!("CARGO_MANIFEST_DIR");
-    let json = std::fs::read_to_string(format!("{dir}/configs/bench/pile1000.json"))
-        .unwrap()
-        .replace(
-            r#""generator": "random_cube", "side": 2000.0, "seed": 1"#,
-            &format!(r#""file": "{dir}/configs/bench/pile1000.csv""#),
-        )
-        .replace(
-            r#""mu_s": 0.0"#,
-            if friction {
-                r#""mu_s": 0.5"#
-            } else {
-                r#""mu_s": 0.0"#
-            },
-        );
-    assert!(json.contains("pile1000.csv"), "the pile's file is named");
+    let json = common::bench_pile_json().replace(
+        r#""mu_s": 0.0"#,
+        if friction {
+            r#""mu_s": 0.5"#
+        } else {
+            r#""mu_s": 0.0"#
+        },
+    );
     let e = common::ensemble(&json);
     assert_eq!(e.frictionless(0), !friction);
     e

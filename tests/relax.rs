@@ -10,13 +10,7 @@ use std::process::Command;
 /// The bench's settled 1000-particle pile (G x 100), shaken at `v_max`, then `then` for 1000
 /// steps (a `relax` or `settle` step's JSON body).
 fn shaken_pile(then: &str, checkpoint_every: u64) -> String {
-    let dir = env!("CARGO_MANIFEST_DIR");
-    let json = std::fs::read_to_string(format!("{dir}/configs/bench/pile1000.json"))
-        .unwrap()
-        .replace(
-            r#""generator": "random_cube", "side": 2000.0, "seed": 1"#,
-            &format!(r#""file": "{dir}/configs/bench/pile1000.csv""#),
-        )
+    let json = common::bench_pile_json()
         .replace(
             r#"[ { "settle": { "steps": 60000 } } ]"#,
             &format!(
@@ -30,7 +24,7 @@ fn shaken_pile(then: &str, checkpoint_every: u64) -> String {
             ),
         );
     assert!(
-        json.contains("pile1000.csv") && json.contains("\"shake\"") && json.contains("1010"),
+        json.contains("\"shake\"") && json.contains("1010"),
         "the bench pile's config has the lines this test replaces"
     );
     json

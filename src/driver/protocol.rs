@@ -189,27 +189,27 @@ pub(super) fn apply_spins(eng: &mut dyn Engine, e: &Ensemble, step: u64) -> Resu
     Ok(())
 }
 
+/// Sum of `f(i, m_i, I_i)` over scene k's free particles, in particle order.
+fn free_sum(e: &Ensemble, k: usize, f: impl Fn(usize, f64, f64) -> f64) -> f64 {
+    e.scene_range(k)
+        .filter(|&i| e.inv_mass[i] > 0.0)
+        .map(|i| f(i, e.mass[i], 1.0 / e.inv_inertia[i]))
+        .sum()
+}
+
 /// The power of all forces and torques on scene k's particles: d(kinetic energy)/dt at this
 /// step boundary (the accelerations are those at the current positions).
 pub fn power(e: &Ensemble, st: &crate::engine::Motion, k: usize) -> f64 {
-    e.scene_range(k)
-        .filter(|&i| e.inv_mass[i] > 0.0)
-        .map(|i| {
-            let (m, inertia) = (1.0 / e.inv_mass[i], 1.0 / e.inv_inertia[i]);
-            m * st.acc[i].dot(st.vel[i]) + inertia * st.spin_acc[i].dot(st.spin[i])
-        })
-        .sum()
+    free_sum(e, k, |i, m, inertia| {
+        m * st.acc[i].dot(st.vel[i]) + inertia * st.spin_acc[i].dot(st.spin[i])
+    })
 }
 
 /// Kinetic energy of scene k's particles, translational and rotational.
 fn kinetic(e: &Ensemble, st: &crate::engine::Motion, k: usize) -> f64 {
-    e.scene_range(k)
-        .filter(|&i| e.inv_mass[i] > 0.0)
-        .map(|i| {
-            let (m, inertia) = (1.0 / e.inv_mass[i], 1.0 / e.inv_inertia[i]);
-            0.5 * (m * st.vel[i].length_squared() + inertia * st.spin[i].length_squared())
-        })
-        .sum()
+    free_sum(e, k, |i, m, inertia| {
+        0.5 * (m * st.vel[i].length_squared() + inertia * st.spin[i].length_squared())
+    })
 }
 
 /// A relax's look: the scenes whose kinetic energy is falling are stopped. Returns each stopped

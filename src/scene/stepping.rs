@@ -142,10 +142,8 @@ pub(super) fn check_gravity_interval(
             ProtocolStep::Settle(s) => {
                 cadences.push((format!("protocol[{i}].settle.steps"), s.steps))
             }
-            ProtocolStep::Relax(s) => {
-                cadences.push((format!("protocol[{i}].relax.steps"), s.steps));
-                cadences.push((format!("protocol[{i}].relax.check_every"), s.check_every()));
-            }
+            // Refused above with any interval > 1.
+            ProtocolStep::Relax(_) => {}
             ProtocolStep::Shake(s) => {
                 cadences.push((format!("protocol[{i}].shake.settle_steps"), s.settle_steps))
             }

@@ -443,6 +443,15 @@ pub fn decode_slots(p: Precision, bytes: &[u8]) -> Vec<Slot> {
         .collect()
 }
 
+/// The `acc` buffer's pairs per particle: (linear, angular) accelerations.
+pub fn decode_accelerations(bytes: &[u8]) -> (Vec<DVec3>, Vec<DVec3>) {
+    let both = decode_vec4s(bytes);
+    (
+        both.iter().step_by(2).copied().collect(),
+        both.iter().skip(1).step_by(2).copied().collect(),
+    )
+}
+
 pub fn decode_vec4s(bytes: &[u8]) -> Vec<DVec3> {
     let words: Vec<f64> = bytemuck::pod_collect_to_vec(bytes);
     words

@@ -359,7 +359,7 @@ impl Engine for GpuEngine {
         } else {
             (Vec::new(), Vec::new())
         };
-        let acc = buffers::decode_vec4s(&r[3]);
+        let (acc, spin_acc) = buffers::decode_accelerations(&r[3]);
         let mut slots = buffers::decode_slots(self.precision, &r[4]);
         slots.truncate(self.ensemble.total_slots());
         Ok(EngineState {
@@ -367,8 +367,8 @@ impl Engine for GpuEngine {
             pos: buffers::decode_vec4s(&r[0]),
             vel: buffers::decode_vec4s(&r[1]),
             spin: buffers::decode_vec4s(&r[2]),
-            acc: acc.iter().step_by(2).copied().collect(),
-            spin_acc: acc.iter().skip(1).step_by(2).copied().collect(),
+            acc,
+            spin_acc,
             slots,
             dissipated: bytemuck::pod_collect_to_vec(&r[5]),
             peak_overlap: bytemuck::pod_collect_to_vec::<u8, f32>(&r[6])
@@ -409,12 +409,12 @@ impl Engine for GpuEngine {
         let n = self.ensemble.len() as u64;
         let b = &self.buffers;
         let r = self.read(&[(&b.vel, n * 32), (&b.spin, n * 32), (&b.acc, 2 * n * 32)])?;
-        let acc = buffers::decode_vec4s(&r[2]);
+        let (acc, spin_acc) = buffers::decode_accelerations(&r[2]);
         Ok(super::Motion {
             vel: buffers::decode_vec4s(&r[0]),
             spin: buffers::decode_vec4s(&r[1]),
-            acc: acc.iter().step_by(2).copied().collect(),
-            spin_acc: acc.iter().skip(1).step_by(2).copied().collect(),
+            acc,
+            spin_acc,
         })
     }
 

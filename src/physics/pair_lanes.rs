@@ -187,6 +187,47 @@ pub fn contact_pairs(
     })
 }
 
+/// What a frictionless pair's result holds: the force on p, its conservative part and the
+/// overlap (no torques, no history beyond the normal, which the caller has as `rho`).
+pub struct NormalPairs {
+    pub force_p: V,
+    pub spring_force_p: V,
+    pub overlap: F,
+}
+
+/// `contact_pairs` for a material without tangential, rolling or twisting friction, computing
+/// only what such a pair's result holds: the same operations in the same order for those
+/// outputs, so the same bits (the test below holds it), without the friction frame, the
+/// normal force's magnitude and the history energies that a frictionless pair discards.
+#[inline(always)]
+pub fn normal_pairs(c: &PairConstants, rho: V, p: &Side, n: &Side) -> NormalPairs {
+    let m = &c.m;
+    debug_assert!(!m.has_tangential() && !m.has_rolling());
+    let k = F::splat;
+    let d = rho.length();
+    let x = p.radius + n.radius - d;
+    let nhat = rho / d;
+    let l_p = (p.radius * p.radius + (p.radius - x) * (n.radius + d)) / (k(2.0) * d);
+    let l_n = (n.radius * n.radius + (n.radius - x) * (p.radius + d)) / (k(2.0) * d);
+    let mu = k(1.0) / (p.inv_mass + n.inv_mass);
+    let u = n.vel - p.vel + nhat.cross(n.spin) * l_n + nhat.cross(p.spin) * l_p;
+    let u_n = nhat * u.dot(nhat);
+    let c_n = k(c.cn_factor) * mu.sqrt();
+    let mut f_spring = nhat * (k(-m.k_n) * x);
+    let mut force = f_spring + u_n * c_n;
+    if c.cohesion_factor > 0.0 {
+        let f_c =
+            F::from_fn(|l| super::cohesive_force(c.cohesion_factor, p.radius.0[l], n.radius.0[l]));
+        force = force + nhat * f_c;
+        f_spring = nhat * (f_c - k(m.k_n) * x);
+    }
+    NormalPairs {
+        force_p: force,
+        spring_force_p: f_spring,
+        overlap: x,
+    }
+}
+
 /// `pair::constant_torque_rolling` by lane.
 #[inline(always)]
 fn constant_torque_rolling(
@@ -370,6 +411,7 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let materials = [
             material(0.0, 0.0, 0.0, 0.0),
+            material(0.0, 0.0, 0.0, 2e4),
             material(0.7, 0.0, 0.0, 0.0),
             material(0.7, 0.1, 0.0, 0.0),
             material(0.7, 0.1, 0.1, 0.0),
@@ -379,7 +421,7 @@ mod tests {
             with_rolling(0.7, 1.0, 0.3, 0.0, RollingModel::Spring),
             with_rolling(0.7, 0.1, 0.1, 1e3, RollingModel::Spring),
         ];
-        let mut lanes_seen = [0usize; 4];
+        let mut lanes_seen = [0usize; 5];
         for m in materials {
             let c = PairConstants::new(m, 0.08523);
             for _ in 0..2000 {
@@ -436,9 +478,29 @@ mod tests {
                     std::array::from_fn(|l| past[l].then_some(&pasts[l]));
                 let (sp, sn) = (side_of(&p), side_of(&n));
                 let got = contact_pairs(&c, V::from_fn(|l| rho[l]), &sp, &sn, &old);
+                let frictionless = !m.has_tangential() && !m.has_rolling();
+                let normal =
+                    frictionless.then(|| normal_pairs(&c, V::from_fn(|l| rho[l]), &sp, &sn));
                 for l in 0..LANES {
                     let want = contact_pair(&c, rho[l], &p[l], &n[l], old[l]);
                     assert_eq!(bits(&got[l]), bits(&want), "material {m:?}, lane {l}");
+                    if let Some(np) = &normal {
+                        // The frictionless law's outputs are the full law's.
+                        let lean = [np.force_p.lane(l), np.spring_force_p.lane(l)]
+                            .iter()
+                            .flat_map(|v| v.to_array())
+                            .chain([np.overlap.0[l]])
+                            .map(f64::to_bits)
+                            .collect::<Vec<_>>();
+                        let full = [want.force_p, want.spring_force_p]
+                            .iter()
+                            .flat_map(|v| v.to_array())
+                            .chain([want.overlap])
+                            .map(f64::to_bits)
+                            .collect::<Vec<_>>();
+                        assert_eq!(lean, full, "frictionless material {m:?}, lane {l}");
+                        lanes_seen[4] += 1;
+                    }
                     lanes_seen[0] += usize::from(want.history.s == DVec3::ZERO && past[l]);
                     lanes_seen[1] += usize::from(want.history.s != DVec3::ZERO);
                     lanes_seen[2] += usize::from(!past[l]);
@@ -448,7 +510,11 @@ mod tests {
         }
         // The draws reached the branches they are meant to.
         assert!(
-            lanes_seen.iter().take(3).all(|&k| k > 100),
+            lanes_seen
+                .iter()
+                .take(3)
+                .chain(&lanes_seen[4..])
+                .all(|&k| k > 100),
             "{lanes_seen:?}"
         );
     }

@@ -258,6 +258,21 @@ impl<'a> Batch<'a> {
         let lane = |l: usize| if l < len { l } else { 0 };
         let (p, n) = (each!(l => self.p[lane(l)]), each!(l => self.n[lane(l)]));
         let rho = V::from_fn(|l| self.rho[lane(l)]);
+        if friction.is_empty() {
+            // Every scene is frictionless: the lean law, and only the contact part to store.
+            let r = pair_lanes::normal_pairs(pc, rho, &side(c, p), &side(c, n));
+            for l in 0..len {
+                half[self.at[l]] = HalfContact {
+                    owner: self.p[l] as u32,
+                    partner: self.n[l] as u32,
+                    force_p: r.force_p.lane(l),
+                    spring_force_p: r.spring_force_p.lane(l),
+                    overlap: r.overlap.0[l],
+                };
+            }
+            self.len = 0;
+            return;
+        }
         let old = each!(l => self.old[lane(l)]);
         let results = pair_lanes::contact_pairs(pc, rho, &side(c, p), &side(c, n), &old);
         for (l, r) in results.into_iter().take(len).enumerate() {

@@ -66,6 +66,11 @@ fn seconds_per_step(eng: &mut dyn Engine, steps: u64) -> Result<f64> {
     Ok(t0.elapsed().as_secs_f64() / steps as f64)
 }
 
+/// A tolerance so loose that a GPU engine's holding window evaluates almost only at the longest
+/// interval: its steps are the holding cost itself, not a mix with the agitated pile's
+/// evaluations (which the cycle's own rate then adds back).
+const HOLDING_TOLERANCE: f64 = 1.0;
+
 /// The CPU runs every cycle in full (the schedule of evaluations is measured there); a GPU engine,
 /// which makes the same decisions bit for bit, is timed at both ends (holding, and evaluating
 /// every step) and its cycle cost taken at the CPU's evaluation rate.
@@ -96,14 +101,17 @@ pub fn measure(quick: bool, engines: &[Which], mut log: impl FnMut(&str)) -> Res
             method,
         });
         for &w in engines.iter().filter(|&&w| w == super::GPU) {
-            // Settled (evaluations rare) and exact, each timed on the shaken pile.
-            let mut g = shaken(w, GRAVITY_TOLERANCE, amplitude)?;
+            // Holding (evaluations rare) and exact, each timed on the shaken pile.
+            let mut g = shaken(w, HOLDING_TOLERANCE, amplitude)?;
             g.advance(2 * window)?;
+            let before = g.gravity_evaluations()?[0].unwrap_or(0);
             let hold = seconds_per_step(g.as_mut(), window)?;
-            let hold_f = g.gravity_evaluations()?[0].unwrap_or(0) as f64 / (3 * window) as f64;
+            let hold_f = (g.gravity_evaluations()?[0].unwrap_or(0) - before) as f64 / window as f64;
             let exact = seconds_per_step(shaken(w, 0.0, amplitude)?.as_mut(), window)?;
-            // Per step: the holding cost plus, per extra evaluation, one exact step's gravity.
-            let t = hold + (f - hold_f).max(0.0) * (exact - hold).max(0.0);
+            // hold = base + hold_f x eval and exact = base + eval: an evaluation's cost, and
+            // the step at the cycle's rate of evaluations.
+            let eval = (exact - hold).max(0.0) / (1.0 - hold_f).max(1e-9);
+            let t = hold + (f - hold_f) * eval;
             rows.push(CycleRow {
                 engine: name(w).into(),
                 amplitude_percent: amplitude,
@@ -112,7 +120,7 @@ pub fn measure(quick: bool, engines: &[Which], mut log: impl FnMut(&str)) -> Res
                 seconds_per_step: t,
                 exact_seconds_per_step: exact,
                 method: format!(
-                    "timed holding ({hold_f:.3} evaluations/step) and exact; at the CPU's evaluation rate (same decisions)"
+                    "timed holding (tolerance {HOLDING_TOLERANCE}: {hold_f:.3} evaluations/step) and exact; at the CPU's evaluation rate (same decisions)"
                 ),
             });
         }

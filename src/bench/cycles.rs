@@ -1,7 +1,9 @@
 //! Whole P16 cycles with a gravity tolerance: the cost of a step now depends on how agitated the
 //! pile is, so the projection for P16's twelve runs comes from full shake-and-settle cycles (one
 //! shake, 200,000 steps) at a low and a high amplitude, beside the exact sum measured in the same
-//! bench run. `--quick` uses the first 15,000 steps of each cycle as a proxy and says so.
+//! bench run. P16's twelve runs are six amplitudes without friction and the same six with
+//! friction, so both kinds of pile are measured. `--quick` uses the first 15,000 steps of each
+//! cycle as a proxy, times a GPU engine on the frictionless piles alone, and says so.
 
 use super::{build, name, p16_pile, Which, GRAVITY_TOLERANCE, P16_STEPS};
 use crate::driver::{shake_velocities, Shake};
@@ -14,6 +16,9 @@ use std::time::Instant;
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct CycleRow {
     pub engine: String,
+    /// The pile's static and rolling friction coefficients (P16: none, or 0.7 and 0.1).
+    pub mu_s: f64,
+    pub mu_r: f64,
     /// Shake amplitude, % of the aggregate's escape speed.
     pub amplitude_percent: f64,
     /// Steps after the shake: 200,000 (a whole cycle) or the quick proxy's 15,000.
@@ -26,8 +31,11 @@ pub struct CycleRow {
     pub method: String,
 }
 
-/// P16's two ends of the ladder: runs 1 and 6 (frictionless), 0.92 % and 46.21 %.
+/// P16's two ends of the ladder: runs 1 and 6 (frictionless) and 7 and 12 (friction), 0.92 % and
+/// 46.21 %.
 const AMPLITUDES: [f64; 2] = [0.9200, 46.21];
+/// P16's two kinds of pile: (mu_s, mu_r) of runs 1-6 and of runs 7-12.
+const FRICTIONS: [(f64, f64); 2] = [(0.0, 0.0), (0.7, 0.1)];
 
 /// Steps after the shake that the exact sum is timed over on the CPU (its cost hardly depends on
 /// agitation), and a GPU engine's holding and exact steps (fewer with `--quick`: lavapipe is slow).
@@ -40,8 +48,13 @@ fn gpu_window(quick: bool) -> u64 {
     }
 }
 
-fn shaken(w: Which, tolerance: f64, amplitude: f64) -> Result<Box<dyn Engine>> {
-    let mut s = p16_pile(0.0, 0.0)?;
+fn shaken(
+    w: Which,
+    tolerance: f64,
+    amplitude: f64,
+    (mu_s, mu_r): (f64, f64),
+) -> Result<Box<dyn Engine>> {
+    let mut s = p16_pile(mu_s, mu_r)?;
     if tolerance > 0.0 {
         s.gravity_budget = Some(GravityBudget {
             tolerance,
@@ -78,42 +91,51 @@ pub fn measure(quick: bool, engines: &[Which], mut log: impl FnMut(&str)) -> Res
     let steps = if quick { 15_000 } else { 200_000 };
     let window = gpu_window(quick);
     let mut rows = Vec::new();
-    for amplitude in AMPLITUDES {
-        let mut cpu = shaken(Which::Cpu, GRAVITY_TOLERANCE, amplitude)?;
-        let held = seconds_per_step(cpu.as_mut(), steps)?;
-        let f = cpu.gravity_evaluations()?[0].unwrap_or(0) as f64 / steps as f64;
-        let exact = seconds_per_step(
-            shaken(Which::Cpu, 0.0, amplitude)?.as_mut(),
-            CPU_EXACT_STEPS,
-        )?;
-        let method = if quick {
-            "first 15,000 steps after the shake (a proxy for the whole cycle)".to_string()
-        } else {
-            "a whole cycle of 200,000 steps".to_string()
-        };
-        rows.push(CycleRow {
-            engine: "cpu".into(),
-            amplitude_percent: amplitude,
-            steps,
-            gravity_evaluations_per_step: f,
-            seconds_per_step: held,
-            exact_seconds_per_step: exact,
-            method,
-        });
-        for &w in engines.iter().filter(|&&w| w == super::GPU) {
-            // Holding (evaluations rare) and exact, each timed on the shaken pile.
-            let mut g = shaken(w, HOLDING_TOLERANCE, amplitude)?;
-            g.advance(2 * window)?;
-            let before = g.gravity_evaluations()?[0].unwrap_or(0);
-            let hold = seconds_per_step(g.as_mut(), window)?;
-            let hold_f = (g.gravity_evaluations()?[0].unwrap_or(0) - before) as f64 / window as f64;
-            let exact = seconds_per_step(shaken(w, 0.0, amplitude)?.as_mut(), window)?;
-            // hold = base + hold_f x eval and exact = base + eval: an evaluation's cost, and
-            // the step at the cycle's rate of evaluations.
-            let eval = (exact - hold).max(0.0) / (1.0 - hold_f).max(1e-9);
-            let t = hold + (f - hold_f) * eval;
+    for friction in FRICTIONS {
+        for amplitude in AMPLITUDES {
+            let mut cpu = shaken(Which::Cpu, GRAVITY_TOLERANCE, amplitude, friction)?;
+            let held = seconds_per_step(cpu.as_mut(), steps)?;
+            let f = cpu.gravity_evaluations()?[0].unwrap_or(0) as f64 / steps as f64;
+            let exact = seconds_per_step(
+                shaken(Which::Cpu, 0.0, amplitude, friction)?.as_mut(),
+                CPU_EXACT_STEPS,
+            )?;
+            let method = if quick {
+                "first 15,000 steps after the shake (a proxy for the whole cycle)".to_string()
+            } else {
+                "a whole cycle of 200,000 steps".to_string()
+            };
             rows.push(CycleRow {
+                engine: "cpu".into(),
+                mu_s: friction.0,
+                mu_r: friction.1,
+                amplitude_percent: amplitude,
+                steps,
+                gravity_evaluations_per_step: f,
+                seconds_per_step: held,
+                exact_seconds_per_step: exact,
+                method,
+            });
+            // lavapipe is slow: `--quick` times a GPU engine on the frictionless piles alone.
+            let gpu_here = !quick || friction == FRICTIONS[0];
+            for &w in engines.iter().filter(|&&w| w == super::GPU && gpu_here) {
+                // Holding (evaluations rare) and exact, each timed on the shaken pile.
+                let mut g = shaken(w, HOLDING_TOLERANCE, amplitude, friction)?;
+                g.advance(2 * window)?;
+                let before = g.gravity_evaluations()?[0].unwrap_or(0);
+                let hold = seconds_per_step(g.as_mut(), window)?;
+                let hold_f =
+                    (g.gravity_evaluations()?[0].unwrap_or(0) - before) as f64 / window as f64;
+                let exact =
+                    seconds_per_step(shaken(w, 0.0, amplitude, friction)?.as_mut(), window)?;
+                // hold = base + hold_f x eval and exact = base + eval: an evaluation's cost, and
+                // the step at the cycle's rate of evaluations.
+                let eval = (exact - hold).max(0.0) / (1.0 - hold_f).max(1e-9);
+                let t = hold + (f - hold_f) * eval;
+                rows.push(CycleRow {
                 engine: name(w).into(),
+                mu_s: friction.0,
+                mu_r: friction.1,
                 amplitude_percent: amplitude,
                 steps,
                 gravity_evaluations_per_step: f,
@@ -123,12 +145,14 @@ pub fn measure(quick: bool, engines: &[Which], mut log: impl FnMut(&str)) -> Res
                     "timed holding (tolerance {HOLDING_TOLERANCE}: {hold_f:.3} evaluations/step) and exact; at the CPU's evaluation rate (same decisions)"
                 ),
             });
+            }
         }
     }
     for r in &rows {
         log(&format!(
-            "cycle {:<5} {:>6.2} %  {:.4} evaluations/step  {:.3} ms/step (exact {:.3} ms/step, {:.1}x)",
+            "cycle {:<5} mu_s {:.1} {:>6.2} %  {:.4} evaluations/step  {:.3} ms/step (exact {:.3} ms/step, {:.1}x)",
             r.engine,
+            r.mu_s,
             r.amplitude_percent,
             r.gravity_evaluations_per_step,
             1e3 * r.seconds_per_step,
@@ -140,7 +164,8 @@ pub fn measure(quick: bool, engines: &[Which], mut log: impl FnMut(&str)) -> Res
 }
 
 /// Hours for P16's twelve runs per engine, (with the tolerance, exact): each run's step costs the
-/// mean of the two amplitudes' (the ladder lies between them).
+/// mean of its kind of pile's two amplitudes (the ladder lies between them), six runs of each
+/// kind; an engine timed on one kind alone is projected from that kind.
 pub fn projection(rows: &[CycleRow]) -> Vec<(String, f64, f64)> {
     let mut out: Vec<(String, f64, f64)> = Vec::new();
     for r in rows {

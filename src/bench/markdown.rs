@@ -85,11 +85,13 @@ pub fn cycles_markdown(
     projection: &[(String, f64, f64)],
 ) -> String {
     let mut s = String::new();
-    s += &format!("\nP16 cycles with gravity.tolerance {GRAVITY_TOLERANCE:e} (frictionless aggregate, one shake):\n\n| engine | amplitude (% v_esc) | steps | gravity evaluations per step | ms/step | exact ms/step | speed-up | how |\n|---|---|---|---|---|---|---|---|\n");
+    s += &format!("\nP16 cycles with gravity.tolerance {GRAVITY_TOLERANCE:e} (the bench's P16 pile, one shake; without friction as P16's runs 1-6, with mu_s 0.7 and mu_r 0.1 as runs 7-12):\n\n| engine | friction (mu_s, mu_r) | amplitude (% v_esc) | steps | gravity evaluations per step | ms/step | exact ms/step | speed-up | how |\n|---|---|---|---|---|---|---|---|---|\n");
     for c in cycles {
         s += &format!(
-            "| {} | {:.2} | {} | {:.4} | {:.3} | {:.3} | {:.1}x | {} |\n",
+            "| {} | {}, {} | {:.2} | {} | {:.4} | {:.3} | {:.3} | {:.1}x | {} |\n",
             c.engine,
+            c.mu_s,
+            c.mu_r,
             c.amplitude_percent,
             c.steps,
             c.gravity_evaluations_per_step,
@@ -99,10 +101,16 @@ pub fn cycles_markdown(
             c.method
         );
     }
-    s += "\nProjected wall time for the 12 P16 runs from these cycles (each run at the mean of the two amplitudes' step cost):\n\n";
+    s += "\nProjected wall time for the 12 P16 runs from these cycles (each run at the mean of its kind of pile's two amplitudes' step cost):\n\n";
     for (e, tol, exact) in projection {
+        let with_friction = cycles.iter().any(|c| c.engine == *e && c.mu_s > 0.0);
+        let kinds = if with_friction {
+            ""
+        } else {
+            " (from the frictionless piles alone)"
+        };
         s += &format!(
-            "- {e}: {tol:.1} h with the tolerance, {exact:.1} h exact ({:.1}x)\n",
+            "- {e}: {tol:.1} h with the tolerance, {exact:.1} h exact ({:.1}x){kinds}\n",
             exact / tol
         );
     }

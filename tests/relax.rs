@@ -1,7 +1,7 @@
 //! The `relax` protocol step: a settle that stops a scene whenever its kinetic energy has
 //! passed a peak. It must drain a shaken pile's motion far faster than a plain settle, resume to
 //! the same bits from a checkpoint between two looks, give the CPU's bits on the GPU, and
-//! refuse a bad `check_every` with its field named.
+//! refuse a bad `check_every` with its field named, and scenes that would look at other cadences.
 mod common;
 
 use std::path::{Path, PathBuf};
@@ -264,4 +264,46 @@ fn stopping_one_scene_leaves_the_others_on_both_engines() {
     assert_eq!(gpu.motion().unwrap(), stopped);
     gpu.advance(20).unwrap();
     common::assert_same_state(&gpu.state().unwrap(), &want, "GPU against CPU");
+}
+
+/// Scenes stepped together share their looks: two relaxes at different cadences are refused
+/// before any step, naming both cadences and the field to set alike.
+#[test]
+fn scenes_with_different_looks_are_refused_together() {
+    let d = common::scratch("relax", "cadences");
+    for (name, every) in [("every10", 10), ("every20", 20)] {
+        let body = format!(r#"{{ "relax": {{ "steps": 1000, "check_every": {every} }} }}"#);
+        let scene = shaken_pile(&body, 100_000).replacen(
+            r#""name": "pile1000""#,
+            &format!(r#""name": "{name}""#),
+            1,
+        );
+        assert!(
+            scene.contains(name),
+            "the bench pile's name is the one replaced"
+        );
+        std::fs::write(d.join(format!("{name}.json")), scene).unwrap();
+    }
+    let campaign = d.join("campaign.json");
+    std::fs::write(
+        &campaign,
+        r#"{ "name": "cadences", "scenes": ["every10.json", "every20.json"], "replicas": 1 }"#,
+    )
+    .unwrap();
+    let r = Command::new(env!("CARGO_BIN_EXE_rubblepile"))
+        .arg("campaign")
+        .arg(&campaign)
+        .arg("--out")
+        .arg(d.join("out"))
+        .args(["--engine", "cpu", "--quiet"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&r.stderr);
+    assert!(!r.status.success());
+    assert!(
+        err.contains("relax.check_every")
+            && err.contains("every 20 steps")
+            && err.contains("every 10"),
+        "{err}"
+    );
 }

@@ -138,10 +138,25 @@ pub(super) fn common_schedule(scenes: &[Scene]) -> Result<Vec<Segment>> {
                     && a.steps == b.steps
                     && a.shake.is_some() == b.shake.is_some()
                     && a.spin.is_some() == b.spin.is_some()
-                    && a.relax_every == b.relax_every
+                    && a.relax_every.is_some() == b.relax_every.is_some()
             });
         if !same {
             bail!("scene \"{}\" has a different protocol shape from \"{}\"; scenes run together need the same step counts", s.name, scenes[0].name);
+        }
+        // The same shape, but a relax that looks at another cadence: say which.
+        if let Some((a, b)) = other
+            .iter()
+            .zip(&first)
+            .find(|(a, b)| a.relax_every != b.relax_every)
+        {
+            bail!(
+                "scene \"{}\" looks every {} steps in the relax from step {}, \"{}\" every {}; scenes run together share relax.check_every (set it alike in both)",
+                s.name,
+                a.relax_every.unwrap_or(0),
+                a.start,
+                scenes[0].name,
+                b.relax_every.unwrap_or(0)
+            );
         }
         if s.output != scenes[0].output {
             bail!("scene \"{}\" has a different \"output\" cadence from \"{}\"; scenes run together share it", s.name, scenes[0].name);

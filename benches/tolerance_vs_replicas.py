@@ -9,7 +9,10 @@ replicas, and the change: the tolerance replicas' mean minus the exact replicas'
 "inside" when it is no larger than the exact replicas' spread (or than the observable's
 resolution, one particle or 0.01 in log10 p, where the replicas agree exactly). Granular piles are
 chaotic, so a tolerance run is another realisation, not a perturbed copy: its replicas are
-compared with the exact replicas as a group.
+compared with the exact replicas as a group. Beside the rule, "t" is Welch's two-sample statistic
+(the change over its standard error from both groups' sample variances; blank where both groups
+agree exactly): with a handful of replicas a |t| beyond about 2.5 is a change the seed's noise
+hardly explains.
 
 usage: benches/tolerance_vs_replicas.py EXACT_RUN_DIR TOLERANCE_RUN_DIR
 """
@@ -38,6 +41,17 @@ def observables(row):
     return out
 
 
+def welch_t(a, b):
+    """Welch's t of mean(b) - mean(a); None where neither group varies (or a group has one run)."""
+    if len(a) < 2 or len(b) < 2:
+        return None
+    var = lambda x: sum((v - sum(x) / len(x)) ** 2 for v in x) / (len(x) - 1)
+    se2 = var(a) / len(a) + var(b) / len(b)
+    if se2 == 0.0:
+        return None
+    return (sum(b) / len(b) - sum(a) / len(a)) / math.sqrt(se2)
+
+
 def main(exact_dir, tol_dir):
     exact, tol = rows_by_step(exact_dir), rows_by_step(tol_dir)
     # Compare at the latest sample both campaigns have (the whole cycle once both are complete).
@@ -54,8 +68,9 @@ def main(exact_dir, tol_dir):
     verdict = True
     for run, reps in sorted(groups.items()):
         print(f"\nrun {run} at step {reps[0][3]}, {len(reps)} replicas")
-        print(f"{'observable':<14}{'exact replicas':>22}{'tolerance replicas':>22}"
-              f"{'spread':>8}{'change':>8}  inside")
+        width = 7 * len(reps) + 1
+        print(f"{'observable':<14}{'exact replicas':>{width}}{'tolerance replicas':>{width}}"
+              f"{'spread':>8}{'change':>8}{'t':>7}  inside")
         for key in SHELLS + KS:
             ex = [r[1][key] for r in reps]
             to = [r[2][key] for r in reps]
@@ -66,8 +81,11 @@ def main(exact_dir, tol_dir):
             verdict &= inside
             fmt = (lambda v: f"{v:6.0f}") if key in SHELLS else (lambda v: f"{v:6.2f}")
             name = key if key in SHELLS else f"log10 {key}"
-            print(f"{name:<14}{' '.join(fmt(v) for v in ex):>22}{' '.join(fmt(v) for v in to):>22}"
-                  f"{spread:>8.2f}{change:>8.2f}  {'yes' if inside else 'NO'}")
+            t = welch_t(ex, to)
+            t_text = f"{t:7.2f}" if t is not None else " " * 7
+            print(f"{name:<14}{' '.join(fmt(v) for v in ex):>{width}}"
+                  f"{' '.join(fmt(v) for v in to):>{width}}"
+                  f"{spread:>8.2f}{change:>8.2f}{t_text}  {'yes' if inside else 'NO'}")
     print(f"\nevery change inside the exact replicas' spread: {'yes' if verdict else 'no'}")
     return verdict
 

@@ -172,6 +172,10 @@ enum Cmd {
         /// the exact sum, and the twelve runs projected from them.
         #[arg(long, conflicts_with = "per_core")]
         cycles: bool,
+        /// The gravity tolerance the cycles run at (`--cycles` only; 1e-3 when absent): the
+        /// projection for a tolerance a campaign would adopt.
+        #[arg(long, requires = "cycles", value_name = "TOL")]
+        tolerance: Option<f64>,
         /// Only the tree gravity table: the tree's force error against the direct sum at several
         /// N and opening angles, and its cost beside the direct sum on each engine.
         #[arg(long, conflicts_with_all = ["per_core", "cycles"])]
@@ -283,9 +287,11 @@ fn real_main() -> Result<()> {
             json,
             per_core: None,
             cycles: true,
+            tolerance,
             ..
         } => {
-            let (rows, text) = rubblepile::bench::cycles_report(quick, |line| eprintln!("{line}"))?;
+            let (rows, text) =
+                rubblepile::bench::cycles_report(quick, tolerance, |line| eprintln!("{line}"))?;
             print!("{text}");
             write_json(json, &rows)
         }
@@ -313,6 +319,7 @@ fn real_main() -> Result<()> {
             cycles: false,
             tree: false,
             large: false,
+            tolerance: _,
         } => {
             // Each line with the seconds since the start: where a long bench spends its time.
             let t0 = std::time::Instant::now();

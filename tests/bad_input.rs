@@ -474,3 +474,21 @@ fn gravity_tolerance_is_checked() {
         common::scene_from(&with(&["gravity"], json!({ "tolerance": 1e-3 })).to_string()).unwrap();
     assert_eq!(ok.gravity_budget.map(|b| b.max_interval), Some(1000));
 }
+
+/// The cycles bench's tolerance is a fraction: 0, a negative or 1 and more are refused before
+/// anything is measured, naming the flag.
+#[test]
+fn a_bad_cycles_tolerance_is_refused() {
+    for bad in ["0", "-1e-3", "1", "nan"] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_rubblepile"))
+            .args(["bench", "--cycles", &format!("--tolerance={bad}")])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "--tolerance {bad} was accepted");
+        assert!(
+            err.contains("--tolerance") && err.contains("above 0 and below 1"),
+            "{err}"
+        );
+    }
+}

@@ -5,7 +5,7 @@
 //! friction, so both kinds of pile are measured. `--quick` uses the first 15,000 steps of each
 //! cycle as a proxy, times a GPU engine on the frictionless piles alone, and says so.
 
-use super::{build, name, p16_pile, Which, GRAVITY_TOLERANCE, P16_STEPS};
+use super::{build, name, p16_pile, Which, P16_STEPS};
 use crate::driver::{shake_velocities, Shake};
 use crate::engine::{Engine, Ensemble};
 use crate::scene::GravityBudget;
@@ -16,6 +16,8 @@ use std::time::Instant;
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct CycleRow {
     pub engine: String,
+    /// The gravity tolerance of the cycle.
+    pub tolerance: f64,
     /// The pile's static and rolling friction coefficients (P16: none, or 0.7 and 0.1).
     pub mu_s: f64,
     pub mu_r: f64,
@@ -87,13 +89,18 @@ const HOLDING_TOLERANCE: f64 = 1.0;
 /// The CPU runs every cycle in full (the schedule of evaluations is measured there); a GPU engine,
 /// which makes the same decisions bit for bit, is timed at both ends (holding, and evaluating
 /// every step) and its cycle cost taken at the CPU's evaluation rate.
-pub fn measure(quick: bool, engines: &[Which], mut log: impl FnMut(&str)) -> Result<Vec<CycleRow>> {
+pub fn measure(
+    quick: bool,
+    tolerance: f64,
+    engines: &[Which],
+    mut log: impl FnMut(&str),
+) -> Result<Vec<CycleRow>> {
     let steps = if quick { 15_000 } else { 200_000 };
     let window = gpu_window(quick);
     let mut rows = Vec::new();
     for friction in FRICTIONS {
         for amplitude in AMPLITUDES {
-            let mut cpu = shaken(Which::Cpu, GRAVITY_TOLERANCE, amplitude, friction)?;
+            let mut cpu = shaken(Which::Cpu, tolerance, amplitude, friction)?;
             let held = seconds_per_step(cpu.as_mut(), steps)?;
             let f = cpu.gravity_evaluations()?[0].unwrap_or(0) as f64 / steps as f64;
             let exact = seconds_per_step(
@@ -107,6 +114,7 @@ pub fn measure(quick: bool, engines: &[Which], mut log: impl FnMut(&str)) -> Res
             };
             rows.push(CycleRow {
                 engine: "cpu".into(),
+                tolerance,
                 mu_s: friction.0,
                 mu_r: friction.1,
                 amplitude_percent: amplitude,
@@ -134,6 +142,7 @@ pub fn measure(quick: bool, engines: &[Which], mut log: impl FnMut(&str)) -> Res
                 let t = hold + (f - hold_f) * eval;
                 rows.push(CycleRow {
                 engine: name(w).into(),
+                tolerance,
                 mu_s: friction.0,
                 mu_r: friction.1,
                 amplitude_percent: amplitude,

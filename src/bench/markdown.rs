@@ -85,7 +85,8 @@ pub fn cycles_markdown(
     projection: &[(String, f64, f64)],
 ) -> String {
     let mut s = String::new();
-    s += &format!("\nP16 cycles with gravity.tolerance {GRAVITY_TOLERANCE:e} (the bench's P16 pile, one shake; without friction as P16's runs 1-6, with mu_s 0.7 and mu_r 0.1 as runs 7-12):\n\n| engine | friction (mu_s, mu_r) | amplitude (% v_esc) | steps | gravity evaluations per step | ms/step | exact ms/step | speed-up | how |\n|---|---|---|---|---|---|---|---|---|\n");
+    let tolerance = cycles.first().map_or(GRAVITY_TOLERANCE, |c| c.tolerance);
+    s += &format!("\nP16 cycles with gravity.tolerance {tolerance:e} (the bench's P16 pile, one shake; without friction as P16's runs 1-6, with mu_s 0.7 and mu_r 0.1 as runs 7-12):\n\n| engine | friction (mu_s, mu_r) | amplitude (% v_esc) | steps | gravity evaluations per step | ms/step | exact ms/step | speed-up | how |\n|---|---|---|---|---|---|---|---|---|\n");
     for c in cycles {
         s += &format!(
             "| {} | {}, {} | {:.2} | {} | {:.4} | {:.3} | {:.3} | {:.1}x | {} |\n",

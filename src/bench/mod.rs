@@ -370,9 +370,14 @@ fn engines() -> Vec<Which> {
 /// The P16 cycles alone (`bench --cycles`): the rows and their markdown with the projection.
 pub fn cycles_report(
     quick: bool,
+    tolerance: Option<f64>,
     log: impl FnMut(&str),
 ) -> Result<(Vec<cycles::CycleRow>, String)> {
-    let rows = cycles::measure(quick, &engines(), log)?;
+    let tolerance = tolerance.unwrap_or(GRAVITY_TOLERANCE);
+    if !(tolerance > 0.0 && tolerance < 1.0) {
+        anyhow::bail!("--tolerance {tolerance}: a gravity tolerance is a fraction of the rms acceleration, above 0 and below 1 (e.g. 1e-3)");
+    }
+    let rows = cycles::measure(quick, tolerance, &engines(), log)?;
     let text = cycles_markdown(&rows, &cycles::projection(&rows));
     Ok((rows, text))
 }
@@ -411,7 +416,7 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
     let levers = levers::measure(quick, &engines, &mut log)?;
 
     let cpu_per_core = per_core::measure(quick, None, &mut log)?;
-    let p16_cycles = cycles::measure(quick, &engines, &mut log)?;
+    let p16_cycles = cycles::measure(quick, GRAVITY_TOLERANCE, &engines, &mut log)?;
     let p16_cycle_projection_hours = cycles::projection(&p16_cycles);
     let tree = tree::measure(quick, &engines, &mut log)?;
     let size_range = size_range::measure(quick, engines.contains(&GPU), &mut log)?;

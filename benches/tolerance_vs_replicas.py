@@ -3,7 +3,7 @@
 
 Reads the series.csv of two campaign run directories made from configs/perera2016/tolerance/
 (campaign-exact.json and campaign-tol.json: the same scenes and shake seeds, exact gravity and
-gravity.tolerance 1e-3) and prints, per amplitude, the final small-particle count of each shell
+gravity.tolerance 1e-3; or campaign-tight.json, 3e-4) and prints, per amplitude, the final small-particle count of each shell
 and the three K-S p values (log10) for every replica, the spread (max - min) of the exact
 replicas, and the change: the tolerance replicas' mean minus the exact replicas' mean. A change is
 "inside" when it is no larger than the exact replicas' spread (or than the observable's
@@ -58,10 +58,14 @@ def main(exact_dir, tol_dir):
     steps = set.intersection(*(set(r) for r in list(exact.values()) + list(tol.values())))
     step = max(steps)
     groups = defaultdict(list)  # amplitude id -> [(replica, exact obs, tol obs)]
+    # Scenes pair by run number and replica, whatever their names' prefixes ("exact06-r2" with
+    # "tol06-r2" or "tight06-r2").
+    key = lambda name: (name.rsplit("-r", 1)[0].lstrip("abcdefghijklmnopqrstuvwxyz"),
+                        name.rsplit("-r", 1)[1])
+    tol = {key(name): rows for name, rows in tol.items()}
     for name, rows in sorted(exact.items()):
-        base, rep = name.rsplit("-r", 1)
-        run = base.replace("exact", "")
-        twin = tol.get(f"tol{run}-r{rep}")
+        run, rep = key(name)
+        twin = tol.get((run, rep))
         if twin is None:
             continue
         groups[run].append((rep, observables(rows[step]), observables(twin[step]), step, step))

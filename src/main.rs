@@ -157,7 +157,7 @@ enum Cmd {
     /// Throughput per engine and adapter, and speed against error for each accuracy lever.
     Bench {
         /// Smaller sizes, fewer repeats and shorter GPU rows (under 3 minutes on the 2-core
-        /// development VM with lavapipe: 165 s on its AMD EPYC host, about 180 s when it runs slowly).
+        /// development VM with lavapipe: 162 s on its AMD EPYC host, about 180 s when it runs slowly).
         #[arg(long)]
         quick: bool,
         /// Also write the report as JSON.

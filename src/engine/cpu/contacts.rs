@@ -275,22 +275,20 @@ impl<'a> Batch<'a> {
         }
         let old = each!(l => self.old[lane(l)]);
         let results = pair_lanes::contact_pairs(pc, rho, &side(c, p), &side(c, n), &old);
-        for (l, r) in results.into_iter().take(len).enumerate() {
-            half[self.at[l]] = HalfContact {
-                owner: self.p[l] as u32,
-                partner: self.n[l] as u32,
-                force_p: r.force_p,
-                spring_force_p: r.spring_force_p,
-                overlap: r.overlap,
-            };
-            if !friction.is_empty() {
-                friction[self.at[l]] = HalfFriction {
-                    torque_p: r.torque_p,
-                    torque_n: r.torque_n,
-                    released: r.released,
-                    history: r.history,
-                };
-            }
+        // Field by field from the results in place: a whole struct built first and copied
+        // stalled on reading back its just-stored parts as wider words.
+        for (l, r) in results.iter().take(len).enumerate() {
+            let h = &mut half[self.at[l]];
+            h.owner = self.p[l] as u32;
+            h.partner = self.n[l] as u32;
+            h.force_p = r.force_p;
+            h.spring_force_p = r.spring_force_p;
+            h.overlap = r.overlap;
+            let f = &mut friction[self.at[l]];
+            f.torque_p = r.torque_p;
+            f.torque_n = r.torque_n;
+            f.released = r.released;
+            f.history = r.history;
         }
         self.len = 0;
     }

@@ -39,7 +39,9 @@ pub struct HalfContact {
     pub partner: u32,
     pub force_p: DVec3,
     pub spring_force_p: DVec3,
-    pub overlap: f64,
+    /// The overlap over the smaller radius (the peak-overlap measure), one division per pair
+    /// (four to an instruction) instead of one per side in the gather.
+    pub overlap_fraction: f64,
 }
 
 /// The rest of a pair's result, kept (at the same index as its `HalfContact`) only for scenes
@@ -260,21 +262,25 @@ impl<'a> Batch<'a> {
         let rho = V::from_fn(|l| self.rho[lane(l)]);
         if friction.is_empty() {
             // Every scene is frictionless: the lean law, and only the contact part to store.
-            let r = pair_lanes::normal_pairs(pc, rho, &side(c, p), &side(c, n));
+            let (sp, sn) = (side(c, p), side(c, n));
+            let r = pair_lanes::normal_pairs(pc, rho, &sp, &sn);
+            let fraction = r.overlap / sp.radius.min(sn.radius);
             for l in 0..len {
                 half[self.at[l]] = HalfContact {
                     owner: self.p[l] as u32,
                     partner: self.n[l] as u32,
                     force_p: r.force_p.lane(l),
                     spring_force_p: r.spring_force_p.lane(l),
-                    overlap: r.overlap.0[l],
+                    overlap_fraction: fraction.0[l],
                 };
             }
             self.len = 0;
             return;
         }
         let old = each!(l => self.old[lane(l)]);
-        let results = pair_lanes::contact_pairs(pc, rho, &side(c, p), &side(c, n), &old);
+        let (sp, sn) = (side(c, p), side(c, n));
+        let results = pair_lanes::contact_pairs(pc, rho, &sp, &sn, &old);
+        let fraction = F::from_fn(|l| results[l].overlap) / sp.radius.min(sn.radius);
         // Field by field from the results in place: a whole struct built first and copied
         // stalled on reading back its just-stored parts as wider words.
         for (l, r) in results.iter().take(len).enumerate() {
@@ -283,7 +289,7 @@ impl<'a> Batch<'a> {
             h.partner = self.n[l] as u32;
             h.force_p = r.force_p;
             h.spring_force_p = r.spring_force_p;
-            h.overlap = r.overlap;
+            h.overlap_fraction = fraction.0[l];
             let f = &mut friction[self.at[l]];
             f.torque_p = r.torque_p;
             f.torque_n = r.torque_n;
@@ -471,7 +477,7 @@ fn sum_contacts(
             out.released += 0.5 * f.released;
         }
         *used += 1;
-        let frac = h.overlap / e.radius[i].min(e.radius[j]);
+        let frac = h.overlap_fraction;
         out.peak_overlap = out.peak_overlap.max(frac);
         if frac > DEEP_OVERLAP {
             let (p, n) = (i.min(j), i.max(j));

@@ -107,23 +107,25 @@ pub fn measure(
                 shaken(Which::Cpu, 0.0, amplitude, friction)?.as_mut(),
                 CPU_EXACT_STEPS,
             )?;
-            let method = if quick {
-                "first 15,000 steps after the shake (a proxy for the whole cycle)".to_string()
-            } else {
-                "a whole cycle of 200,000 steps".to_string()
-            };
-            rows.push(CycleRow {
-                engine: "cpu".into(),
+            // This pile's row for an engine: its step with the tolerance, exact, and how.
+            let row = |engine: &str, seconds_per_step, exact_seconds_per_step, method| CycleRow {
+                engine: engine.into(),
                 tolerance,
                 mu_s: friction.0,
                 mu_r: friction.1,
                 amplitude_percent: amplitude,
                 steps,
                 gravity_evaluations_per_step: f,
-                seconds_per_step: held,
-                exact_seconds_per_step: exact,
+                seconds_per_step,
+                exact_seconds_per_step,
                 method,
-            });
+            };
+            let method = if quick {
+                "first 15,000 steps after the shake (a proxy for the whole cycle)".to_string()
+            } else {
+                "a whole cycle of 200,000 steps".to_string()
+            };
+            rows.push(row("cpu", held, exact, method));
             // lavapipe is slow: `--quick` times a GPU engine on the frictionless piles alone.
             let gpu_here = !quick || friction == FRICTIONS[0];
             for &w in engines.iter().filter(|&&w| w == super::GPU && gpu_here) {
@@ -140,20 +142,14 @@ pub fn measure(
                 // the step at the cycle's rate of evaluations.
                 let eval = (exact - hold).max(0.0) / (1.0 - hold_f).max(1e-9);
                 let t = hold + (f - hold_f) * eval;
-                rows.push(CycleRow {
-                engine: name(w).into(),
-                tolerance,
-                mu_s: friction.0,
-                mu_r: friction.1,
-                amplitude_percent: amplitude,
-                steps,
-                gravity_evaluations_per_step: f,
-                seconds_per_step: t,
-                exact_seconds_per_step: exact,
-                method: format!(
-                    "timed holding (tolerance {HOLDING_TOLERANCE}: {hold_f:.3} evaluations/step) and exact; at the CPU's evaluation rate (same decisions)"
-                ),
-            });
+                rows.push(row(
+                    name(w),
+                    t,
+                    exact,
+                    format!(
+                        "timed holding (tolerance {HOLDING_TOLERANCE}: {hold_f:.3} evaluations/step) and exact; at the CPU's evaluation rate (same decisions)"
+                    ),
+                ));
             }
         }
     }

@@ -83,20 +83,18 @@ pub fn contact_pairs(
 ) -> [PairResult; LANES] {
     let m = &c.m;
     let k = F::splat;
-    let d = rho.length();
-    let x = p.radius + n.radius - d;
-    let nhat = rho / d;
-    let l_p = (p.radius * p.radius + (p.radius - x) * (n.radius + d)) / (k(2.0) * d);
-    let l_n = (n.radius * n.radius + (n.radius - x) * (p.radius + d)) / (k(2.0) * d);
-    let mu = k(1.0) / (p.inv_mass + n.inv_mass);
-
-    let u = n.vel - p.vel + nhat.cross(n.spin) * l_n + nhat.cross(p.spin) * l_p;
-    let u_n = nhat * u.dot(nhat);
+    let NormalPart {
+        x,
+        nhat,
+        l_p,
+        l_n,
+        mu,
+        u,
+        u_n,
+        f_spring,
+        f_normal,
+    } = normal_part(c, rho, p, n);
     let u_t = u - u_n;
-
-    let c_n = k(c.cn_factor) * mu.sqrt();
-    let mut f_spring = nhat * (k(-m.k_n) * x);
-    let f_normal = f_spring + u_n * c_n;
     let f_n_mag = f_normal.length();
 
     let has_past = M::from_fn(|l| old[l].is_some());
@@ -155,12 +153,7 @@ pub fn contact_pairs(
         }
     }
 
-    if c.cohesion_factor > 0.0 {
-        let f_c =
-            F::from_fn(|l| super::cohesive_force(c.cohesion_factor, p.radius.0[l], n.radius.0[l]));
-        force = force + nhat * f_c;
-        f_spring = nhat * (f_c - k(m.k_n) * x);
-    }
+    let (force, f_spring) = with_cohesion(c, nhat, x, p, n, force, f_spring);
 
     each!(l => {
         let history = History {
@@ -201,8 +194,33 @@ pub struct NormalPairs {
 /// normal force's magnitude and the history energies that a frictionless pair discards.
 #[inline(always)]
 pub fn normal_pairs(c: &PairConstants, rho: V, p: &Side, n: &Side) -> NormalPairs {
-    let m = &c.m;
-    debug_assert!(!m.has_tangential() && !m.has_rolling());
+    debug_assert!(!c.m.has_tangential() && !c.m.has_rolling());
+    let q = normal_part(c, rho, p, n);
+    let (force, f_spring) = with_cohesion(c, q.nhat, q.x, p, n, q.f_normal, q.f_spring);
+    NormalPairs {
+        force_p: force,
+        spring_force_p: f_spring,
+        overlap: q.x,
+    }
+}
+
+/// The part of the law every pair has, in the scalar law's order: overlap, normal, lever arms,
+/// reduced mass, relative velocity at the contact and its normal part, the normal spring and the
+/// spring-dashpot normal force.
+struct NormalPart {
+    x: F,
+    nhat: V,
+    l_p: F,
+    l_n: F,
+    mu: F,
+    u: V,
+    u_n: V,
+    f_spring: V,
+    f_normal: V,
+}
+
+#[inline(always)]
+fn normal_part(c: &PairConstants, rho: V, p: &Side, n: &Side) -> NormalPart {
     let k = F::splat;
     let d = rho.length();
     let x = p.radius + n.radius - d;
@@ -213,18 +231,39 @@ pub fn normal_pairs(c: &PairConstants, rho: V, p: &Side, n: &Side) -> NormalPair
     let u = n.vel - p.vel + nhat.cross(n.spin) * l_n + nhat.cross(p.spin) * l_p;
     let u_n = nhat * u.dot(nhat);
     let c_n = k(c.cn_factor) * mu.sqrt();
-    let mut f_spring = nhat * (k(-m.k_n) * x);
-    let mut force = f_spring + u_n * c_n;
+    let f_spring = nhat * (k(-c.m.k_n) * x);
+    let f_normal = f_spring + u_n * c_n;
+    NormalPart {
+        x,
+        nhat,
+        l_p,
+        l_n,
+        mu,
+        u,
+        u_n,
+        f_spring,
+        f_normal,
+    }
+}
+
+/// The force and its conservative part with a cohesive pair's pull added (unchanged without
+/// cohesion), the scalar law's last step.
+#[inline(always)]
+fn with_cohesion(
+    c: &PairConstants,
+    nhat: V,
+    x: F,
+    p: &Side,
+    n: &Side,
+    force: V,
+    f_spring: V,
+) -> (V, V) {
     if c.cohesion_factor > 0.0 {
         let f_c =
             F::from_fn(|l| super::cohesive_force(c.cohesion_factor, p.radius.0[l], n.radius.0[l]));
-        force = force + nhat * f_c;
-        f_spring = nhat * (f_c - k(m.k_n) * x);
-    }
-    NormalPairs {
-        force_p: force,
-        spring_force_p: f_spring,
-        overlap: x,
+        (force + nhat * f_c, nhat * (f_c - F::splat(c.m.k_n) * x))
+    } else {
+        (force, f_spring)
     }
 }
 

@@ -260,9 +260,9 @@ impl<'a> Batch<'a> {
         let lane = |l: usize| if l < len { l } else { 0 };
         let (p, n) = (each!(l => self.p[lane(l)]), each!(l => self.n[lane(l)]));
         let rho = V::from_fn(|l| self.rho[lane(l)]);
+        let (sp, sn) = (side(c, p), side(c, n));
         if friction.is_empty() {
             // Every scene is frictionless: the lean law, and only the contact part to store.
-            let (sp, sn) = (side(c, p), side(c, n));
             let r = pair_lanes::normal_pairs(pc, rho, &sp, &sn);
             let fraction = r.overlap / sp.radius.min(sn.radius);
             for l in 0..len {
@@ -278,7 +278,6 @@ impl<'a> Batch<'a> {
             return;
         }
         let old = each!(l => self.old[lane(l)]);
-        let (sp, sn) = (side(c, p), side(c, n));
         let results = pair_lanes::contact_pairs(pc, rho, &sp, &sn, &old);
         let fraction = F::from_fn(|l| results[l].overlap) / sp.radius.min(sn.radius);
         // Field by field from the results in place: a whole struct built first and copied

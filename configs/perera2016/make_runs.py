@@ -40,6 +40,9 @@ for k in range(12):
     # 16 GPU threads per body (12 x 1000 threads fill little of a big GPU); the CPU sums the same
     # chunks, round-off-level change only (README, gravity.split).
     run["gravity"]["split"] = 16
+    # Gravity within 1e-3 of the rms acceleration, the force error of P16's own tree code; judged
+    # against shake-seed replicas of the exact sum (docs/RESULTS.md, "Gravity within a tolerance").
+    run["gravity"]["tolerance"] = 1e-3
     run["protocol"] = [{"shake": {"v_max": round(pct / 100.0 * v_esc, 6), "cycles": 516, "settle_steps": 200000, "seed": k + 1}}]
     run["output"] = {"sample_every": 20000, "snapshot_every": 2000000, "checkpoint_every": 1000000}
     path = os.path.join(HERE, f"{run['name']}.json")

@@ -16,6 +16,9 @@ fn aggregate_spin_up(periods: &[f64], hold: u64) -> String {
     let base = std::fs::read_to_string(format!("{ROOT}/configs/quick/shake.json")).unwrap();
     let mut v: serde_json::Value = serde_json::from_str(&base).unwrap();
     v["name"] = "spin".into();
+    // The exact sum: held gravity is not central about the particles' current positions, so
+    // it would move the angular momentum these tests audit (by about 1e-5 per 1000 steps).
+    v["gravity"]["tolerance"] = 0.0.into();
     v["particles"]["file"] = format!("{ROOT}/configs/perera2016/aggregate.csv").into();
     v["protocol"] = serde_json::json!([{ "spin_up": {
         "axis": [0.0, 0.0, 1.0], "periods": periods, "hold_steps": hold, "shed_radius": 1100.0

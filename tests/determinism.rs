@@ -112,3 +112,58 @@ fn corrupted_checkpoints_are_refused() {
         .to_string()
         .contains("not a rubblepile checkpoint"));
 }
+
+/// An ensemble of several scene groups is stepped group by group (`cpu::scene_major`): each
+/// scene must get the bits the whole ensemble stepped at once gives it, through steps, a resume
+/// from a state and a quench of one scene. The mix: groups with and without a gravity tolerance,
+/// with and without friction, and a group of two scenes (so partner ids are renumbered).
+#[test]
+fn scene_groups_step_to_the_whole_ensembles_bits() {
+    use rubblepile::engine::cpu::{scene_major::SceneMajor, CpuEngine};
+    use rubblepile::engine::{Engine, Ensemble};
+    let mut held = rubblepile::bench::p16_pile(0.7, 0.1).unwrap();
+    held.name = "held".into();
+    held.gravity_budget = Some(rubblepile::scene::GravityBudget {
+        tolerance: 1e-3,
+        max_interval: 1000,
+    });
+    let mut frictionless = rubblepile::bench::p16_pile(0.0, 0.0).unwrap();
+    frictionless.name = "frictionless".into();
+    let small = |n, seed| common::scene_from(&common::small_cloud(n, 1500.0, seed)).unwrap();
+    let e = Ensemble::new(vec![small(200, 1), held, frictionless, small(300, 2)]).unwrap();
+    assert!(SceneMajor::splits(&e), "the ensemble must fall into groups");
+    let mut whole = CpuEngine::new(e.clone()).unwrap();
+    let mut groups = rubblepile::engine::create_quiet(EngineChoice::Cpu, e.clone()).unwrap();
+    // A shake: every particle gets a velocity of its own.
+    let vel: Vec<_> = (0..e.len())
+        .map(|i| glam::DVec3::new(0.01, -0.02, 0.015) * ((i % 7) as f64 - 3.0))
+        .collect();
+    whole.set_velocities(&vel).unwrap();
+    groups.set_velocities(&vel).unwrap();
+    whole.advance(300).unwrap();
+    groups.advance(300).unwrap();
+    let at = whole.state().unwrap();
+    assert!(
+        at.slots
+            .iter()
+            .any(|s| s.partner != rubblepile::engine::NO_PARTNER && s.partner as usize >= 1200),
+        "the test must reach contacts beyond the first group"
+    );
+    // Compared as checkpoints (every field, bit for bit); the first field that differs named.
+    common::assert_same_state(&at, &groups.state().unwrap(), "after 300 steps");
+    assert!(checkpoint::encode(&at) == checkpoint::encode(&groups.state().unwrap()));
+    // Resume both from the whole engine's state, quench the held pile, step on.
+    let mut resumed = rubblepile::engine::create_quiet(EngineChoice::Cpu, e.clone()).unwrap();
+    resumed.set_state(&at).unwrap();
+    for eng in [&mut whole as &mut dyn Engine, resumed.as_mut()] {
+        eng.stop_scenes(&[1]).unwrap();
+        eng.advance(200).unwrap();
+    }
+    let (a, b) = (whole.state().unwrap(), resumed.state().unwrap());
+    common::assert_same_state(&a, &b, "resumed, quenched and 200 steps on");
+    assert!(checkpoint::encode(&a) == checkpoint::encode(&b));
+    assert_eq!(
+        whole.gravity_evaluations().unwrap(),
+        resumed.gravity_evaluations().unwrap()
+    );
+}

@@ -17,7 +17,6 @@ pub use markdown::{
 };
 
 use crate::config::parse_scene;
-use crate::engine::cpu::CpuEngine;
 use crate::engine::gpu::{AdapterPolicy, Design, GpuEngine, Precision};
 use crate::engine::{Engine, Ensemble};
 
@@ -194,7 +193,8 @@ const GPU_SCENE_LOOP: Which = Which::Gpu(Precision::F64, Design::SceneLoop);
 
 fn build(w: Which, e: Ensemble) -> Result<Box<dyn Engine>> {
     Ok(match w {
-        Which::Cpu => Box::new(CpuEngine::new(e)?),
+        // What a run gets: an ensemble of several piles is stepped pile by pile.
+        Which::Cpu => crate::engine::create_quiet(crate::engine::EngineChoice::Cpu, e)?,
         Which::Gpu(p, d) => Box::new(GpuEngine::with_design(e, AdapterPolicy::Any, p, d)?),
     })
 }
@@ -326,7 +326,7 @@ fn row(
 fn measure(w: Which, e: Ensemble, case: &str, steps: u64, timing: Timing) -> Result<Row> {
     let scenes = e.scenes.len();
     match w {
-        Which::Cpu => row(w, &mut CpuEngine::new(e)?, case, scenes, steps, timing),
+        Which::Cpu => row(w, build(w, e)?.as_mut(), case, scenes, steps, timing),
         Which::Gpu(p, d) => {
             // Timed first; profiling then advances the same engine further.
             let mut g = GpuEngine::with_design(e, AdapterPolicy::Any, p, d)?;

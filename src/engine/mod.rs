@@ -259,13 +259,24 @@ pub fn create_quiet(
     build(choice, ensemble, false)
 }
 
+/// The CPU engine: an ensemble of several scene groups stepped group by group (scene_major.rs),
+/// the same bits as stepped at once and faster where the ensemble outgrows the cache.
+fn cpu_engine(e: Ensemble) -> Result<Box<dyn Engine>, EngineError> {
+    if cpu::scene_major::SceneMajor::splits(&e) {
+        let threads = cpu::CpuEngine::threads_for(&e);
+        Ok(Box::new(cpu::scene_major::SceneMajor::new(e, threads)?))
+    } else {
+        Ok(Box::new(cpu::CpuEngine::new(e)?))
+    }
+}
+
 fn build(
     choice: EngineChoice,
     ensemble: Ensemble,
     verbose: bool,
 ) -> Result<Box<dyn Engine>, EngineError> {
     match choice {
-        EngineChoice::Cpu => Ok(Box::new(cpu::CpuEngine::new(ensemble)?)),
+        EngineChoice::Cpu => cpu_engine(ensemble),
         EngineChoice::Gpu => Ok(Box::new(gpu::GpuEngine::new(
             ensemble,
             gpu::AdapterPolicy::Any,
@@ -294,7 +305,7 @@ fn build(
                     if verbose {
                         eprintln!("engine: auto chose the CPU engine ({why})");
                     }
-                    Ok(Box::new(cpu::CpuEngine::new(ensemble)?))
+                    cpu_engine(ensemble)
                 }
             }
         }

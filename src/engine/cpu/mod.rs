@@ -7,6 +7,7 @@ pub mod gravity;
 pub mod grid;
 pub mod integrate;
 pub mod neighbours;
+pub mod scene_major;
 pub mod workers;
 
 use super::gravity_budget::{BudgetConstants, Measured};
@@ -80,18 +81,32 @@ impl CpuEngine {
     /// Build the engine on the threads the process may use (its CPU affinity, as a batch
     /// scheduler sets it) and evaluate the initial forces (a dry run: histories are not kept).
     pub fn new(e: Ensemble) -> Result<Self, EngineError> {
+        let threads = Self::threads_for(&e);
+        Self::with_threads(e, threads)
+    }
+
+    /// The threads an ensemble gets: the machine's (at most 16), one for a small ensemble.
+    pub fn threads_for(e: &Ensemble) -> usize {
         let threads = std::thread::available_parallelism()
             .map(|t| t.get())
             .unwrap_or(1)
             .min(16);
-        let threads = if e.len() >= PARALLEL_MIN { threads } else { 1 };
-        Self::with_threads(e, threads)
+        if e.len() >= PARALLEL_MIN {
+            threads
+        } else {
+            1
+        }
     }
 
     /// Like `new`, on `threads` threads (the bench compares one with all; the bits are the same).
     pub fn with_threads(e: Ensemble, threads: usize) -> Result<Self, EngineError> {
+        Self::with_workers(e, Workers::new(threads.max(1)))
+    }
+
+    /// On the threads of `workers` (shared with other engines: scene_major.rs).
+    fn with_workers(e: Ensemble, workers: Workers) -> Result<Self, EngineError> {
         let st = e.initial_state();
-        let mut eng = Self::with_state(e, st, Workers::new(threads.max(1)));
+        let mut eng = Self::with_state(e, st, workers);
         eng.pred.at_rest_of(&eng.st);
         let workers = eng.workers.clone();
         workers.install(|| eng.evaluate())?;

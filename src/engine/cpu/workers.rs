@@ -48,6 +48,19 @@ impl Workers {
         }
     }
 
+    /// `f(item)` for every item, each item a task of its own on the pool (for few large items,
+    /// such as whole engines); the results in the items' order.
+    pub fn map_apart<A: Send, R: Send>(
+        &self,
+        items: &mut [A],
+        f: impl Fn(&mut A) -> R + Sync,
+    ) -> Vec<R> {
+        match &self.pool {
+            Some(pool) => pool.install(|| items.par_iter_mut().with_max_len(1).map(&f).collect()),
+            None => items.iter_mut().map(f).collect(),
+        }
+    }
+
     /// `f(i, a_i, r_i)` for every item i, where `a` holds `per` entries per item and `r` one;
     /// in parallel when `parallel` and there is a pool. Returns the error of the lowest item that
     /// failed, as a serial loop would.

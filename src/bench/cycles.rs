@@ -3,11 +3,12 @@
 //! shake, 200,000 steps) at a low and a high amplitude, beside the exact sum measured in the same
 //! bench run. P16's twelve runs are six amplitudes without friction and the same six with
 //! friction, so both kinds of pile are measured. `--quick` uses the first 15,000 steps of each
-//! cycle as a proxy, times a GPU engine on the frictionless piles alone, and says so.
+//! cycle as a proxy, times a GPU engine on the frictionless piles alone, and says so. The CPU
+//! engine is also timed on one thread, for the twelve runs as one campaign (a run per thread).
 
 use super::{build, name, p16_pile, Which, P16_STEPS};
 use crate::driver::{shake_velocities, Shake};
-use crate::engine::{Engine, Ensemble};
+use crate::engine::{cpu::CpuEngine, Engine, Ensemble};
 use crate::scene::GravityBudget;
 use anyhow::Result;
 use std::time::Instant;
@@ -50,8 +51,32 @@ fn gpu_window(quick: bool) -> u64 {
     }
 }
 
+/// The engine name of the CPU rows timed on one thread: P16's twelve runs as one campaign, a run
+/// on each thread at a time (an ensemble is stepped scene group by scene group, the groups over
+/// the threads: engine/cpu/scene_major.rs), so each run's step costs what it costs on one thread.
+pub const CAMPAIGN: &str = "cpu, campaign";
+
+/// Runs side by side in the campaign schedule: one per thread, at most the twelve.
+fn campaign_threads() -> usize {
+    std::thread::available_parallelism()
+        .map(|t| t.get())
+        .unwrap_or(1)
+        .clamp(1, 12)
+}
+
 fn shaken(
     w: Which,
+    tolerance: f64,
+    amplitude: f64,
+    friction: (f64, f64),
+) -> Result<Box<dyn Engine>> {
+    shaken_on(w, None, tolerance, amplitude, friction)
+}
+
+/// `shaken`, on `threads` threads where given (the CPU engine).
+fn shaken_on(
+    w: Which,
+    threads: Option<usize>,
     tolerance: f64,
     amplitude: f64,
     (mu_s, mu_r): (f64, f64),
@@ -69,7 +94,11 @@ fn shaken(
         v_max: amplitude / 100.0 * b.escape_speed,
         seed: 1,
     };
-    let mut eng = build(w, Ensemble::new(vec![s.clone()])?)?;
+    let e = Ensemble::new(vec![s.clone()])?;
+    let mut eng = match (w, threads) {
+        (Which::Cpu, Some(t)) => Box::new(CpuEngine::with_threads(e, t)?),
+        _ => build(w, e)?,
+    };
     eng.set_velocities(&shake_velocities(&s.particles, &shake))?;
     Ok(eng)
 }
@@ -126,6 +155,16 @@ pub fn measure(
                 "a whole cycle of 200,000 steps".to_string()
             };
             rows.push(row("cpu", held, exact, method));
+            if !quick {
+                // The campaign schedule: the same cycle and the exact sum on one thread.
+                let one =
+                    |tolerance| shaken_on(Which::Cpu, Some(1), tolerance, amplitude, friction);
+                let held = seconds_per_step(one(tolerance)?.as_mut(), steps)?;
+                let exact = seconds_per_step(one(0.0)?.as_mut(), CPU_EXACT_STEPS)?;
+                let n = campaign_threads();
+                let how = format!("a whole cycle of 200,000 steps on one thread; the twelve runs as one campaign, {n} side by side on {n} threads");
+                rows.push(row(CAMPAIGN, held, exact, how));
+            }
             // lavapipe is slow: `--quick` times a GPU engine on the frictionless piles alone.
             let gpu_here = !quick || friction == FRICTIONS[0];
             for &w in engines.iter().filter(|&&w| w == super::GPU && gpu_here) {
@@ -170,7 +209,9 @@ pub fn measure(
 
 /// Hours for P16's twelve runs per engine, (with the tolerance, exact): each run's step costs the
 /// mean of its kind of pile's two amplitudes (the ladder lies between them), six runs of each
-/// kind; an engine timed on one kind alone is projected from that kind.
+/// kind; an engine timed on one kind alone is projected from that kind. The runs follow one
+/// another, each on all threads, except in the campaign schedule (`CAMPAIGN`), where as many run
+/// side by side as there are threads (perfect scaling assumed for both columns alike).
 pub fn projection(rows: &[CycleRow]) -> Vec<(String, f64, f64)> {
     let mut out: Vec<(String, f64, f64)> = Vec::new();
     for r in rows {
@@ -180,7 +221,12 @@ pub fn projection(rows: &[CycleRow]) -> Vec<(String, f64, f64)> {
         let mine: Vec<&CycleRow> = rows.iter().filter(|x| x.engine == r.engine).collect();
         let mean =
             |f: fn(&CycleRow) -> f64| mine.iter().map(|x| f(x)).sum::<f64>() / mine.len() as f64;
-        let hours = |s: f64| 12.0 * P16_STEPS * s / 3600.0;
+        let side_by_side = if r.engine == CAMPAIGN {
+            campaign_threads() as f64
+        } else {
+            1.0
+        };
+        let hours = |s: f64| 12.0 * P16_STEPS * s / 3600.0 / side_by_side;
         out.push((
             r.engine.clone(),
             hours(mean(|x| x.seconds_per_step)),

@@ -169,7 +169,8 @@ enum Cmd {
         #[arg(long, value_name = "WORD", num_args = 0..=1, default_missing_value = "")]
         per_core: Option<String>,
         /// Only the P16 shake-and-settle cycles with a gravity tolerance, on each engine beside
-        /// the exact sum, and the twelve runs projected from them.
+        /// the exact sum, and the twelve runs projected from them: one after another, and (CPU
+        /// engine, timed on one thread) as one campaign with a run per thread.
         #[arg(long, conflicts_with = "per_core")]
         cycles: bool,
         /// The gravity tolerance the cycles run at (`--cycles` only; 1e-3 when absent): the

@@ -150,8 +150,9 @@ fn scene_groups_step_to_the_whole_ensembles_bits() {
         "the test must reach contacts beyond the first group"
     );
     // Compared as checkpoints (every field, bit for bit); the first field that differs named.
-    common::assert_same_state(&at, &groups.state().unwrap(), "after 300 steps");
-    assert!(checkpoint::encode(&at) == checkpoint::encode(&groups.state().unwrap()));
+    let grouped = groups.state().unwrap();
+    common::assert_same_state(&at, &grouped, "after 300 steps");
+    assert!(checkpoint::encode(&at) == checkpoint::encode(&grouped));
     // Resume both from the whole engine's state, quench the held pile, step on.
     let mut resumed = rubblepile::engine::create_quiet(EngineChoice::Cpu, e.clone()).unwrap();
     resumed.set_state(&at).unwrap();

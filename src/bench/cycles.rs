@@ -56,31 +56,44 @@ fn gpu_window(quick: bool) -> u64 {
 /// the threads: engine/cpu/scene_major.rs), so each run's step costs what it costs on one thread.
 pub const CAMPAIGN: &str = "cpu, campaign";
 
-/// Runs side by side in the campaign schedule: one per thread, at most the twelve.
+/// Runs side by side in the campaign schedule: one per thread the CPU engine would use, at
+/// most the twelve.
 fn campaign_threads() -> usize {
-    std::thread::available_parallelism()
-        .map(|t| t.get())
-        .unwrap_or(1)
-        .clamp(1, 12)
+    CpuEngine::machine_threads().min(12)
 }
 
+/// The P16 pile shaken at `amplitude` % of its escape speed, on the engine `w` picks.
 fn shaken(
     w: Which,
     tolerance: f64,
     amplitude: f64,
     friction: (f64, f64),
 ) -> Result<Box<dyn Engine>> {
-    shaken_on(w, None, tolerance, amplitude, friction)
+    let (e, v) = shaken_pile(tolerance, amplitude, friction)?;
+    let mut eng = build(w, e)?;
+    eng.set_velocities(&v)?;
+    Ok(eng)
 }
 
-/// `shaken`, on `threads` threads where given (the CPU engine).
-fn shaken_on(
-    w: Which,
-    threads: Option<usize>,
+/// `shaken` on the CPU engine with `threads` threads.
+fn shaken_cpu(
+    threads: usize,
+    tolerance: f64,
+    amplitude: f64,
+    friction: (f64, f64),
+) -> Result<Box<dyn Engine>> {
+    let (e, v) = shaken_pile(tolerance, amplitude, friction)?;
+    let mut eng = Box::new(CpuEngine::with_threads(e, threads)?);
+    eng.set_velocities(&v)?;
+    Ok(eng)
+}
+
+/// The P16 pile as an ensemble, and its velocities after the cycle's shake.
+fn shaken_pile(
     tolerance: f64,
     amplitude: f64,
     (mu_s, mu_r): (f64, f64),
-) -> Result<Box<dyn Engine>> {
+) -> Result<(Ensemble, Vec<glam::DVec3>)> {
     let mut s = p16_pile(mu_s, mu_r)?;
     if tolerance > 0.0 {
         s.gravity_budget = Some(GravityBudget {
@@ -94,13 +107,8 @@ fn shaken_on(
         v_max: amplitude / 100.0 * b.escape_speed,
         seed: 1,
     };
-    let e = Ensemble::new(vec![s.clone()])?;
-    let mut eng = match (w, threads) {
-        (Which::Cpu, Some(t)) => Box::new(CpuEngine::with_threads(e, t)?),
-        _ => build(w, e)?,
-    };
-    eng.set_velocities(&shake_velocities(&s.particles, &shake))?;
-    Ok(eng)
+    let v = shake_velocities(&s.particles, &shake);
+    Ok((Ensemble::new(vec![s])?, v))
 }
 
 fn seconds_per_step(eng: &mut dyn Engine, steps: u64) -> Result<f64> {
@@ -157,8 +165,7 @@ pub fn measure(
             rows.push(row("cpu", held, exact, method));
             if !quick {
                 // The campaign schedule: the same cycle and the exact sum on one thread.
-                let one =
-                    |tolerance| shaken_on(Which::Cpu, Some(1), tolerance, amplitude, friction);
+                let one = |tolerance| shaken_cpu(1, tolerance, amplitude, friction);
                 let held = seconds_per_step(one(tolerance)?.as_mut(), steps)?;
                 let exact = seconds_per_step(one(0.0)?.as_mut(), CPU_EXACT_STEPS)?;
                 let n = campaign_threads();

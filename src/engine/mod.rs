@@ -262,12 +262,8 @@ pub fn create_quiet(
 /// The CPU engine: an ensemble of several scene groups stepped group by group (scene_major.rs),
 /// the same bits as stepped at once and faster where the ensemble outgrows the cache.
 fn cpu_engine(e: Ensemble) -> Result<Box<dyn Engine>, EngineError> {
-    if cpu::scene_major::SceneMajor::splits(&e) {
-        let threads = cpu::CpuEngine::threads_for(&e);
-        Ok(Box::new(cpu::scene_major::SceneMajor::new(e, threads)?))
-    } else {
-        Ok(Box::new(cpu::CpuEngine::new(e)?))
-    }
+    let threads = cpu::CpuEngine::threads_for(&e);
+    cpu::scene_major::SceneMajor::or_plain(e, threads)
 }
 
 fn build(

@@ -85,14 +85,18 @@ impl CpuEngine {
         Self::with_threads(e, threads)
     }
 
-    /// The threads an ensemble gets: the machine's (at most 16), one for a small ensemble.
-    pub fn threads_for(e: &Ensemble) -> usize {
-        let threads = std::thread::available_parallelism()
+    /// The threads this process may use (its CPU affinity counts), at most 16.
+    pub fn machine_threads() -> usize {
+        std::thread::available_parallelism()
             .map(|t| t.get())
             .unwrap_or(1)
-            .min(16);
+            .min(16)
+    }
+
+    /// The threads an ensemble gets: the machine's, one for a small ensemble.
+    pub fn threads_for(e: &Ensemble) -> usize {
         if e.len() >= PARALLEL_MIN {
-            threads
+            Self::machine_threads()
         } else {
             1
         }

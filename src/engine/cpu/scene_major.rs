@@ -38,9 +38,29 @@ impl SceneMajor {
     }
 
     pub fn new(e: Ensemble, threads: usize) -> Result<Self, EngineError> {
+        let groups = group_scenes(&e);
+        Self::with_groups(e, groups, threads)
+    }
+
+    /// For an ensemble of more than one group the scene-major engine, otherwise a plain
+    /// `CpuEngine` (the same engine for one group); the scenes are grouped once.
+    pub fn or_plain(e: Ensemble, threads: usize) -> Result<Box<dyn Engine>, EngineError> {
+        let groups = group_scenes(&e);
+        Ok(if groups.len() > 1 {
+            Box::new(Self::with_groups(e, groups, threads)?)
+        } else {
+            Box::new(CpuEngine::with_threads(e, threads)?)
+        })
+    }
+
+    fn with_groups(
+        e: Ensemble,
+        scene_groups: Vec<Range<usize>>,
+        threads: usize,
+    ) -> Result<Self, EngineError> {
         let workers = Workers::new(threads.max(1));
         let mut groups = Vec::new();
-        for scenes in group_scenes(&e) {
+        for scenes in scene_groups {
             let sub = sub_ensemble(&e, scenes.clone());
             let engine = CpuEngine::with_workers(sub, workers.clone())?;
             groups.push(Group {

@@ -252,6 +252,34 @@ fn resume_from_an_older_checkpoint_ends_with_the_same_bits() {
 }
 
 #[test]
+fn a_run_carried_as_manifest_series_and_checkpoint_resumes_to_the_same_bits() {
+    // What configs/perera2016/README.md tells a user to carry to another machine: no snapshot
+    // or checkpoint folders, only the manifest, the series and one checkpoint.
+    let d = scratch("carried");
+    let scene = write_scene(&d);
+    let out = d.join("out");
+    assert!(run_cpu(&scene, &out, &[]).status.success());
+    let final_snapshot = read(out.join("snapshots/tiny-0000000600.csv"));
+    let final_series = read(out.join("series.csv"));
+    let carried = d.join("carried");
+    std::fs::create_dir_all(&carried).unwrap();
+    for f in ["manifest.json", "series.csv"] {
+        std::fs::copy(out.join(f), carried.join(f)).unwrap();
+    }
+    let older = out.join("checkpoint/step-000000000500.ckpt");
+    assert!(older.is_file(), "the scene checkpoints at step 500");
+    std::fs::create_dir_all(carried.join("checkpoint")).unwrap();
+    std::fs::copy(&older, carried.join("checkpoint/step-000000000500.ckpt")).unwrap();
+    let r = run_cpu(&scene, &carried, &["--resume"]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    assert_eq!(
+        read(carried.join("snapshots/tiny-0000000600.csv")),
+        final_snapshot
+    );
+    assert_eq!(read(carried.join("series.csv")), final_series);
+}
+
+#[test]
 fn a_corrupted_newest_checkpoint_falls_back_to_the_previous_one() {
     let d = scratch("corrupt");
     let scene = write_scene(&d);

@@ -153,7 +153,7 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
     let mut eng = engine::create(req.engine, ensemble.clone())?;
     let label = eng.label();
     let dir = if resume {
-        RunDir::open(&req.out)?
+        RunDir::reopen(&req.out)?
     } else {
         RunDir::create(&req.out, force)?
     };

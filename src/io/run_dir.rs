@@ -82,6 +82,17 @@ impl RunDir {
         Ok(d)
     }
 
+    /// An existing run directory to continue writing (--resume): its snapshot and checkpoint
+    /// folders are made again if missing, as in a run carried to another machine with only its
+    /// manifest, series and newest checkpoint.
+    pub fn reopen(root: &Path) -> Result<RunDir, RunDirError> {
+        let d = Self::open(root)?;
+        for sub in [d.snapshots(), d.checkpoints()] {
+            std::fs::create_dir_all(&sub).map_err(io("create", &sub))?;
+        }
+        Ok(d)
+    }
+
     pub fn manifest(&self) -> PathBuf {
         self.root.join("manifest.json")
     }

@@ -280,6 +280,29 @@ fn a_run_carried_as_manifest_series_and_checkpoint_resumes_to_the_same_bits() {
 }
 
 #[test]
+fn report_without_snapshots_draws_from_the_series() {
+    let d = scratch("report-series");
+    let scene = write_scene(&d);
+    let out = d.join("out");
+    assert!(run_cpu(&scene, &out, &[]).status.success());
+    let full = rubblepile(&["report", out.to_str().unwrap()]);
+    assert!(full.status.success(), "{}", stderr(&full));
+    let shells = read(out.join("report/shells.csv"));
+    // The same run carried without its snapshots: the series' first and last samples are the
+    // steps of the first and last snapshots, so the shell table is the same.
+    std::fs::remove_dir_all(out.join("snapshots")).unwrap();
+    std::fs::remove_dir_all(out.join("report")).unwrap();
+    let r = rubblepile(&["report", out.to_str().unwrap()]);
+    assert!(r.status.success(), "{}", stderr(&r));
+    assert!(stderr(&r).contains("no snapshots"), "{}", stderr(&r));
+    assert_eq!(read(out.join("report/shells.csv")), shells);
+    for f in ["ks.svg", "shells-tiny.svg"] {
+        assert!(read(out.join("report").join(f)).contains("<svg"), "{f}");
+    }
+    assert!(!out.join("report/histograms-tiny.svg").exists());
+}
+
+#[test]
 fn a_corrupted_newest_checkpoint_falls_back_to_the_previous_one() {
     let d = scratch("corrupt");
     let scene = write_scene(&d);

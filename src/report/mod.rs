@@ -61,6 +61,10 @@ pub fn read_snapshot(path: &Path, step: u64) -> Result<Snap> {
 /// Snapshot files of one scene, by step.
 fn snapshots_of(dir: &RunDir, scene: &str) -> Result<Vec<(u64, PathBuf)>> {
     let mut v = Vec::new();
+    // A run carried as manifest, series and checkpoint has no snapshot folder until it goes on.
+    if !dir.snapshots().exists() {
+        return Ok(v);
+    }
     for entry in std::fs::read_dir(dir.snapshots())
         .with_context(|| format!("cannot list {}", dir.snapshots().display()))?
     {
@@ -169,16 +173,28 @@ fn scene_outputs(
     ks_panels: &mut [svg::Panel],
 ) -> Result<(ShellRow, Option<amplitude::RunPoint>)> {
     let snaps = snapshots_of(dir, name)?;
+    // K-S and shell counts from the series (sample cadence).
+    let cols = series_columns(dir, k)?;
     if snaps.is_empty() {
-        bail!(
-            "{} has no snapshots of scene \"{name}\" yet; wait for the first one",
-            dir.snapshots().display()
-        );
+        return series_only_outputs(dir, manifest, k, name, &cols, out, files, ks_panels);
     }
     let first = read_snapshot(&snaps[0].1, snaps[0].0)?;
     let mid = read_snapshot(&snaps[snaps.len() / 2].1, snaps[snaps.len() / 2].0)?;
     let last = read_snapshot(&snaps[snaps.len() - 1].1, snaps[snaps.len() - 1].0)?;
-    let (initial, _) = shells::shell_counts(&first);
+    let (mut initial, _) = shells::shell_counts(&first);
+    // Snapshots that begin after the run did (a carried run) leave its start to the series.
+    let series_start = series_shells(&cols, 0).filter(|_| {
+        cols.get("step")
+            .and_then(|s| s.first())
+            .is_some_and(|&s0| s0 < first.step as f64)
+    });
+    if let Some(start) = series_start {
+        eprintln!(
+            "{name}: the first snapshot is at step {}, after the series begins; the shell table counts from the series' first sample",
+            first.step
+        );
+        initial = start;
+    }
     let (final_small, total) = shells::shell_counts(&last);
     let shell_row = ShellRow {
         scene: name.to_string(),
@@ -187,8 +203,6 @@ fn scene_outputs(
         total,
     };
 
-    // K-S and shell counts from the series (sample cadence).
-    let cols = series_columns(dir, k)?;
     let point = run_point(manifest, k, name, &first, (&initial, &final_small), &cols)?;
     figures::add_ks_series(ks_panels, k, name, &cols);
     let svgs = [
@@ -250,6 +264,83 @@ fn scene_outputs(
     Ok((shell_row, point))
 }
 
+/// Small particles per shell at series row `row` (from the end when negative: -1 the last).
+fn series_shells(cols: &BTreeMap<String, Vec<f64>>, row: isize) -> Option<[u64; SHELLS]> {
+    let mut c = [0u64; SHELLS];
+    for (s, count) in c.iter_mut().enumerate() {
+        let col = cols.get(&format!("small_shell_{}", s + 1))?;
+        let at = if row < 0 {
+            col.len().checked_sub(row.unsigned_abs())?
+        } else {
+            row as usize
+        };
+        let v = *col.get(at)?;
+        // A NaN (an unparsable field) is no count.
+        if v.is_nan() || v < 0.0 {
+            return None;
+        }
+        *count = v as u64;
+    }
+    Some(c)
+}
+
+/// Particles per shell of `n` ranked by distance: what `shell_of` gives every scene of `n`.
+fn shell_sizes(n: usize) -> [u64; SHELLS] {
+    let mut c = [0u64; SHELLS];
+    for rank in 0..n {
+        c[(rank * SHELLS / n).min(SHELLS - 1)] += 1;
+    }
+    c
+}
+
+/// A scene without snapshots (still before its first, or carried without them): the figures the
+/// series gives (K-S, small particles per shell, spin) and the shell table from the series'
+/// first and last samples; no histograms, tracks, pictures or amplitude point.
+#[allow(clippy::too_many_arguments)]
+fn series_only_outputs(
+    dir: &RunDir,
+    manifest: &serde_json::Value,
+    k: usize,
+    name: &str,
+    cols: &BTreeMap<String, Vec<f64>>,
+    out: &Path,
+    files: &mut Vec<PathBuf>,
+    ks_panels: &mut [svg::Panel],
+) -> Result<(ShellRow, Option<amplitude::RunPoint>)> {
+    let (Some(initial), Some(last)) = (series_shells(cols, 0), series_shells(cols, -1)) else {
+        bail!(
+            "{} has no snapshots of scene \"{name}\" and {} no samples of it yet; wait for the first one",
+            dir.snapshots().display(),
+            dir.series().display()
+        );
+    };
+    let n = manifest["scenes"][k]["particles"].as_u64().unwrap_or(0) as usize;
+    let last_step = cols
+        .get("step")
+        .and_then(|s| s.last())
+        .copied()
+        .unwrap_or(0.0);
+    eprintln!(
+        "{name}: no snapshots; figures from the series only, the shell table from its first and last samples (step {last_step}); no histograms, tracks, pictures or amplitude point"
+    );
+    figures::add_ks_series(ks_panels, k, name, cols);
+    write(
+        out.join(format!("shells-{name}.svg")),
+        &figures::shells_figure(name, cols),
+        files,
+    )?;
+    if let Some(fig) = spin::spin_figure(name, cols) {
+        write(out.join(format!("spin-{name}.svg")), &fig, files)?;
+    }
+    let row = ShellRow {
+        scene: name.to_string(),
+        initial,
+        last,
+        total: shell_sizes(n),
+    };
+    Ok((row, None))
+}
+
 pub fn report(root: &Path) -> Result<Outcome> {
     let dir = RunDir::open(root)?;
     let manifest = dir.read_manifest()?;
@@ -306,7 +397,7 @@ pub fn report(root: &Path) -> Result<Outcome> {
     if !replicas.is_empty() {
         md += &format!("\nReplicas (mean +- sample standard deviation of the percent change; mean final count):\n\n{replicas}");
     }
-    write(out.join("shells.md"), &format!("Percent change of small particles per shell, first to last snapshot (final count in parentheses); shell 1 is the centre.\n\n{md}"), &mut files)?;
+    write(out.join("shells.md"), &format!("Percent change of small particles per shell, first to last snapshot (for a scene without snapshots, first to last sample of the series; final count in parentheses); shell 1 is the centre.\n\n{md}"), &mut files)?;
     write(
         out.join("shells.csv"),
         &shells::shells_csv(&shells),

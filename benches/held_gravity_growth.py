@@ -7,7 +7,7 @@ softened direct sum (docs/MODEL.md sec. 6) for a random sample of particles at e
 and prints, for a hold of h steps ending at step 2h, the largest error over the sample (over the
 sample's rms acceleration at the start) of four ways to stand in for the fresh sum at step 2h:
 
-- held: the evaluation at step h (what `gravity.tolerance` applies today);
+- held: the evaluation at step h (the engine's hold under `gravity.tolerance`);
 - extrapolated: linear in time from the evaluations at 0 and h, 2 a(h) - a(0);
 - near fresh, far held: the pairs closer than NEAR x (s_i + s_j) at step 0 summed afresh, the
   rest held from step h;
@@ -34,6 +34,8 @@ def snapshots(run_dir, scene):
         m = re.fullmatch(r"(.+)-(\d{10})\.npy", os.path.basename(path))
         if m and (scene is None or m.group(1) == scene):
             found.setdefault(m.group(1), {})[int(m.group(2))] = path
+    if scene is not None and not found:
+        raise SystemExit(f"{run_dir}: no NumPy snapshots of a scene named {scene}")
     if len(found) != 1:
         raise SystemExit(f"{run_dir}: name one scene with --scene (found {sorted(found)})")
     return found.popitem()

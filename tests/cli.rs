@@ -253,8 +253,8 @@ fn resume_from_an_older_checkpoint_ends_with_the_same_bits() {
 
 #[test]
 fn a_run_carried_as_manifest_series_and_checkpoint_resumes_to_the_same_bits() {
-    // What configs/perera2016/README.md tells a user to carry to another machine: no snapshot
-    // or checkpoint folders, only the manifest, the series and one checkpoint.
+    // A run directory carried to another machine as README.md says: the manifest, the series
+    // and one checkpoint in checkpoint/, no snapshot folder.
     let d = scratch("carried");
     let scene = write_scene(&d);
     let out = d.join("out");
@@ -277,6 +277,16 @@ fn a_run_carried_as_manifest_series_and_checkpoint_resumes_to_the_same_bits() {
         final_snapshot
     );
     assert_eq!(read(carried.join("series.csv")), final_series);
+    // Its snapshots begin at step 600, after the series does: the report's shell table counts
+    // from the series' start, as the whole run's report counts from its step-0 snapshot.
+    for dir in [&out, &carried] {
+        let r = rubblepile(&["report", dir.to_str().unwrap()]);
+        assert!(r.status.success(), "{}", stderr(&r));
+    }
+    assert_eq!(
+        read(carried.join("report/shells.csv")),
+        read(out.join("report/shells.csv"))
+    );
 }
 
 #[test]

@@ -133,7 +133,8 @@ fn scene_groups_step_to_the_whole_ensembles_bits() {
     let e = Ensemble::new(vec![small(200, 1), held, frictionless, small(300, 2)]).unwrap();
     assert!(SceneMajor::splits(&e), "the ensemble must fall into groups");
     let mut whole = CpuEngine::new(e.clone()).unwrap();
-    let mut groups = rubblepile::engine::create_quiet(EngineChoice::Cpu, e.clone()).unwrap();
+    // The scene-major engine itself (the CPU engine `create` gives for this ensemble).
+    let mut groups = SceneMajor::new(e.clone(), 2).unwrap();
     // A shake: every particle gets a velocity of its own.
     let vel: Vec<_> = (0..e.len())
         .map(|i| glam::DVec3::new(0.01, -0.02, 0.015) * ((i % 7) as f64 - 3.0))
@@ -154,9 +155,9 @@ fn scene_groups_step_to_the_whole_ensembles_bits() {
     common::assert_same_state(&at, &grouped, "after 300 steps");
     assert!(checkpoint::encode(&at) == checkpoint::encode(&grouped));
     // Resume both from the whole engine's state, quench the held pile, step on.
-    let mut resumed = rubblepile::engine::create_quiet(EngineChoice::Cpu, e.clone()).unwrap();
+    let mut resumed = SceneMajor::new(e.clone(), 2).unwrap();
     resumed.set_state(&at).unwrap();
-    for eng in [&mut whole as &mut dyn Engine, resumed.as_mut()] {
+    for eng in [&mut whole as &mut dyn Engine, &mut resumed] {
         eng.stop_scenes(&[1]).unwrap();
         eng.advance(200).unwrap();
     }

@@ -82,9 +82,10 @@ impl RunDir {
         Ok(d)
     }
 
-    /// An existing run directory to continue writing (--resume): its snapshot and checkpoint
-    /// folders are made again if missing, as in a run carried to another machine with only its
-    /// manifest, series and newest checkpoint.
+    /// An existing run directory to continue writing (--resume): its snapshot folder is made
+    /// again if missing, as in a run carried to another machine with only its manifest, series
+    /// and newest checkpoint (the checkpoint folder too, so that a resume without a checkpoint
+    /// fails on the missing checkpoint, as it does anywhere).
     pub fn reopen(root: &Path) -> Result<RunDir, RunDirError> {
         let d = Self::open(root)?;
         for sub in [d.snapshots(), d.checkpoints()] {

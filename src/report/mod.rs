@@ -98,6 +98,10 @@ fn series_columns(dir: &RunDir, scene: usize) -> Result<BTreeMap<String, Vec<f64
         header.iter().map(|h| (h.clone(), Vec::new())).collect();
     for line in lines {
         let f: Vec<&str> = line.split(',').collect();
+        // A row still being written by a running run is left out whole.
+        if f.len() != header.len() {
+            continue;
+        }
         if f.first().and_then(|s| s.parse::<usize>().ok()) != Some(scene) {
             continue;
         }
@@ -190,7 +194,7 @@ fn scene_outputs(
     });
     if let Some(start) = series_start {
         eprintln!(
-            "{name}: the first snapshot is at step {}, after the series begins; the shell table counts from the series' first sample",
+            "{name}: the first snapshot is at step {}, after the series begins; the shell table counts from the series' first sample, the amplitude point's escape speed is that snapshot's",
             first.step
         );
         initial = start;
@@ -307,11 +311,18 @@ fn series_only_outputs(
     files: &mut Vec<PathBuf>,
     ks_panels: &mut [svg::Panel],
 ) -> Result<(ShellRow, Option<amplitude::RunPoint>)> {
-    let (Some(initial), Some(last)) = (series_shells(cols, 0), series_shells(cols, -1)) else {
+    let rows = cols.get("step").map_or(0, Vec::len);
+    if rows == 0 {
         bail!(
             "{} has no snapshots of scene \"{name}\" and {} no samples of it yet; wait for the first one",
             dir.snapshots().display(),
             dir.series().display()
+        );
+    }
+    let (Some(initial), Some(last)) = (series_shells(cols, 0), series_shells(cols, -1)) else {
+        bail!(
+            "{} has no snapshots of scene \"{name}\", and its series has no shell counts (a scene of one species or of fewer than 10 particles); there is nothing to report for it until a snapshot is written",
+            dir.snapshots().display()
         );
     };
     let n = manifest["scenes"][k]["particles"].as_u64().unwrap_or(0) as usize;
@@ -397,7 +408,7 @@ pub fn report(root: &Path) -> Result<Outcome> {
     if !replicas.is_empty() {
         md += &format!("\nReplicas (mean +- sample standard deviation of the percent change; mean final count):\n\n{replicas}");
     }
-    write(out.join("shells.md"), &format!("Percent change of small particles per shell, first to last snapshot (for a scene without snapshots, first to last sample of the series; final count in parentheses); shell 1 is the centre.\n\n{md}"), &mut files)?;
+    write(out.join("shells.md"), &format!("Percent change of small particles per shell, first to last snapshot (for a scene without snapshots, first to last sample of the series; where the snapshots begin after the series, from the series' first sample; final count in parentheses); shell 1 is the centre.\n\n{md}"), &mut files)?;
     write(
         out.join("shells.csv"),
         &shells::shells_csv(&shells),

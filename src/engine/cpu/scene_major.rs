@@ -46,6 +46,7 @@ impl SceneMajor {
     /// `CpuEngine` (the same engine for one group); the scenes are grouped once.
     pub fn or_plain(e: Ensemble, threads: usize) -> Result<Box<dyn Engine>, EngineError> {
         let groups = group_scenes(&e);
+        // The test `splits` makes.
         Ok(if groups.len() > 1 {
             Box::new(Self::with_groups(e, groups, threads)?)
         } else {

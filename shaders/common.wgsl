@@ -6,7 +6,7 @@ alias real = f32;
 alias vr = vec3<real>;
 
 // Per-scene f64 parameters: scene_f[SCENE_F_STRIDE * k + index].
-const SCENE_F_STRIDE: u32 = 30u;
+const SCENE_F_STRIDE: u32 = 31u;
 const SF_KN: u32 = 0u;
 const SF_KT: u32 = 1u;
 const SF_CN_FACTOR: u32 = 2u;
@@ -49,20 +49,25 @@ const SF_TREE_QUAD: u32 = 26u;
 const SF_GRID_SPLIT: u32 = 27u;
 const SF_INV_FINE: u32 = 28u;
 const SF_FINE_REACH: u32 = 29u;
+// gravity.hold "linear": 1 (extrapolate the held gravity from the last two evaluations), else 0.
+const SF_GRAV_LINEAR: u32 = 30u;
 // f64 words per tree cell (tree_build.wgsl).
 const TREE_CELL_F: u32 = 16u;
 
 // Per-scene gravity budget state, f64 words: grav_budget[BUDGET_STRIDE * k + index]: the squared
 // displacement that forces the next evaluation, the step at which the longest interval is up,
 // the step of the last evaluation, evaluations so far (integers exact in f64), the rigorous
-// floor of the limit, and the largest measured (error / (tol a_rms))^2.
-const BUDGET_STRIDE: u32 = 6u;
+// floor of the limit, the largest measured (error / (tol a_rms))^2, and for a linear hold the
+// step of the evaluation before the last and the evaluations since the last change from outside.
+const BUDGET_STRIDE: u32 = 8u;
 const B_LIMIT2: u32 = 0u;
 const B_DUE: u32 = 1u;
 const B_LAST: u32 = 2u;
 const B_EVALUATIONS: u32 = 3u;
 const B_FLOOR2: u32 = 4u;
 const B_WORST2: u32 = 5u;
+const B_PREV: u32 = 6u;
+const B_SINCE_VOID: u32 = 7u;
 
 // The step a dispatch completes, set by the host per dispatch as an immediate: no kernel
 // writes it, so no kernel can race another over it (fault reports carry it).

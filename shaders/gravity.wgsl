@@ -19,6 +19,10 @@
 @group(0) @binding(9) var<storage, read_write> grav_budget: array<f64>;
 // Per particle at its scene's last evaluation: (|a_new - a_held|^2, squared displacement).
 @group(0) @binding(10) var<storage, read_write> grav_change: array<vec2<f64>>;
+// A linear hold (held_gravity.wgsl): the evaluation before the last, and where it saw each
+// particle.
+@group(0) @binding(11) var<storage, read_write> grav_prev: array<vec4<real>>;
+@group(0) @binding(12) var<storage, read_write> grav_origin_prev: array<vec4<f64>>;
 
 var<immediate> now: Now;
 
@@ -135,13 +139,19 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>, @builtin(local_invocation
     }
 }
 
-// Write body i's new gravity; with a budget, first measure how far the held one had drifted.
+// Write body i's new gravity; with a budget, first measure how far the applied one had drifted
+// (and with a linear hold keep the last evaluation as the one before).
 fn store(i: u32, fresh: vec4<real>) {
-    if (BUDGET && scene_f[SCENE_F_STRIDE * body_scene[i] + SF_GRAV_Q] != 0.0) {
-        let da = vec3<f64>(fresh.xyz) - vec3<f64>(grav[i].xyz);
+    let k = body_scene[i];
+    if (BUDGET && scene_f[SCENE_F_STRIDE * k + SF_GRAV_Q] != 0.0) {
+        let da = vec3<f64>(fresh.xyz) - held_gravity(i, k, now.step);
         let dx = pos[i].xyz - grav_origin[i].xyz;
         grav_change[i] = vec2<f64>(da.x * da.x + da.y * da.y + da.z * da.z,
                                    dx.x * dx.x + dx.y * dx.y + dx.z * dx.z);
+        if (scene_f[SCENE_F_STRIDE * k + SF_GRAV_LINEAR] != 0.0) {
+            grav_prev[i] = grav[i];
+            grav_origin_prev[i] = grav_origin[i];
+        }
         grav_origin[i] = pos[i];
     }
     grav[i] = fresh;
@@ -258,19 +268,48 @@ fn budget(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (evaluations > 0.0) {
         var next2 = 4.0 * grav_budget[b + B_LIMIT2];
         if (e2_max > 0.0) {
-            next2 = min(scene_f[fb + SF_GRAV_TARGET2] * mean * d2_max / e2_max, next2);
+            let target2 = scene_f[fb + SF_GRAV_TARGET2];
+            if (sloped(k)) {
+                next2 = min(faster_than_linear(target2 * mean / e2_max, d2_max), next2);
+            } else {
+                next2 = min(target2 * mean * d2_max / e2_max, next2);
+            }
             if (mean > 0.0) {
                 worst2 = max(worst2, e2_max / (scene_f[fb + SF_GRAV_TOL2] * mean));
             }
         }
         limit2 = max(next2, floor2);
     }
+    let last_before = grav_budget[b + B_LAST];
     grav_budget[b + B_LIMIT2] = limit2;
     grav_budget[b + B_DUE] = f64(now.step) + scene_f[fb + SF_GRAV_MAX_INTERVAL];
     grav_budget[b + B_LAST] = f64(now.step);
     grav_budget[b + B_EVALUATIONS] = evaluations + 1.0;
     grav_budget[b + B_FLOOR2] = floor2;
     grav_budget[b + B_WORST2] = worst2;
+    if (scene_f[fb + SF_GRAV_LINEAR] != 0.0) {
+        grav_budget[b + B_PREV] = last_before;
+        grav_budget[b + B_SINCE_VOID] = grav_budget[b + B_SINCE_VOID] + 1.0;
+    }
+}
+
+// The next squared limit after an extrapolated hold (gravity_budget::faster_than_linear).
+fn faster_than_linear(r2: f64, d2: f64) -> f64 {
+    if (r2 < 1.0) {
+        return d2 * r2;
+    }
+    // g^2 for g = 1.25, 1.5, 2, largest last.
+    var g2 = 1.0lf;
+    if (1.5625lf * 1.5625lf <= r2) {
+        g2 = 1.5625lf;
+    }
+    if (2.25lf * 2.25lf <= r2) {
+        g2 = 2.25lf;
+    }
+    if (4.0lf * 4.0lf <= r2) {
+        g2 = 4.0lf;
+    }
+    return d2 * g2;
 }
 
 // After a velocity change from outside (a shake): each scene's limit back to its floor, since
@@ -281,5 +320,6 @@ fn budget_reset(@builtin(global_invocation_id) gid: vec3<u32>) {
     if (k < arrayLength(&scene_u) / SCENE_U_STRIDE) {
         let b = BUDGET_STRIDE * k;
         grav_budget[b + B_LIMIT2] = grav_budget[b + B_FLOOR2];
+        grav_budget[b + B_SINCE_VOID] = 0.0;
     }
 }

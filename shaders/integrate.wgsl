@@ -24,6 +24,8 @@
 @group(0) @binding(17) var<storage, read> grav_origin: array<vec4<f64>>;
 @group(0) @binding(18) var<storage, read> grav_budget: array<f64>;
 @group(0) @binding(19) var<storage, read_write> refresh_at: array<atomic<u32>>;
+// A linear hold's evaluation before the last (held_gravity.wgsl).
+@group(0) @binding(20) var<storage, read> grav_prev: array<vec4<real>>;
 
 var<immediate> now: Now;
 
@@ -112,7 +114,7 @@ fn accelerations(i: u32) -> bool {
     let ext = vec3<f64>(scene_f[base + SF_EXT_X], scene_f[base + SF_EXT_Y], scene_f[base + SF_EXT_Z]);
     let f = vec3<f64>(contact_out[CONTACT_VEC4 * i].xyz);
     let t = vec3<f64>(contact_out[CONTACT_VEC4 * i + 1u].xyz);
-    acc[2u * i] = vec4<f64>(linear_acceleration(f, b.y, vec3<f64>(grav[i].xyz), ext, !IMPULSES), 0.0);
+    acc[2u * i] = vec4<f64>(linear_acceleration(f, b.y, held_gravity(i, k, now.step), ext, !IMPULSES), 0.0);
     acc[2u * i + 1u] = vec4<f64>(t * b.z, 0.0);
     return true;
 }

@@ -4,11 +4,11 @@
 // same order with the same arithmetic, so GPU (f64) = CPU bit for bit. The walk is f64 in both
 // force precisions; the result is stored as gravity.wgsl's own.
 
-@group(0) @binding(11) var<storage, read> tree_in: array<vec4<u32>>;
-@group(0) @binding(12) var<storage, read> tree_cell_u: array<vec4<u32>>;
-@group(0) @binding(13) var<storage, read> tree_cell_f: array<f64>;
-@group(0) @binding(14) var<storage, read> tree_leaf_of: array<u32>;
-@group(0) @binding(15) var<storage, read> scene_cells: array<u32>;
+@group(0) @binding(13) var<storage, read> tree_in: array<vec4<u32>>;
+@group(0) @binding(14) var<storage, read> tree_cell_u: array<vec4<u32>>;
+@group(0) @binding(15) var<storage, read> tree_cell_f: array<f64>;
+@group(0) @binding(16) var<storage, read> tree_leaf_of: array<u32>;
+@group(0) @binding(17) var<storage, read> scene_cells: array<u32>;
 
 // (acceleration over G, tidal coefficient) at offset r from cell c (multipole::field).
 fn cell_field(c: u32, r: vec3<f64>, quadrupole: bool) -> vec4<f64> {

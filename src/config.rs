@@ -64,6 +64,10 @@ pub struct GravityConfig {
     /// With a tolerance: the most steps between two full evaluations.
     #[serde(default = "default_max_interval")]
     pub max_interval: u64,
+    /// With a tolerance: what is applied between evaluations, "constant" (the last evaluation)
+    /// or "linear" (extrapolated from the last two).
+    #[serde(default = "default_hold")]
+    pub hold: String,
     /// "direct" (the exact sum), "tree" (Barnes-Hut with `theta` and `order`) or "auto" (the
     /// tree from the measured crossover N up).
     #[serde(default = "default_method")]
@@ -85,6 +89,7 @@ impl Default for GravityConfig {
             split: 1,
             tolerance: 0.0,
             max_interval: default_max_interval(),
+            hold: default_hold(),
             method: default_method(),
             theta: None,
             order: default_order(),
@@ -106,6 +111,9 @@ fn default_method() -> String {
 }
 fn default_order() -> String {
     "quadrupole".into()
+}
+fn default_hold() -> String {
+    "constant".into()
 }
 fn default_max_interval() -> u64 {
     1000

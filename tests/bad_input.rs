@@ -470,9 +470,29 @@ fn gravity_tolerance_is_checked() {
         ),
         &["gravity.max_interval", "at least 1"],
     );
+    expect_error(
+        &with(&["gravity"], json!({ "tolerance": 1e-3, "hold": "quadratic" })),
+        &["gravity.hold", "\"constant\" or \"linear\"", "quadratic"],
+    );
+    expect_error(
+        &with(&["gravity"], json!({ "hold": "linear" })),
+        &["gravity.hold", "gravity.tolerance is 0", "set a tolerance"],
+    );
     let ok =
         common::scene_from(&with(&["gravity"], json!({ "tolerance": 1e-3 })).to_string()).unwrap();
     assert_eq!(ok.gravity_budget.map(|b| b.max_interval), Some(1000));
+    assert_eq!(
+        ok.gravity_budget.map(|b| b.hold),
+        Some(rubblepile::scene::GravityHold::Constant)
+    );
+    let linear = with(&["gravity"], json!({ "tolerance": 1e-3, "hold": "linear" }));
+    assert_eq!(
+        common::scene_from(&linear.to_string())
+            .unwrap()
+            .gravity_budget
+            .map(|b| b.hold),
+        Some(rubblepile::scene::GravityHold::Linear)
+    );
 }
 
 /// The cycles bench's tolerance is a fraction: 0, a negative or 1 and more are refused before

@@ -7,18 +7,31 @@ mod common;
 use rubblepile::driver::{shake_velocities, Shake};
 use rubblepile::engine::gpu::Precision;
 use rubblepile::engine::{self, Engine, EngineChoice, EngineState, Ensemble};
-use rubblepile::scene::{self, GravityBudget, Scene};
+use rubblepile::scene::{self, GravityBudget, GravityHold, Scene};
 use std::path::Path;
 
 const TOL: f64 = 1e-3;
 
 /// The shipped P16 aggregate (the quick scene's particles) with a gravity tolerance.
 fn p16_aggregate(tolerance: f64) -> Scene {
+    held_as(p16_aggregate_held(tolerance), GravityHold::Constant)
+}
+
+fn p16_aggregate_held(tolerance: f64) -> Scene {
     let mut s = scene::load(Path::new("configs/quick/shake.json")).expect("quick scene");
     s.gravity_budget = Some(GravityBudget {
         tolerance,
         max_interval: 1000,
+        hold: GravityHold::Constant,
     });
+    s
+}
+
+/// `s` with its held gravity applied as `hold`.
+fn held_as(mut s: Scene, hold: GravityHold) -> Scene {
+    if let Some(b) = &mut s.gravity_budget {
+        b.hold = hold;
+    }
     s
 }
 
@@ -72,6 +85,13 @@ fn difference(a: &EngineState, b: &EngineState) -> Option<String> {
         .or_else(|| first("overflow", &a.overflow, &b.overflow))
         .or_else(|| first("gravity_origin", &a.gravity_origin, &b.gravity_origin))
         .or_else(|| first("gravity_budget", &a.gravity_budget, &b.gravity_budget))
+        .or_else(|| {
+            first(
+                "gravity_origin_prev",
+                &a.gravity_origin_prev,
+                &b.gravity_origin_prev,
+            )
+        })
 }
 
 fn cpu(scenes: Vec<Scene>) -> Box<dyn Engine> {
@@ -90,6 +110,39 @@ fn p16_shaken_at_46_percent_stays_within_the_tolerance() {
     );
     assert!(rms <= max);
     assert!(evals < 1200, "the budget saved no evaluation ({evals})");
+}
+
+/// The extrapolated hold on the same shake: inside the tolerance with fewer evaluations.
+#[test]
+fn p16_shaken_at_46_percent_linear_hold_stays_within_the_tolerance_with_fewer_evaluations() {
+    let shaken = |hold| {
+        let mut eng = cpu(vec![held_as(p16_aggregate_held(TOL), hold)]);
+        shaken_error(eng.as_mut(), 0.343461, 1200, 20)
+    };
+    let (max, rms, evals) = shaken(GravityHold::Linear);
+    let (_, _, constant) = shaken(GravityHold::Constant);
+    eprintln!("46 %, linear: max {max:.3e}, rms {rms:.3e}, {evals} evaluations in 1200 steps (constant: {constant})");
+    assert!(
+        max <= TOL,
+        "max error {max:e} exceeds the tolerance {TOL:e}"
+    );
+    assert!(rms <= max);
+    assert!(
+        evals < constant,
+        "the extrapolated hold evaluated {evals} times, the constant one {constant}"
+    );
+}
+
+#[test]
+fn p16_shaken_at_0_92_percent_linear_hold_stays_within_the_tolerance() {
+    let mut eng = cpu(vec![held_as(p16_aggregate_held(TOL), GravityHold::Linear)]);
+    let (max, _, evals) = shaken_error(eng.as_mut(), 0.00692, 2000, 50);
+    eprintln!("0.92 %, linear: max {max:.3e}, {evals} evaluations in 2000 steps");
+    assert!(
+        max <= TOL,
+        "max error {max:e} exceeds the tolerance {TOL:e}"
+    );
+    assert!(evals <= 100, "{evals} evaluations in 2000 steps");
 }
 
 #[test]
@@ -116,10 +169,12 @@ fn energy_audit_collapse_within_the_tolerance_and_the_audit_within_2x() {
     held.gravity_budget = Some(GravityBudget {
         tolerance: TOL,
         max_interval: 1000,
+        hold: GravityHold::Constant,
     });
+    let linear = held_as(held.clone(), GravityHold::Linear);
     let steps = 3000;
     let mut drift = Vec::new();
-    for s in [base, held] {
+    for s in [base, held, linear] {
         let budget = s.gravity_budget.is_some();
         let mut eng = cpu(vec![s]);
         let e0 = eng.diagnostics().unwrap()[0].total_energy();
@@ -144,21 +199,26 @@ fn energy_audit_collapse_within_the_tolerance_and_the_audit_within_2x() {
         drift.push(max_drift / peak_ke);
     }
     eprintln!(
-        "audit drift / peak KE: exact {:.3e}, tolerance {:.3e}",
-        drift[0], drift[1]
+        "audit drift / peak KE: exact {:.3e}, tolerance {:.3e}, linear hold {:.3e}",
+        drift[0], drift[1], drift[2]
     );
-    assert!(
-        drift[1] <= 2.0 * drift[0],
-        "the held gravity's audit drift {:e} exceeds twice the exact sum's {:e}",
-        drift[1],
-        drift[0]
-    );
+    for (hold, d) in ["constant", "linear"].iter().zip(&drift[1..]) {
+        assert!(
+            *d <= 2.0 * drift[0],
+            "the {hold} hold's audit drift {d:e} exceeds twice the exact sum's {:e}",
+            drift[0]
+        );
+    }
 }
 
 /// A contact-rich cloud with a tolerance beside one without, in one ensemble. Constant-torque
 /// rolling: with spring rolling the GPU's torques drift from the CPU's by an ulp within a few
 /// hundred steps, tolerance or not (tests/gpu_scene_loop.rs).
 fn mixed_ensemble() -> Vec<Scene> {
+    mixed_ensemble_held(GravityHold::Constant)
+}
+
+fn mixed_ensemble_held(hold: GravityHold) -> Vec<Scene> {
     let cloud = |n, side, seed| {
         common::small_cloud(n, side, seed).replace("\"spring\"", "\"constant_torque\"")
     };
@@ -166,6 +226,7 @@ fn mixed_ensemble() -> Vec<Scene> {
     a.gravity_budget = Some(GravityBudget {
         tolerance: 1e-4,
         max_interval: 40,
+        hold,
     });
     let b = common::scene_from(&cloud(120, 900.0, 6)).unwrap();
     vec![a, b]
@@ -199,15 +260,67 @@ fn gpu_gives_the_cpu_bits_with_a_tolerance() {
     assert_eq!(evals[1], Some(401));
 }
 
+/// The extrapolated hold on both engines, through a shake and a quench of the held scene (each
+/// voids its slope): the same bits, and the slope in use for most of the run.
+#[test]
+fn gpu_gives_the_cpu_bits_with_a_linear_hold() {
+    let scenes = mixed_ensemble_held(GravityHold::Linear);
+    let e = Ensemble::new(scenes.clone()).unwrap();
+    let Some(mut g) = common::gpu(e.clone(), Precision::F64) else {
+        return;
+    };
+    let mut c = cpu(scenes);
+    let mut sloped = 0;
+    for chunk in [1, 37, 62, 100, 60, 140] {
+        c.advance(chunk).unwrap();
+        g.advance(chunk).unwrap();
+        let (sc, sg) = (c.state().unwrap(), g.state().unwrap());
+        assert_eq!(
+            difference(&sc, &sg),
+            None,
+            "GPU and CPU at step {}",
+            sc.step
+        );
+        sloped += usize::from(sc.gravity_budget[0].since_void >= 2);
+        match sc.step {
+            100 => {
+                let shake = Shake {
+                    cycle: 0,
+                    v_max: 0.05,
+                    seed: 9,
+                };
+                let mut v = sc.vel.clone();
+                let r = e.scene_range(0);
+                v[r].copy_from_slice(&shake_velocities(&e.scenes[0].particles, &shake));
+                c.set_velocities(&v).unwrap();
+                g.set_velocities(&v).unwrap();
+            }
+            200 => {
+                c.stop_scenes(&[0]).unwrap();
+                g.stop_scenes(&[0]).unwrap();
+            }
+            _ => {}
+        }
+    }
+    assert_eq!(c.gravity_evaluations().unwrap(), g.gravity_evaluations().unwrap());
+    assert!(sloped >= 3, "the slope was in use at only {sloped} of 6 checks");
+}
+
 /// Take the state at a step between two evaluations, resume a fresh engine from it, and compare
 /// with the uninterrupted run.
 fn resume_between_evaluations(choice: EngineChoice) {
-    let scenes = mixed_ensemble();
+    resume_between_evaluations_held(choice, GravityHold::Constant);
+}
+
+fn resume_between_evaluations_held(choice: EngineChoice, hold: GravityHold) {
+    let scenes = mixed_ensemble_held(hold);
     let mut run = engine::create_quiet(choice, Ensemble::new(scenes.clone()).unwrap()).unwrap();
     run.advance(150).unwrap();
     // Step on until the state sits strictly between two evaluations of the budget scene.
     let mut mid = run.state().unwrap();
-    while mid.gravity_budget[0].last == mid.step {
+    while mid.gravity_budget[0].last == mid.step
+        || (hold == GravityHold::Linear && mid.gravity_budget[0].since_void < 2)
+    {
         run.advance(1).unwrap();
         mid = run.state().unwrap();
     }
@@ -236,6 +349,18 @@ fn resume_between_evaluations_gives_the_same_bits_gpu() {
     }
 }
 
+#[test]
+fn resume_with_a_linear_hold_gives_the_same_bits_cpu() {
+    resume_between_evaluations_held(EngineChoice::Cpu, GravityHold::Linear);
+}
+
+#[test]
+fn resume_with_a_linear_hold_gives_the_same_bits_gpu() {
+    if common::gpu_available() {
+        resume_between_evaluations_held(EngineChoice::Gpu, GravityHold::Linear);
+    }
+}
+
 /// Checkpoints carry the budget; runs without one keep the version-1 bytes.
 #[test]
 fn checkpoints_round_trip_the_budget() {
@@ -252,6 +377,12 @@ fn checkpoints_round_trip_the_budget() {
     .unwrap();
     assert!(plain.gravity_origin.is_empty());
     assert_eq!(&encode(&plain)[..8], b"RPCKPT01");
+    let mut linear = cpu(mixed_ensemble_held(GravityHold::Linear));
+    linear.advance(60).unwrap();
+    let st = linear.state().unwrap();
+    assert!(st.gravity_budget[0].since_void >= 2, "{:?}", st.gravity_budget[0]);
+    assert_eq!(decode(&encode(&st)).unwrap(), st);
+    assert_eq!(&encode(&st)[..8], b"RPCKPT03");
 }
 
 #[test]

@@ -9,7 +9,7 @@
 use super::{build, name, p16_pile, Which, P16_STEPS};
 use crate::driver::{shake_velocities, Shake};
 use crate::engine::{cpu::CpuEngine, Engine, Ensemble};
-use crate::scene::GravityBudget;
+use crate::scene::{GravityBudget, GravityHold};
 use anyhow::Result;
 use std::time::Instant;
 
@@ -99,6 +99,7 @@ fn shaken_pile(
         s.gravity_budget = Some(GravityBudget {
             tolerance,
             max_interval: 1000,
+            hold: GravityHold::Constant,
         });
     }
     let b = crate::params::scene_bulk(&s, s.gravity.unwrap_or(0.0));

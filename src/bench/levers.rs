@@ -55,6 +55,7 @@ fn lever_scenario(l: &Lever, settle: u64) -> Result<LeverRun> {
         s.gravity_budget = Some(crate::scene::GravityBudget {
             tolerance: l.gravity_tolerance,
             max_interval: 1000,
+            hold: crate::scene::GravityHold::Constant,
         });
     }
     if !l.lists {

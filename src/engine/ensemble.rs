@@ -242,6 +242,15 @@ impl Ensemble {
             .iter()
             .any(|s| s.gravity.is_some() && s.gravity_budget.is_some())
     }
+    /// Whether some scene with a tolerance extrapolates its held gravity (`gravity.hold`
+    /// "linear").
+    pub fn uses_linear_hold(&self) -> bool {
+        self.scenes.iter().any(|s| {
+            s.gravity.is_some()
+                && s.gravity_budget
+                    .is_some_and(|b| b.hold == crate::scene::GravityHold::Linear)
+        })
+    }
     /// Whether j can touch i at all: not itself, and not both fixed (the GPU twin is `may_touch`
     /// in shaders/contacts.wgsl).
     pub fn may_touch(&self, i: usize, j: usize) -> bool {
@@ -326,6 +335,11 @@ impl Ensemble {
             },
             gravity_budget: if self.uses_gravity_budget() {
                 vec![Default::default(); self.scenes.len()]
+            } else {
+                Vec::new()
+            },
+            gravity_origin_prev: if self.uses_linear_hold() {
+                vec![DVec3::ZERO; n]
             } else {
                 Vec::new()
             },

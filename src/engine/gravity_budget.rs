@@ -21,8 +21,18 @@
 //! A velocity change from outside (a shake) resets the limit to the floor, since the measured
 //! rate belongs to the motion before it. A relax's quench (every velocity zero) does not: the
 //! motion after it starts from rest under the same forces. The comparisons are on squares: no square roots.
+//!
+//! With `gravity.hold` "linear" the applied acceleration is extrapolated from the last two
+//! evaluations, a(s) = a1 + (a1 - a0) (s - t1) / (t1 - t0), and E is measured against it. Its
+//! error grows faster than the displacement (as D^2 where the motion is smooth), so the limit
+//! grows by the largest g in {2, 1.5, 1.25, 1} with g^4 <= (target / E)^2, which is safe for
+//! linear growth as well, and shrinks as before. A shake or a quench voids the slope (its
+//! evaluations belong to the motion before): the hold is constant until two evaluations have
+//! followed. The rigorous floor bounds a constant hold; the extrapolated hold is held to its
+//! measured error.
 
 use super::Ensemble;
+use crate::scene::GravityHold;
 
 /// d_cap as a fraction of the scene's smallest radius: a pair (separation >= 2 r_min) comes at
 /// most 2 d_cap = 2 % closer, which KAPPA allows for.
@@ -46,6 +56,8 @@ pub struct BudgetConstants {
     pub tol2: f64,
     pub target2: f64,
     pub max_interval: u64,
+    /// `gravity.hold` is "linear".
+    pub linear: bool,
 }
 
 /// What one evaluation of a scene measured, summed or maximised in particle order.
@@ -73,6 +85,7 @@ impl BudgetConstants {
             tol2: tol * tol,
             target2: target * target,
             max_interval: b.max_interval,
+            linear: b.hold == GravityHold::Linear,
         })
     }
 
@@ -95,21 +108,52 @@ impl BudgetConstants {
         if old.evaluations > 0 {
             let mut next2 = 4.0 * old.limit2;
             if m.e2_max > 0.0 {
-                next2 = (self.target2 * mean * m.d2_max / m.e2_max).min(next2);
+                next2 = if old.sloped(self) {
+                    faster_than_linear(self.target2 * mean / m.e2_max, m.d2_max)
+                } else {
+                    self.target2 * mean * m.d2_max / m.e2_max
+                }
+                .min(next2);
                 if mean > 0.0 {
                     worst2 = worst2.max(m.e2_max / (self.tol2 * mean));
                 }
             }
             limit2 = next2.max(floor2);
         }
+        // Constant holds keep these zero (their checkpoints and states are as before).
+        let (prev, since_void) = if self.linear {
+            (old.last, old.since_void + 1)
+        } else {
+            (0, 0)
+        };
         SceneBudget {
             limit2,
             floor2,
             worst2,
             last: step,
             evaluations: old.evaluations + 1,
+            prev,
+            since_void,
         }
     }
+}
+
+/// The next squared limit after an extrapolated hold whose error, at the squared displacement
+/// `d2`, was 1 / sqrt(r2) of the target: below the target the limit shrinks by r2 (the error's
+/// D^2 growth would allow less shrinking); otherwise it grows by g^2 for the largest g in
+/// {2, 1.5, 1.25, 1} with g^4 <= r2 (shared with `budget` in shaders/gravity.wgsl).
+pub fn faster_than_linear(r2: f64, d2: f64) -> f64 {
+    if r2 < 1.0 {
+        return d2 * r2;
+    }
+    // g^2 for g = 1.25, 1.5, 2, largest last.
+    let mut g2 = 1.0;
+    for candidate in [1.5625, 2.25, 4.0] {
+        if candidate * candidate <= r2 {
+            g2 = candidate;
+        }
+    }
+    d2 * g2
 }
 
 /// Where a scene with a tolerance stands between two evaluations.
@@ -124,6 +168,12 @@ pub struct SceneBudget {
     pub last: u64,
     /// Full evaluations so far (the first, at the start, included).
     pub evaluations: u64,
+    /// Linear hold only (zero otherwise): the step of the evaluation before `last`, and the
+    /// evaluations since the motion was last changed from outside (a shake or a quench).
+    #[serde(default)]
+    pub prev: u64,
+    #[serde(default)]
+    pub since_void: u64,
 }
 
 impl SceneBudget {
@@ -131,6 +181,23 @@ impl SceneBudget {
     /// one at `step` (the step whose forces come next).
     pub fn due(&self, c: &BudgetConstants, step: u64, d2: f64) -> bool {
         d2 > self.limit2 || step >= self.last + c.max_interval
+    }
+
+    /// With a linear hold whose last two evaluations both follow the last change from outside:
+    /// the weight w of the slope at `step`, a(step) = a1 + (a1 - a0) w.
+    pub fn slope_weight(&self, c: &BudgetConstants, step: u64) -> Option<f64> {
+        self.sloped(c)
+            .then(|| (step - self.last) as f64 / (self.last - self.prev) as f64)
+    }
+
+    /// Whether the hold since `last` is extrapolated.
+    pub fn sloped(&self, c: &BudgetConstants) -> bool {
+        c.linear && self.since_void >= 2
+    }
+
+    /// A shake or a quench: the slope belongs to the motion before.
+    pub fn void_slope(&mut self) {
+        self.since_void = 0;
     }
 
     /// The largest measured error at an evaluation, as a fraction of the tolerance.

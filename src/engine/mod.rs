@@ -61,6 +61,9 @@ pub struct EngineState {
     /// the ensemble has a tolerance.
     pub gravity_origin: Vec<DVec3>,
     pub gravity_budget: Vec<gravity_budget::SceneBudget>,
+    /// Where the evaluation before the last saw each particle, for the scenes that extrapolate
+    /// (`gravity.hold` "linear"; zero elsewhere). Empty when no scene does.
+    pub gravity_origin_prev: Vec<DVec3>,
 }
 
 /// The part of the state that says how the particles move: velocities and spins, and the
@@ -91,6 +94,7 @@ impl EngineState {
         .all(|&l| l == n)
             && self.slots.len() == e.total_slots()
             && self.gravity_origin.len() == if e.uses_gravity_budget() { n } else { 0 }
+            && self.gravity_origin_prev.len() == if e.uses_linear_hold() { n } else { 0 }
             && self.gravity_budget.len()
                 == if e.uses_gravity_budget() {
                     e.scenes.len()

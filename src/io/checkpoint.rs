@@ -10,9 +10,12 @@ use std::io::Write;
 use std::path::Path;
 
 /// Version 1; version 2 appends the gravity budget (written only where a scene has a tolerance,
-/// so runs without one write the same bytes as before).
+/// so runs without one write the same bytes as before); version 3 adds what an extrapolated
+/// hold needs (the evaluation before the last: its step, the evaluations since the last change
+/// from outside, and where it saw the particles), written only where a scene extrapolates.
 const MAGIC: &[u8; 8] = b"RPCKPT01";
 const MAGIC_BUDGET: &[u8; 8] = b"RPCKPT02";
+const MAGIC_LINEAR: &[u8; 8] = b"RPCKPT03";
 
 /// FNV-1a, 64 bit: enough to catch truncation and bit rot; not a security measure.
 pub fn checksum(bytes: &[u8]) -> u64 {
@@ -97,7 +100,12 @@ pub fn encode(st: &EngineState) -> Vec<u8> {
         64 + st.pos.len() * 200 + st.slots.len() * 88,
     ));
     let budget = !st.gravity_budget.is_empty();
-    w.0.extend_from_slice(if budget { MAGIC_BUDGET } else { MAGIC });
+    let linear = budget && !st.gravity_origin_prev.is_empty();
+    w.0.extend_from_slice(match (budget, linear) {
+        (_, true) => MAGIC_LINEAR,
+        (true, false) => MAGIC_BUDGET,
+        (false, _) => MAGIC,
+    });
     w.u64(st.step);
     for v in [&st.pos, &st.vel, &st.spin, &st.acc, &st.spin_acc] {
         w.v3s(v);
@@ -125,6 +133,13 @@ pub fn encode(st: &EngineState) -> Vec<u8> {
             w.f64(b.worst2);
             w.u64(b.last);
             w.u64(b.evaluations);
+            if linear {
+                w.u64(b.prev);
+                w.u64(b.since_void);
+            }
+        }
+        if linear {
+            w.v3s(&st.gravity_origin_prev);
         }
     }
     let sum = checksum(&w.0);
@@ -133,9 +148,12 @@ pub fn encode(st: &EngineState) -> Vec<u8> {
 }
 
 pub fn decode(bytes: &[u8]) -> Result<EngineState, CheckpointError> {
-    if bytes.len() < MAGIC.len() + 8 || (&bytes[..8] != MAGIC && &bytes[..8] != MAGIC_BUDGET) {
+    let known = |m: &[u8]| [MAGIC, MAGIC_BUDGET, MAGIC_LINEAR].iter().any(|k| m == &k[..]);
+    if bytes.len() < MAGIC.len() + 8 || !known(&bytes[..8]) {
         return Err(CheckpointError::NotACheckpoint);
     }
+    let budget = &bytes[..8] != MAGIC;
+    let linear = &bytes[..8] == MAGIC_LINEAR;
     let (body, tail) = bytes.split_at(bytes.len() - 8);
     let stored = u64::from_le_bytes(tail.try_into().expect("8 bytes"));
     if checksum(body) != stored {
@@ -167,17 +185,26 @@ pub fn decode(bytes: &[u8]) -> Result<EngineState, CheckpointError> {
         .map(|_| r.u64().map(|v| v as u32))
         .collect::<Result<_, _>>()?;
     let (mut gravity_origin, mut gravity_budget) = (Vec::new(), Vec::new());
-    if &bytes[..8] == MAGIC_BUDGET {
+    let mut gravity_origin_prev = Vec::new();
+    if budget {
         gravity_origin = r.v3s()?;
         let scenes = r.len()?;
         for _ in 0..scenes {
-            gravity_budget.push(SceneBudget {
+            let mut b = SceneBudget {
                 limit2: r.f64()?,
                 floor2: r.f64()?,
                 worst2: r.f64()?,
                 last: r.u64()?,
                 evaluations: r.u64()?,
-            });
+                ..Default::default()
+            };
+            if linear {
+                (b.prev, b.since_void) = (r.u64()?, r.u64()?);
+            }
+            gravity_budget.push(b);
+        }
+        if linear {
+            gravity_origin_prev = r.v3s()?;
         }
     }
     Ok(EngineState {
@@ -193,6 +220,7 @@ pub fn decode(bytes: &[u8]) -> Result<EngineState, CheckpointError> {
         overflow,
         gravity_origin,
         gravity_budget,
+        gravity_origin_prev,
     })
 }
 

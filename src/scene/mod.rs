@@ -36,6 +36,18 @@ pub struct GravityBudget {
     pub tolerance: f64,
     /// Most steps between two full evaluations.
     pub max_interval: u64,
+    /// What is applied between two evaluations.
+    pub hold: GravityHold,
+}
+
+/// `gravity.hold`: the acceleration applied between two full evaluations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum GravityHold {
+    /// The last evaluation's.
+    Constant,
+    /// Extrapolated in time from the last two evaluations, once two have followed the last
+    /// change of the motion from outside (a shake or a quench).
+    Linear,
 }
 
 /// Largest accepted `gravity.tolerance`: beyond it the "error" is no longer small.

@@ -2,7 +2,7 @@
 //! gravity may be spread in time (`gravity.interval` impulses, `gravity.tolerance`).
 
 use super::{
-    Checker, GravityBudget, Scene, MAX_GRAVITY_TOLERANCE, MIN_STEPS_PER_CONTACT,
+    Checker, GravityBudget, GravityHold, Scene, MAX_GRAVITY_TOLERANCE, MIN_STEPS_PER_CONTACT,
     WARN_STEPS_PER_CONTACT,
 };
 use crate::config::{ConfigError, ProtocolStep, SceneConfig};
@@ -48,7 +48,23 @@ pub(super) fn resolve_gravity_budget(
             "must be at least 1 step (it caps the steps between two full gravity evaluations)",
         ));
     }
+    let hold = match g.hold.as_str() {
+        "constant" => GravityHold::Constant,
+        "linear" => GravityHold::Linear,
+        other => {
+            return Err(ck.err(
+                "gravity.hold",
+                format!("must be \"constant\" or \"linear\", got \"{other}\""),
+            ))
+        }
+    };
     if g.tolerance == 0.0 {
+        if hold == GravityHold::Linear {
+            return Err(ck.err(
+                "gravity.hold",
+                "is \"linear\" but gravity.tolerance is 0 (the exact sum every step holds nothing); set a tolerance or remove \"hold\"",
+            ));
+        }
         return Ok(None);
     }
     if !g.enabled {
@@ -69,6 +85,7 @@ pub(super) fn resolve_gravity_budget(
     Ok(Some(GravityBudget {
         tolerance: g.tolerance,
         max_interval: g.max_interval,
+        hold,
     }))
 }
 

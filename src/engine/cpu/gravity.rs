@@ -269,26 +269,34 @@ fn lanes<const TIDAL: bool>(
 
 /// The realised error of scene k's held gravity in `st`: max and rms over its particles of
 /// |held - exact| / rms |held|, where `held` is what the engine applies, the scene's own method
-/// (the direct sum or its tree) at the positions its last evaluation saw, and `exact` the exact
-/// sum at the current positions. O(N^2): for tests and the bench.
+/// (the direct sum or its tree) at the positions its last evaluation saw (and, where it
+/// extrapolates, the one before), and `exact` the exact sum at the current positions. O(N^2):
+/// for tests and the bench.
 pub fn realised_error(e: &Ensemble, st: &crate::engine::EngineState, k: usize) -> (f64, f64) {
     let r = e.scene_range(k);
     let n = r.len() as f64;
-    let tree_field = match (e.scenes[k].gravity_method, e.scenes[k].gravity) {
-        (GravityMethod::Tree(t), Some(g)) => {
-            let b = crate::engine::tree::Bodies::of_scene(e, &st.gravity_origin, k);
-            let mut tree = crate::engine::tree::Tree::default();
-            tree.build(&b);
-            Some((tree.field(&b, &t), g))
+    let field_at = |origin: &[DVec3]| -> Vec<DVec3> {
+        match (e.scenes[k].gravity_method, e.scenes[k].gravity) {
+            (GravityMethod::Tree(t), Some(g)) => {
+                let b = crate::engine::tree::Bodies::of_scene(e, origin, k);
+                let mut tree = crate::engine::tree::Tree::default();
+                tree.build(&b);
+                tree.field(&b, &t).iter().map(|f| f.0 * g).collect()
+            }
+            _ => r.clone().map(|i| acceleration(e, origin, i)).collect(),
         }
-        _ => None,
     };
+    let mut held = field_at(&st.gravity_origin);
+    let weight = crate::engine::gravity_budget::BudgetConstants::of(e, k)
+        .and_then(|c| st.gravity_budget[k].slope_weight(&c, st.step));
+    if let Some(w) = weight {
+        let before = field_at(&st.gravity_origin_prev);
+        for (a1, a0) in held.iter_mut().zip(before) {
+            *a1 = *a1 + (*a1 - a0) * w;
+        }
+    }
     let (mut held2, mut max_err, mut err2) = (0.0, 0.0f64, 0.0);
-    for i in r.clone() {
-        let held = match &tree_field {
-            Some((field, g)) => field[i - r.start].0 * *g,
-            None => acceleration(e, &st.gravity_origin, i),
-        };
+    for (i, held) in r.clone().zip(held) {
         let err = (held - acceleration(e, &st.pos, i)).length();
         held2 += held.length_squared();
         max_err = max_err.max(err);

@@ -39,7 +39,11 @@ pub struct CpuEngine {
     grid: Grid,
     lists: NeighbourLists,
     pred: Predicted,
+    /// Each particle's gravity from its scene's last evaluation; for scenes that extrapolate
+    /// (`gravity.hold` "linear"), the evaluation before it, and what a step applies.
     grav: Vec<DVec3>,
+    grav_prev: Vec<DVec3>,
+    grav_applied: Vec<DVec3>,
     /// Gravity works on blocks of LANES particles within one scene; `blocks` holds their starts.
     columns: gravity::Columns,
     blocks: Vec<usize>,
@@ -116,7 +120,12 @@ impl CpuEngine {
         workers.install(|| eng.evaluate())?;
         let impulses = eng.e.gravity_impulses();
         for i in 0..eng.e.len() {
-            integrate::take_forces(&eng.e, &mut eng.st, &eng.sums[i], &eng.grav, impulses, i);
+            let grav = if eng.e.uses_linear_hold() {
+                &eng.grav_applied
+            } else {
+                &eng.grav
+            };
+            integrate::take_forces(&eng.e, &mut eng.st, &eng.sums[i], grav, impulses, i);
         }
         if let Some(i) = eng.sums.iter().position(|c| c.overflow > 0) {
             return Err(eng.overflow_error(i));
@@ -148,6 +157,8 @@ impl CpuEngine {
             lists: NeighbourLists::new(&e),
             pred: Predicted::new(n),
             grav: vec![DVec3::ZERO; n],
+            grav_prev: vec![DVec3::ZERO; if e.uses_linear_hold() { n } else { 0 }],
+            grav_applied: vec![DVec3::ZERO; if e.uses_linear_hold() { n } else { 0 }],
             new_slots: st.slots.clone(),
             new_len: slot_len.clone(),
             slot_len,
@@ -189,6 +200,7 @@ impl CpuEngine {
             }
             self.compute_gravity();
         }
+        self.extrapolate_gravity();
         let e = &self.e;
         let pos = &self.st.pos;
         self.lists.mark_stale(e, pos);
@@ -310,6 +322,14 @@ impl CpuEngine {
                 }
             }
         }
+        // Per scene that extrapolates, the slope's weight now (the applied gravity the fresh
+        // one is measured against).
+        let weights: Vec<Option<f64>> = (0..scenes.len())
+            .map(|k| {
+                let c = self.budget[k].as_ref()?;
+                self.st.gravity_budget[k].slope_weight(c, self.st.step)
+            })
+            .collect();
         let cols = &self.columns;
         let starts = &self.blocks;
         let (refresh, budget, tree_field) = (&self.refresh, &self.budget, &self.tree_field);
@@ -340,17 +360,21 @@ impl CpuEngine {
             for l in 0..gravity::LANES.min(end - i0) {
                 let i = i0 + l;
                 let (new, tidal) = (self.grav_blocks[b].0[l], self.grav_blocks[b].1[l]);
-                if self.budget[k].is_some() {
-                    // How far the held acceleration had drifted, and the particle with it
+                if let Some(c) = &self.budget[k] {
+                    // How far the applied acceleration had drifted, and the particle with it
                     // (maxima: the order of particles does not matter).
-                    let (da, dx) = (
-                        new - self.grav[i],
-                        self.st.pos[i] - self.st.gravity_origin[i],
-                    );
+                    let applied = match weights[k] {
+                        Some(w) => extrapolated(self.grav[i], self.grav_prev[i], w),
+                        None => self.grav[i],
+                    };
+                    let (da, dx) = (new - applied, self.st.pos[i] - self.st.gravity_origin[i]);
                     let m = &mut self.measured[k];
                     m.c_max = m.c_max.max(tidal);
                     m.e2_max = m.e2_max.max(da.x * da.x + da.y * da.y + da.z * da.z);
                     m.d2_max = m.d2_max.max(dx.x * dx.x + dx.y * dx.y + dx.z * dx.z);
+                    if c.linear {
+                        self.grav_prev[i] = self.grav[i];
+                    }
                 }
                 self.grav[i] = new;
             }
@@ -371,10 +395,40 @@ impl CpuEngine {
         for i in r.clone() {
             let g = self.grav[i];
             m.a2 += g.x * g.x + g.y * g.y + g.z * g.z;
+            if c.linear {
+                self.st.gravity_origin_prev[i] = self.st.gravity_origin[i];
+            }
             self.st.gravity_origin[i] = self.st.pos[i];
         }
         let b = &mut self.st.gravity_budget[k];
         *b = c.after_evaluation(b, &m, r.len(), self.st.step);
+    }
+
+    /// Where some scene extrapolates: the gravity each particle gets at this step (the twin of
+    /// `held_gravity` in shaders/integrate.wgsl).
+    fn extrapolate_gravity(&mut self) {
+        if !self.e.uses_linear_hold() {
+            return;
+        }
+        for k in 0..self.e.scenes.len() {
+            let r = self.e.scene_range(k);
+            let w = self.budget[k]
+                .as_ref()
+                .and_then(|c| self.st.gravity_budget[k].slope_weight(c, self.st.step));
+            let (out, a1, a0) = (
+                &mut self.grav_applied[r.clone()],
+                &self.grav[r.clone()],
+                &self.grav_prev[r],
+            );
+            match w {
+                Some(w) => {
+                    for ((o, &a1), &a0) in out.iter_mut().zip(a1).zip(a0) {
+                        *o = extrapolated(a1, a0, w);
+                    }
+                }
+                None => out.copy_from_slice(a1),
+            }
+        }
     }
 
     /// After a drift to the positions of `step`: flag each scene with a budget that some
@@ -460,7 +514,11 @@ impl CpuEngine {
                 &mut self.st,
                 &mut self.pred,
                 &self.sums,
-                &self.grav,
+                if self.e.uses_linear_hold() {
+                    &self.grav_applied
+                } else {
+                    &self.grav
+                },
                 closing,
                 drifted.then_some(&mut self.next_pos[..]),
             );
@@ -531,6 +589,13 @@ impl Engine for CpuEngine {
                 // Held gravity is a function of where the last evaluation saw the particles:
                 // take it there again, then restore the state's own positions and budget.
                 fresh.refresh = fresh.budget.iter().map(Option::is_some).collect();
+                if fresh.e.uses_linear_hold() {
+                    // The evaluation before, which the slope starts from (the next one moves
+                    // it to grav_prev).
+                    fresh.st.pos.clone_from(&state.gravity_origin_prev);
+                    fresh.compute_gravity();
+                    fresh.refresh = fresh.budget.iter().map(Option::is_some).collect();
+                }
                 fresh.st.pos.clone_from(&state.gravity_origin);
                 fresh.compute_gravity();
                 fresh.st = state.clone();
@@ -544,6 +609,7 @@ impl Engine for CpuEngine {
         // The measured error rate belongs to the motion before: back to the rigorous floor.
         for b in &mut self.st.gravity_budget {
             b.limit2 = b.floor2;
+            b.void_slope();
         }
         Ok(())
     }
@@ -564,6 +630,10 @@ impl Engine for CpuEngine {
             let r = self.e.scene_range(k);
             self.st.vel[r.clone()].fill(DVec3::ZERO);
             self.st.spin[r].fill(DVec3::ZERO);
+            // The slope belongs to the motion before the quench.
+            if let Some(b) = self.st.gravity_budget.get_mut(k) {
+                b.void_slope();
+            }
         }
         Ok(())
     }
@@ -574,6 +644,11 @@ impl Engine for CpuEngine {
     fn list_rebuilds(&self) -> Option<u64> {
         Some(self.lists.rebuilds)
     }
+}
+
+/// The extrapolated gravity a1 + (a1 - a0) w (the same operations as the GPU's).
+fn extrapolated(a1: DVec3, a0: DVec3, w: f64) -> DVec3 {
+    a1 + (a1 - a0) * w
 }
 
 /// Copy per-particle vectors (velocities, spins) into `to`, leaving fixed particles as they are.

@@ -77,11 +77,13 @@ impl SceneMajor {
     /// Each group's part of a whole-ensemble state, in its engine's own shape.
     fn split(&self, st: &EngineState) -> Vec<EngineState> {
         let budgets = !st.gravity_budget.is_empty();
+        let linear = !st.gravity_origin_prev.is_empty();
         self.groups
             .iter()
             .map(|g| {
                 let p = g.particles.clone();
                 let own = budgets && g.engine.ensemble().uses_gravity_budget();
+                let own_linear = linear && g.engine.ensemble().uses_linear_hold();
                 EngineState {
                     step: st.step,
                     pos: st.pos[p.clone()].to_vec(),
@@ -94,12 +96,17 @@ impl SceneMajor {
                     peak_overlap: st.peak_overlap[p.clone()].to_vec(),
                     overflow: st.overflow[p.clone()].to_vec(),
                     gravity_origin: if own {
-                        st.gravity_origin[p].to_vec()
+                        st.gravity_origin[p.clone()].to_vec()
                     } else {
                         Vec::new()
                     },
                     gravity_budget: if own {
                         st.gravity_budget[g.scenes.clone()].to_vec()
+                    } else {
+                        Vec::new()
+                    },
+                    gravity_origin_prev: if own_linear {
+                        st.gravity_origin_prev[p].to_vec()
                     } else {
                         Vec::new()
                     },
@@ -176,6 +183,7 @@ impl Engine for SceneMajor {
     }
     fn state(&mut self) -> Result<EngineState, EngineError> {
         let budgets = self.e.uses_gravity_budget();
+        let linear = self.e.uses_linear_hold();
         let mut st = EngineState {
             step: self.step_count(),
             pos: Vec::new(),
@@ -189,6 +197,7 @@ impl Engine for SceneMajor {
             overflow: Vec::new(),
             gravity_origin: Vec::new(),
             gravity_budget: Vec::new(),
+            gravity_origin_prev: Vec::new(),
         };
         for g in &mut self.groups {
             let s = g.engine.state()?;
@@ -211,6 +220,12 @@ impl Engine for SceneMajor {
             } else {
                 st.gravity_origin.extend(s.gravity_origin);
                 st.gravity_budget.extend(s.gravity_budget);
+            }
+            if linear && s.gravity_origin_prev.is_empty() {
+                st.gravity_origin_prev
+                    .extend(std::iter::repeat_n(DVec3::ZERO, g.particles.len()));
+            } else {
+                st.gravity_origin_prev.extend(s.gravity_origin_prev);
             }
         }
         Ok(st)

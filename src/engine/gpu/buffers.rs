@@ -55,6 +55,10 @@ pub struct Buffers {
     pub grav_change: wgpu::Buffer,
     pub refresh_at: wgpu::Buffer,
     pub grav_budget: wgpu::Buffer,
+    /// A linear hold (`gravity.hold`): per particle the evaluation before the last (vec4<real>)
+    /// and where it saw the particle (vec4<f64>). A word each where no scene extrapolates.
+    pub grav_prev: wgpu::Buffer,
+    pub grav_origin_prev: wgpu::Buffer,
     /// Tree gravity (tree_build.wgsl; one element each without a tree scene): per scene its
     /// bounding cube and cell count, per particle the sort entries (ping-pong), levels, cells
     /// before it and its leaf, the cells, and the plan's indirect workgroup counts.
@@ -154,6 +158,8 @@ impl Buffers {
             "grav_change" => &self.grav_change,
             "refresh_at" => &self.refresh_at,
             "grav_budget" => &self.grav_budget,
+            "grav_prev" => &self.grav_prev,
+            "grav_origin_prev" => &self.grav_origin_prev,
             "tree_box" => &self.tree_box,
             "tree_in" => &self.tree_sort[parity],
             "tree_out" => &self.tree_sort[1 - parity],
@@ -177,8 +183,10 @@ impl Buffers {
     pub fn staging_bytes(e: &Ensemble, p: Precision) -> u64 {
         let n = e.len() as u64;
         let budget = e.uses_gravity_budget() as u64;
+        let linear = e.uses_linear_hold() as u64;
         let state_bytes = 3 * n * VEC4_F64
             + budget * (n * VEC4_F64 + (e.scenes.len() * layout::BUDGET_STRIDE * 8) as u64)
+            + linear * n * VEC4_F64
             + 2 * n * VEC4_F64
             + Self::slot_bytes(e, p)
             + n * 8
@@ -195,6 +203,7 @@ impl Buffers {
         let cells = e.total_cells() as u64;
         let slots_len = Self::slot_bytes(e, p);
         let budget = e.uses_gravity_budget() as u64;
+        let linear = e.uses_linear_hold() as u64;
         let trees = e.uses_tree();
         // Particles and scenes the tree buffers hold (one of each without a tree scene).
         let (tn, ts) = if trees {
@@ -288,6 +297,12 @@ impl Buffers {
                 "grav_budget",
                 (budget * e.scenes.len() as u64).max(1) * (layout::BUDGET_STRIDE * 8) as u64,
             ),
+            grav_prev: storage(device, "grav_prev", (linear * n).max(1) * 4 * r),
+            grav_origin_prev: storage(
+                device,
+                "grav_origin_prev",
+                (linear * n).max(1) * VEC4_F64,
+            ),
             staging: device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("staging"),
                 size: Self::staging_bytes(e, p),
@@ -334,6 +349,9 @@ impl Buffers {
             queue.write_buffer(&self.grav_origin, 0, &vec4s(&st.gravity_origin));
             self.upload_gravity_budget(queue, e, st);
         }
+        if e.uses_linear_hold() {
+            queue.write_buffer(&self.grav_origin_prev, 0, &vec4s(&st.gravity_origin_prev));
+        }
     }
 
     /// Each scene's budget state from `st` (the due step is derived from the last evaluation).
@@ -348,6 +366,8 @@ impl Buffers {
                 b.evaluations as f64,
                 b.floor2,
                 b.worst2,
+                b.prev as f64,
+                b.since_void as f64,
             ]
         });
         queue.write_buffer(&self.grav_budget, 0, &f64_bytes(words));
@@ -471,6 +491,8 @@ pub fn decode_gravity_budget(bytes: &[u8]) -> Vec<SceneBudget> {
             worst2: w[layout::B_WORST2],
             last: w[layout::B_LAST] as u64,
             evaluations: w[layout::B_EVALUATIONS] as u64,
+            prev: w[layout::B_PREV] as u64,
+            since_void: w[layout::B_SINCE_VOID] as u64,
         })
         .collect()
 }

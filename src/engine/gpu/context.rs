@@ -10,8 +10,8 @@ pub enum AdapterPolicy {
     HardwareOnly,
 }
 
-/// Storage buffers the widest kernel binds (integrate.wgsl binds 20).
-pub const REQUIRED_STORAGE_BUFFERS: u32 = 20;
+/// Storage buffers the widest kernel binds (integrate.wgsl binds 21).
+pub const REQUIRED_STORAGE_BUFFERS: u32 = 21;
 
 /// What the engine cannot run without: f64 for positions, immediates for the step number.
 pub const REQUIRED_FEATURES: wgpu::Features =

@@ -5,7 +5,7 @@ use super::Precision;
 use crate::engine::Ensemble;
 use crate::physics::RollingModel;
 
-pub const SCENE_F_STRIDE: usize = 30;
+pub const SCENE_F_STRIDE: usize = 31;
 pub const SF_KN: usize = 0;
 pub const SF_KT: usize = 1;
 pub const SF_CN_FACTOR: usize = 2;
@@ -36,6 +36,7 @@ pub const SF_TREE_QUAD: usize = 26;
 pub const SF_GRID_SPLIT: usize = 27;
 pub const SF_INV_FINE: usize = 28;
 pub const SF_FINE_REACH: usize = 29;
+pub const SF_GRAV_LINEAR: usize = 30;
 /// Tree cells (shaders/tree_build.wgsl): f64 words per cell, and the cell capacity of a scene
 /// of n particles. Inner cells hold at least 9 particles and are disjoint within a level, so
 /// there are at most 21 n / 9 of them, and at most n leaves.
@@ -46,13 +47,15 @@ pub fn tree_cell_capacity(n: usize) -> usize {
 /// Byte offsets of tree_plan.wgsl's two indirect workgroup counts in `tree_dispatch`.
 pub const TREE_PER_POSITION: u64 = 0;
 pub const TREE_PER_SCENE: u64 = 12;
-pub const BUDGET_STRIDE: usize = 6;
+pub const BUDGET_STRIDE: usize = 8;
 pub const B_LIMIT2: usize = 0;
 pub const B_DUE: usize = 1;
 pub const B_LAST: usize = 2;
 pub const B_EVALUATIONS: usize = 3;
 pub const B_FLOOR2: usize = 4;
 pub const B_WORST2: usize = 5;
+pub const B_PREV: usize = 6;
+pub const B_SINCE_VOID: usize = 7;
 
 pub const SCENE_U_STRIDE: usize = 4;
 pub const SU_START: usize = 0;
@@ -176,6 +179,7 @@ pub fn scene_f(e: &Ensemble, pos: &[glam::DVec3]) -> Vec<f64> {
             w[SF_GRAV_MAX_INTERVAL] = c.max_interval as f64;
             w[SF_GRAV_TOL2] = c.tol2;
             w[SF_GRAV_TARGET2] = c.target2;
+            w[SF_GRAV_LINEAR] = if c.linear { 1.0 } else { 0.0 };
         }
         if let crate::scene::GravityMethod::Tree(t) = s.gravity_method {
             // The CPU walk's own expression, so both compare against the same number.

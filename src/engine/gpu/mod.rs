@@ -286,17 +286,25 @@ impl GpuEngine {
         }
         if !evaluate && self.ensemble.uses_gravity_budget() {
             // Held gravity is a function of where the last evaluation saw the particles: take
-            // it there again, then restore the state's own positions and budget.
-            self.queue
-                .write_buffer(&self.buffers.pos, 0, &buffers::vec4s(&st.gravity_origin));
+            // it there again (a linear hold first where the evaluation before saw them: the
+            // second moves it to grav_prev), then restore the state's own positions and budget.
             self.buffers
                 .request_gravity_refresh(&self.queue, &self.ensemble, st.step);
-            let mut enc = self.device.create_command_encoder(&Default::default());
-            {
-                let mut pass = enc.begin_compute_pass(&Default::default());
-                self.kernels.record_gravity(&mut pass, self.step);
+            let origins = if self.ensemble.uses_linear_hold() {
+                vec![&st.gravity_origin_prev, &st.gravity_origin]
+            } else {
+                vec![&st.gravity_origin]
+            };
+            for origin in origins {
+                self.queue
+                    .write_buffer(&self.buffers.pos, 0, &buffers::vec4s(origin));
+                let mut enc = self.device.create_command_encoder(&Default::default());
+                {
+                    let mut pass = enc.begin_compute_pass(&Default::default());
+                    self.kernels.record_gravity(&mut pass, self.step);
+                }
+                self.queue.submit([enc.finish()]);
             }
-            self.queue.submit([enc.finish()]);
             self.queue
                 .write_buffer(&self.buffers.pos, 0, &buffers::vec4s(&st.pos));
             self.buffers
@@ -359,6 +367,11 @@ impl Engine for GpuEngine {
         } else {
             (Vec::new(), Vec::new())
         };
+        let gravity_origin_prev = if self.ensemble.uses_linear_hold() {
+            buffers::decode_vec4s(&self.read(&[(&b.grav_origin_prev, n * 32)])?[0])
+        } else {
+            Vec::new()
+        };
         let (acc, spin_acc) = buffers::decode_accelerations(&r[3]);
         let mut slots = buffers::decode_slots(self.precision, &r[4]);
         slots.truncate(self.ensemble.total_slots());
@@ -378,6 +391,7 @@ impl Engine for GpuEngine {
             overflow: bytemuck::pod_collect_to_vec(&r[7]),
             gravity_origin,
             gravity_budget,
+            gravity_origin_prev,
         })
     }
 
@@ -425,6 +439,12 @@ impl Engine for GpuEngine {
             let offset = (r.start * 32) as u64;
             self.queue.write_buffer(&self.buffers.vel, offset, &zeros);
             self.queue.write_buffer(&self.buffers.spin, offset, &zeros);
+            if self.ensemble.uses_gravity_budget() {
+                // A quench voids the scene's slope (gravity_budget::SceneBudget::void_slope).
+                let word = (layout::BUDGET_STRIDE * k + layout::B_SINCE_VOID) * 8;
+                self.queue
+                    .write_buffer(&self.buffers.grav_budget, word as u64, &0f64.to_le_bytes());
+            }
         }
         Ok(())
     }

@@ -15,7 +15,8 @@ pub const CONTACTS: &[&str] = &[LEAPFROG, CONTACT_LAW, CONTACT_SUM, CONTACTS_SEA
 pub const LEAPFROG: &str = include_str!("../../../shaders/leapfrog.wgsl");
 pub const INTEGRATE_MAIN: &str = include_str!("../../../shaders/integrate.wgsl");
 /// The integration kernels: the shared step arithmetic, then the kernels on storage.
-pub const INTEGRATE: &[&str] = &[LEAPFROG, INTEGRATE_MAIN];
+pub const HELD_GRAVITY: &str = include_str!("../../../shaders/held_gravity.wgsl");
+pub const INTEGRATE: &[&str] = &[LEAPFROG, INTEGRATE_MAIN, HELD_GRAVITY];
 pub const TREE_DUE: &str = include_str!("../../../shaders/tree_due.wgsl");
 pub const TREE_PLAN_MAIN: &str = include_str!("../../../shaders/tree_plan.wgsl");
 /// The tree's plan: whether any tree scene evaluates, by the predicate the build and walk use.
@@ -27,7 +28,8 @@ pub const TREE_WALK: &str = include_str!("../../../shaders/tree_walk.wgsl");
 pub const TREE_BUILD: &[&str] = &[TREE_BUILD_MAIN, TREE_CELLS, TREE_DUE];
 /// The tree walk: the direct sum's module (its bindings and `store`), the walk, then the cell
 /// layout it reads and its predicate.
-pub const GRAVITY_TREE: &[&str] = &[GRAVITY, TREE_WALK, TREE_CELLS, TREE_DUE];
+pub const GRAVITY_DIRECT: &[&str] = &[GRAVITY, HELD_GRAVITY];
+pub const GRAVITY_TREE: &[&str] = &[GRAVITY, HELD_GRAVITY, TREE_WALK, TREE_CELLS, TREE_DUE];
 pub const SCENE_LOOP_MAIN: &str = include_str!("../../../shaders/scene_loop.wgsl");
 /// The scene-loop kernel: the step arithmetic, the pair law, the per-particle sum, then the loop
 /// over steps.
@@ -36,7 +38,7 @@ pub const SCENE_LOOP: &[&str] = &[LEAPFROG, CONTACT_LAW, CONTACT_SUM, SCENE_LOOP
 /// Every kernel source, by name (for the naga validation test and for errors).
 pub const KERNELS: [(&str, &[&str]); 8] = [
     ("grid", &[GRID]),
-    ("gravity", &[GRAVITY]),
+    ("gravity", GRAVITY_DIRECT),
     ("contacts", CONTACTS),
     ("integrate", INTEGRATE),
     ("scene_loop", SCENE_LOOP),

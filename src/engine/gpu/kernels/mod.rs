@@ -182,7 +182,7 @@ impl Kernels {
             integ.kernel(b, "kick_kick_drift", &k, 1, per_particle)
         };
         let grid = Module::new(device, "grid", &[shaders::GRID], pre, true);
-        let grav = Module::new(device, "gravity", &[shaders::GRAVITY], pre, true);
+        let grav = Module::new(device, "gravity", shaders::GRAVITY_DIRECT, pre, true);
         let gravity_kernel =
             |entry: &str, workgroups: u32| grav.kernel(b, entry, &c.gravity, 1, workgroups);
         let split = e.gravity_split;

@@ -209,14 +209,15 @@ fn tree_accuracy_words(s: &Scene) -> String {
         return "rms error about 1e-3 of the rms acceleration at theta 0.5, 2e-4 at 0.3; docs/MODEL.md sec. 6.4".into();
     };
     format!(
-        "{}: its largest error on {} of the {} particles is {:.2e} of their rms acceleration against the exact sum, within the tree's {} of gravity.tolerance {:e} with a margin of {} for the sample",
+        "{}: its largest error on {} of the {} particles is {:.2e} of their rms acceleration against the exact sum; with a margin of {} for the sample the tree takes {:.2e} of gravity.tolerance {:e} (at most {}), held gravity the rest",
         if a.theta_chosen { "chosen by gravity.tolerance" } else { "gravity.theta" },
         a.sampled,
         s.particles.len(),
         a.max_error,
-        crate::scene::TREE_SHARE,
+        crate::scene::SAMPLE_MARGIN,
+        s.tree_tolerance().unwrap_or(0.0),
         b.tolerance,
-        crate::scene::SAMPLE_MARGIN
+        crate::scene::TREE_SHARE
     )
 }
 
@@ -277,6 +278,18 @@ fn gravity_budget_lines(o: &mut String, s: &Scene, b: crate::scene::GravityBudge
         "  evaluations: a pile at rest at most one per {} steps (gravity.max_interval); right after a shake {}",
         b.max_interval,
         shaken_interval(s, floor)
+    );
+    let _ = writeln!(
+        o,
+        "  gravity.hold \"{}\": {}",
+        match b.hold {
+            crate::scene::GravityHold::Constant => "constant",
+            crate::scene::GravityHold::Linear => "linear",
+        },
+        match b.hold {
+            crate::scene::GravityHold::Constant => "the last evaluation is applied until the next",
+            crate::scene::GravityHold::Linear => "the applied gravity is extrapolated in time from the last two evaluations, once two have followed a shake or quench (the rigorous floor bounds a constant hold; this one is held to the error measured at each evaluation)",
+        }
     );
 }
 

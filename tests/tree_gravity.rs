@@ -272,7 +272,9 @@ fn a_tolerance_chooses_theta_from_the_measured_error() {
         let a = s.tree_accuracy.expect("measured at load");
         assert!(a.theta_chosen && a.sampled == s.particles.len());
         assert!(a.max_error > 0.0 && a.max_error <= TREE_SHARE * tol / SAMPLE_MARGIN);
-        assert_eq!(s.held_tolerance(), Some(tol * (1.0 - TREE_SHARE)));
+        // The tree takes what it measured, with the sample's margin; held gravity the rest.
+        assert_eq!(s.held_tolerance(), Some(tol - SAMPLE_MARGIN * a.max_error));
+        assert!(s.held_tolerance().unwrap() >= tol * (1.0 - TREE_SHARE));
     }
     // The measured error is the engine's: its tree accelerations against the exact sum.
     let direct = accelerations(&cloud(serde_json::json!({ "method": "direct" })));
@@ -373,7 +375,6 @@ fn a_shaken_tree_pile_stays_within_the_whole_tolerance() {
 /// grew, and the run says so when it leaves the tree's share.
 #[test]
 fn the_trees_error_is_measured_again_as_the_scene_expands() {
-    use rubblepile::scene::TREE_SHARE;
     const TOL: f64 = 1e-2;
     let dir = common::scratch("tree", "expanding");
     let ball = |particles: serde_json::Value, gravity: serde_json::Value| {
@@ -467,7 +468,7 @@ fn the_trees_error_is_measured_again_as_the_scene_expands() {
         "final state {worst:e}, series {last:e}"
     );
     let warned = stderr.contains("the tree's force error is");
-    assert_eq!(warned, last > TREE_SHARE * TOL, "{stderr}");
+    assert_eq!(warned, last > loaded.tree_tolerance().unwrap(), "{stderr}");
     eprintln!(
         "theta {}: tree error at load {at_load:.2e}, at the samples {errors:?}",
         theta(&loaded)

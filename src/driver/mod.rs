@@ -301,7 +301,9 @@ fn warn_tree_error(scene: &Scene, d: &Diagnostics, err: f64, warned: &mut bool) 
     let (Some(b), GravityMethod::Tree(t)) = (scene.gravity_budget, scene.gravity_method) else {
         return;
     };
-    let share = crate::scene::TREE_SHARE * b.tolerance;
+    let Some(share) = scene.tree_tolerance() else {
+        return;
+    };
     if err <= share || *warned {
         return;
     }

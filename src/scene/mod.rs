@@ -114,13 +114,26 @@ impl Scene {
         species_index(&self.species, name)
     }
     /// The part of `gravity.tolerance` that held gravity may use: all of it with the direct
-    /// sum, what the tree leaves with a tree (`TREE_SHARE`).
+    /// sum; with a tree what the tree leaves, its measured error at load with the sample's
+    /// margin (at most `TREE_SHARE` of the tolerance; `TREE_SHARE` itself where nothing was
+    /// measured).
     pub fn held_tolerance(&self) -> Option<f64> {
         let b = self.gravity_budget?;
-        Some(match self.gravity_method {
-            GravityMethod::Direct => b.tolerance,
-            GravityMethod::Tree(_) => b.tolerance * (1.0 - TREE_SHARE),
+        Some(match (self.gravity_method, self.tree_accuracy) {
+            (GravityMethod::Direct, _) => b.tolerance,
+            (GravityMethod::Tree(_), Some(a)) => {
+                b.tolerance - (SAMPLE_MARGIN * a.max_error).min(TREE_SHARE * b.tolerance)
+            }
+            (GravityMethod::Tree(_), None) => b.tolerance * (1.0 - TREE_SHARE),
         })
+    }
+    /// The part of `gravity.tolerance` the tree's own error takes (None without a tree or a
+    /// tolerance).
+    pub fn tree_tolerance(&self) -> Option<f64> {
+        match self.gravity_method {
+            GravityMethod::Tree(_) => Some(self.gravity_budget?.tolerance - self.held_tolerance()?),
+            GravityMethod::Direct => None,
+        }
     }
     /// Total number of steps the protocol asks for.
     pub fn protocol_steps(&self) -> u64 {

@@ -49,7 +49,7 @@ const SF_TREE_QUAD: u32 = 26u;
 const SF_GRID_SPLIT: u32 = 27u;
 const SF_INV_FINE: u32 = 28u;
 const SF_FINE_REACH: u32 = 29u;
-// gravity.hold "linear": 1 (extrapolate the held gravity from the last two evaluations), else 0.
+// gravity.hold "linear": the extrapolated hold's (SAFETY_LINEAR tol)^2; 0: a constant hold.
 const SF_GRAV_LINEAR: u32 = 30u;
 // f64 words per tree cell (tree_build.wgsl).
 const TREE_CELL_F: u32 = 16u;

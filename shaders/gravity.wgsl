@@ -270,7 +270,7 @@ fn budget(@builtin(global_invocation_id) gid: vec3<u32>) {
         if (e2_max > 0.0) {
             let target2 = scene_f[fb + SF_GRAV_TARGET2];
             if (sloped(k)) {
-                next2 = min(faster_than_linear(target2 * mean / e2_max, d2_max), next2);
+                next2 = min(faster_than_linear(scene_f[fb + SF_GRAV_LINEAR] * mean / e2_max, d2_max), next2);
             } else {
                 next2 = min(target2 * mean * d2_max / e2_max, next2);
             }

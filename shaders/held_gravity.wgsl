@@ -9,8 +9,9 @@ fn sloped(k: u32) -> bool {
         && grav_budget[BUDGET_STRIDE * k + B_SINCE_VOID] >= 2.0;
 }
 
-// Particle i's gravity at `step`: a1 + (a1 - a0) (step - t1) / (t1 - t0) where its scene k
-// extrapolates, else the last evaluation's a1 (the same operations as the CPU's).
+// Particle i's gravity at `step`: a1 + (a1 - a0) min((step - t1) / (t1 - t0), 1) where its
+// scene k extrapolates, else the last evaluation's a1 (SceneBudget::slope_weight; the same
+// operations as the CPU's).
 fn held_gravity(i: u32, k: u32, step: u32) -> vec3<f64> {
     let a1 = vec3<f64>(grav[i].xyz);
     if (!sloped(k)) {
@@ -18,6 +19,6 @@ fn held_gravity(i: u32, k: u32, step: u32) -> vec3<f64> {
     }
     let b = BUDGET_STRIDE * k;
     let last = grav_budget[b + B_LAST];
-    let w = (f64(step) - last) / (last - grav_budget[b + B_PREV]);
+    let w = min((f64(step) - last) / (last - grav_budget[b + B_PREV]), 1.0);
     return a1 + (a1 - vec3<f64>(grav_prev[i].xyz)) * w;
 }

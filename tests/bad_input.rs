@@ -471,7 +471,10 @@ fn gravity_tolerance_is_checked() {
         &["gravity.max_interval", "at least 1"],
     );
     expect_error(
-        &with(&["gravity"], json!({ "tolerance": 1e-3, "hold": "quadratic" })),
+        &with(
+            &["gravity"],
+            json!({ "tolerance": 1e-3, "hold": "quadratic" }),
+        ),
         &["gravity.hold", "\"constant\" or \"linear\"", "quadratic"],
     );
     expect_error(

@@ -302,8 +302,14 @@ fn gpu_gives_the_cpu_bits_with_a_linear_hold() {
             _ => {}
         }
     }
-    assert_eq!(c.gravity_evaluations().unwrap(), g.gravity_evaluations().unwrap());
-    assert!(sloped >= 3, "the slope was in use at only {sloped} of 6 checks");
+    assert_eq!(
+        c.gravity_evaluations().unwrap(),
+        g.gravity_evaluations().unwrap()
+    );
+    assert!(
+        sloped >= 3,
+        "the slope was in use at only {sloped} of 6 checks"
+    );
 }
 
 /// Take the state at a step between two evaluations, resume a fresh engine from it, and compare
@@ -380,7 +386,11 @@ fn checkpoints_round_trip_the_budget() {
     let mut linear = cpu(mixed_ensemble_held(GravityHold::Linear));
     linear.advance(60).unwrap();
     let st = linear.state().unwrap();
-    assert!(st.gravity_budget[0].since_void >= 2, "{:?}", st.gravity_budget[0]);
+    assert!(
+        st.gravity_budget[0].since_void >= 2,
+        "{:?}",
+        st.gravity_budget[0]
+    );
     assert_eq!(decode(&encode(&st)).unwrap(), st);
     assert_eq!(&encode(&st)[..8], b"RPCKPT03");
 }

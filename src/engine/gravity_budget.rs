@@ -45,6 +45,11 @@ pub const KAPPA: f64 =
 /// The measured limit aims at this fraction of the tolerance.
 pub const SAFETY: f64 = 0.25;
 
+/// An extrapolated hold aims lower: its error can jump further between two evaluations (over
+/// whole P16 cycles at 23 % and 46 % of the escape speed a target of 0.25 reached 1.25-1.48 of
+/// the tolerance; 0.125 kept it at 0.76-0.94, docs/PERFORMANCE.md).
+pub const SAFETY_LINEAR: f64 = 0.125;
+
 /// Per-scene constants of the budget.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct BudgetConstants {
@@ -56,8 +61,9 @@ pub struct BudgetConstants {
     pub tol2: f64,
     pub target2: f64,
     pub max_interval: u64,
-    /// `gravity.hold` is "linear".
+    /// `gravity.hold` is "linear", and its (SAFETY_LINEAR tol)^2 (0 for a constant hold).
     pub linear: bool,
+    pub linear_target2: f64,
 }
 
 /// What one evaluation of a scene measured, summed or maximised in particle order.
@@ -86,6 +92,11 @@ impl BudgetConstants {
             target2: target * target,
             max_interval: b.max_interval,
             linear: b.hold == GravityHold::Linear,
+            linear_target2: if b.hold == GravityHold::Linear {
+                (SAFETY_LINEAR * tol) * (SAFETY_LINEAR * tol)
+            } else {
+                0.0
+            },
         })
     }
 
@@ -109,7 +120,7 @@ impl BudgetConstants {
             let mut next2 = 4.0 * old.limit2;
             if m.e2_max > 0.0 {
                 next2 = if old.sloped(self) {
-                    faster_than_linear(self.target2 * mean / m.e2_max, m.d2_max)
+                    faster_than_linear(self.linear_target2 * mean / m.e2_max, m.d2_max)
                 } else {
                     self.target2 * mean * m.d2_max / m.e2_max
                 }
@@ -184,10 +195,13 @@ impl SceneBudget {
     }
 
     /// With a linear hold whose last two evaluations both follow the last change from outside:
-    /// the weight w of the slope at `step`, a(step) = a1 + (a1 - a0) w.
+    /// the weight w of the slope at `step`, a(step) = a1 + (a1 - a0) w. It stops growing at 1,
+    /// one baseline (t1 - t0) past t1: a slope taken over a short baseline carries the
+    /// contacts' fast jitter, and extrapolated over a long hold that grows without bound
+    /// (uncapped, whole P16 cycles at 23-46 % reached 4 times the tolerance).
     pub fn slope_weight(&self, c: &BudgetConstants, step: u64) -> Option<f64> {
         self.sloped(c)
-            .then(|| (step - self.last) as f64 / (self.last - self.prev) as f64)
+            .then(|| ((step - self.last) as f64 / (self.last - self.prev) as f64).min(1.0))
     }
 
     /// Whether the hold since `last` is extrapolated.
@@ -220,4 +234,22 @@ pub fn evaluations(e: &Ensemble, step: u64, counted: &[u64]) -> Vec<Option<u64>>
             })
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::faster_than_linear;
+
+    /// Below the target the limit shrinks by r2; above it grows by the largest g^2 whose square
+    /// the measured margin covers, at most 4 (twice the displacement).
+    #[test]
+    fn an_extrapolated_hold_grows_by_the_square_root_of_its_margin() {
+        assert_eq!(faster_than_linear(0.5, 8.0), 4.0);
+        assert_eq!(faster_than_linear(1.0, 8.0), 8.0);
+        assert_eq!(faster_than_linear(2.4, 8.0), 8.0);
+        assert_eq!(faster_than_linear(2.25 * 2.25, 8.0), 8.0 * 2.25);
+        assert_eq!(faster_than_linear(15.9, 8.0), 8.0 * 2.25);
+        assert_eq!(faster_than_linear(16.0, 8.0), 32.0);
+        assert_eq!(faster_than_linear(1e6, 8.0), 32.0);
+    }
 }

@@ -148,7 +148,11 @@ pub fn encode(st: &EngineState) -> Vec<u8> {
 }
 
 pub fn decode(bytes: &[u8]) -> Result<EngineState, CheckpointError> {
-    let known = |m: &[u8]| [MAGIC, MAGIC_BUDGET, MAGIC_LINEAR].iter().any(|k| m == &k[..]);
+    let known = |m: &[u8]| {
+        [MAGIC, MAGIC_BUDGET, MAGIC_LINEAR]
+            .iter()
+            .any(|k| m == &k[..])
+    };
     if bytes.len() < MAGIC.len() + 8 || !known(&bytes[..8]) {
         return Err(CheckpointError::NotACheckpoint);
     }

@@ -298,11 +298,7 @@ impl Buffers {
                 (budget * e.scenes.len() as u64).max(1) * (layout::BUDGET_STRIDE * 8) as u64,
             ),
             grav_prev: storage(device, "grav_prev", (linear * n).max(1) * 4 * r),
-            grav_origin_prev: storage(
-                device,
-                "grav_origin_prev",
-                (linear * n).max(1) * VEC4_F64,
-            ),
+            grav_origin_prev: storage(device, "grav_origin_prev", (linear * n).max(1) * VEC4_F64),
             staging: device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("staging"),
                 size: Self::staging_bytes(e, p),

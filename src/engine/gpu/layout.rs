@@ -179,7 +179,7 @@ pub fn scene_f(e: &Ensemble, pos: &[glam::DVec3]) -> Vec<f64> {
             w[SF_GRAV_MAX_INTERVAL] = c.max_interval as f64;
             w[SF_GRAV_TOL2] = c.tol2;
             w[SF_GRAV_TARGET2] = c.target2;
-            w[SF_GRAV_LINEAR] = if c.linear { 1.0 } else { 0.0 };
+            w[SF_GRAV_LINEAR] = c.linear_target2;
         }
         if let crate::scene::GravityMethod::Tree(t) = s.gravity_method {
             // The CPU walk's own expression, so both compare against the same number.

@@ -442,8 +442,11 @@ impl Engine for GpuEngine {
             if self.ensemble.uses_gravity_budget() {
                 // A quench voids the scene's slope (gravity_budget::SceneBudget::void_slope).
                 let word = (layout::BUDGET_STRIDE * k + layout::B_SINCE_VOID) * 8;
-                self.queue
-                    .write_buffer(&self.buffers.grav_budget, word as u64, &0f64.to_le_bytes());
+                self.queue.write_buffer(
+                    &self.buffers.grav_budget,
+                    word as u64,
+                    &0f64.to_le_bytes(),
+                );
             }
         }
         Ok(())

@@ -405,7 +405,7 @@ impl CpuEngine {
     }
 
     /// Where some scene extrapolates: the gravity each particle gets at this step (the twin of
-    /// `held_gravity` in shaders/integrate.wgsl).
+    /// `held_gravity` in shaders/held_gravity.wgsl).
     fn extrapolate_gravity(&mut self) {
         if !self.e.uses_linear_hold() {
             return;

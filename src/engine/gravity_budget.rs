@@ -23,10 +23,10 @@
 //! motion after it starts from rest under the same forces. The comparisons are on squares: no square roots.
 //!
 //! With `gravity.hold` "linear" the applied acceleration is extrapolated from the last two
-//! evaluations, a(s) = a1 + (a1 - a0) (s - t1) / (t1 - t0), and E is measured against it. Its
-//! error grows faster than the displacement (as D^2 where the motion is smooth), so the limit
-//! grows by the largest g in {2, 1.5, 1.25, 1} with g^4 <= (target / E)^2, which is safe for
-//! linear growth as well, and shrinks as before. A shake or a quench voids the slope (its
+//! evaluations, a(s) = a1 + (a1 - a0) min((s - t1) / (t1 - t0), 1), and E is measured against
+//! it. Its error grows faster than the displacement (as D^2 where the motion is smooth), so the
+//! limit grows by the largest g in {2, 1.5, 1.25, 1} with g^4 <= (target / E)^2, which is safe
+//! for linear growth as well, and shrinks as before; its target is SAFETY_LINEAR. A shake or a quench voids the slope (its
 //! evaluations belong to the motion before): the hold is constant until two evaluations have
 //! followed. The rigorous floor bounds a constant hold; the extrapolated hold is held to its
 //! measured error.

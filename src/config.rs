@@ -68,6 +68,10 @@ pub struct GravityConfig {
     /// or "linear" (extrapolated from the last two).
     #[serde(default = "default_hold")]
     pub hold: String,
+    /// With a tolerance: pairs closer than `near` x (r_i + r_j) at an evaluation are summed
+    /// afresh every step and only the rest of the field is held; 0 (the default) holds it all.
+    #[serde(default)]
+    pub near: f64,
     /// "direct" (the exact sum), "tree" (Barnes-Hut with `theta` and `order`) or "auto" (the
     /// tree from the measured crossover N up).
     #[serde(default = "default_method")]
@@ -90,6 +94,7 @@ impl Default for GravityConfig {
             tolerance: 0.0,
             max_interval: default_max_interval(),
             hold: default_hold(),
+            near: 0.0,
             method: default_method(),
             theta: None,
             order: default_order(),

@@ -291,6 +291,13 @@ fn gravity_budget_lines(o: &mut String, s: &Scene, b: crate::scene::GravityBudge
             crate::scene::GravityHold::Linear => "the applied gravity is extrapolated in time from the last two evaluations, once two have followed a shake or quench (the rigorous floor bounds a constant hold; this one is held to the error measured at each evaluation)",
         }
     );
+    if b.near > 0.0 {
+        let _ = writeln!(
+            o,
+            "  gravity.near {}: pairs closer than {} x (r_i + r_j) at an evaluation are summed afresh every step and only the rest of the field is held (CPU engine)",
+            b.near, b.near
+        );
+    }
 }
 
 /// Steps the fastest particle of the first shake takes to move `floor` (at least 1), in words.

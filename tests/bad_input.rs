@@ -481,8 +481,29 @@ fn gravity_tolerance_is_checked() {
         &with(&["gravity"], json!({ "hold": "linear" })),
         &["gravity.hold", "gravity.tolerance is 0", "set a tolerance"],
     );
+    for bad in [json!(0.5), json!(-2.0), json!(9.0)] {
+        expect_error(
+            &with(&["gravity"], json!({ "tolerance": 1e-3, "near": bad })),
+            &["gravity.near", "between 1 and 8", "r_i + r_j"],
+        );
+    }
+    expect_error(
+        &with(&["gravity"], json!({ "near": 2.0 })),
+        &["gravity.near", "gravity.tolerance is 0", "set a tolerance"],
+    );
+    expect_error(
+        &with(
+            &["gravity"],
+            json!({ "tolerance": 1e-3, "near": 1.5, "hold": "linear" }),
+        ),
+        &["gravity.near", "\"linear\"", "remove"],
+    );
+    let near = with(&["gravity"], json!({ "tolerance": 1e-3, "near": 2.0 }));
+    let near = common::scene_from(&near.to_string()).unwrap();
+    assert_eq!(near.gravity_budget.map(|b| b.near), Some(2.0));
     let ok =
         common::scene_from(&with(&["gravity"], json!({ "tolerance": 1e-3 })).to_string()).unwrap();
+    assert_eq!(ok.gravity_budget.map(|b| b.near), Some(0.0));
     assert_eq!(ok.gravity_budget.map(|b| b.max_interval), Some(1000));
     assert_eq!(
         ok.gravity_budget.map(|b| b.hold),

@@ -127,6 +127,7 @@ fn scene_groups_step_to_the_whole_ensembles_bits() {
         tolerance: 1e-3,
         max_interval: 1000,
         hold: rubblepile::scene::GravityHold::Constant,
+        near: 0.0,
     });
     let mut frictionless = rubblepile::bench::p16_pile(0.0, 0.0).unwrap();
     frictionless.name = "frictionless".into();

@@ -23,6 +23,7 @@ fn p16_aggregate_held(tolerance: f64) -> Scene {
         tolerance,
         max_interval: 1000,
         hold: GravityHold::Constant,
+        near: 0.0,
     });
     s
 }
@@ -31,6 +32,14 @@ fn p16_aggregate_held(tolerance: f64) -> Scene {
 fn held_as(mut s: Scene, hold: GravityHold) -> Scene {
     if let Some(b) = &mut s.gravity_budget {
         b.hold = hold;
+    }
+    s
+}
+
+/// `s` with its near pairs (closer than `reach` x (r_i + r_j)) summed afresh every step.
+fn with_near(mut s: Scene, reach: f64) -> Scene {
+    if let Some(b) = &mut s.gravity_budget {
+        b.near = reach;
     }
     s
 }
@@ -133,6 +142,128 @@ fn p16_shaken_at_46_percent_linear_hold_stays_within_the_tolerance_with_fewer_ev
     );
 }
 
+/// The near pairs summed afresh with the far field held, on the same shake: inside the
+/// tolerance. (On a shaken P16 pile its lower target costs about as many evaluations as the
+/// whole field held; it pays on a creeping pile, docs/PERFORMANCE.md.)
+#[test]
+fn p16_shaken_at_46_percent_near_field_stays_within_the_tolerance() {
+    let mut eng = cpu(vec![with_near(p16_aggregate(TOL), 1.5)]);
+    let (max, rms, evals) = shaken_error(eng.as_mut(), 0.343461, 1200, 20);
+    eprintln!("46 %, near 1.5: max {max:.3e}, rms {rms:.3e}, {evals} evaluations in 1200 steps");
+    assert!(
+        max <= TOL,
+        "max error {max:e} exceeds the tolerance {TOL:e}"
+    );
+    assert!(rms <= max);
+    assert!(evals < 1200, "the budget saved no evaluation ({evals})");
+}
+
+/// A gently shaken pile creeps: there the near field holds longer than the whole field held.
+#[test]
+fn p16_shaken_at_0_92_percent_near_field_stays_within_the_tolerance_with_fewer_evaluations() {
+    let shaken = |s| {
+        let mut eng = cpu(vec![s]);
+        shaken_error(eng.as_mut(), 0.00692, 2000, 50)
+    };
+    let (max, _, evals) = shaken(with_near(p16_aggregate(TOL), 1.5));
+    let (_, _, whole) = shaken(p16_aggregate(TOL));
+    eprintln!("0.92 %, near 1.5: max {max:.3e}, {evals} evaluations in 2000 steps (whole field held: {whole})");
+    assert!(
+        max <= TOL,
+        "max error {max:e} exceeds the tolerance {TOL:e}"
+    );
+    assert!(
+        evals < whole,
+        "the near field evaluated {evals} times, the whole field held {whole}"
+    );
+}
+
+/// What the engine applies, not only what the budget models: in a cloud without contacts the
+/// acceleration each step uses is gravity alone, and it stays within the tolerance of a fresh
+/// exact sum as the cloud collapses through its near pairs.
+#[test]
+fn the_applied_acceleration_with_a_near_field_stays_within_the_tolerance() {
+    let json = r#"{ "name": "free", "dt": 0.08523, "gravity": { "G": 6.674e-9 },
+        "contact": { "enabled": false },
+        "species": [ { "name": "small", "count": 200, "radius": 40.0, "density": 3000.0 },
+                     { "name": "large", "count": 200, "radius": 80.0, "density": 3000.0 } ],
+        "particles": { "generator": "random_cube", "side": 1500.0, "seed": 9 } }"#;
+    let mut s = common::scene_from(json).unwrap();
+    s.gravity_budget = Some(GravityBudget {
+        tolerance: TOL,
+        max_interval: 1000,
+        hold: GravityHold::Constant,
+        near: 1.5,
+    });
+    let mut whole = cpu(vec![with_near(s.clone(), 0.0)]);
+    whole.advance(600).unwrap();
+    let whole = whole.state().unwrap().gravity_budget[0].evaluations;
+    let e = Ensemble::new(vec![s]).unwrap();
+    let mut eng = cpu(e.scenes.clone());
+    let (mut worst, mut evaluations) = (0.0f64, 0);
+    for _ in 0..30 {
+        eng.advance(20).unwrap();
+        let st = eng.state().unwrap();
+        let exact: Vec<_> = (0..e.len())
+            .map(|i| rubblepile::engine::cpu::gravity::acceleration(&e, &st.pos, i))
+            .collect();
+        let rms = (exact.iter().map(|a| a.length_squared()).sum::<f64>() / e.len() as f64).sqrt();
+        for (a, x) in st.acc.iter().zip(&exact) {
+            worst = worst.max((*a - *x).length() / rms);
+        }
+        evaluations = st.gravity_budget[0].evaluations;
+    }
+    eprintln!(
+        "applied within {worst:.3e} of the exact sum, {evaluations} evaluations in 600 steps (whole field held: {whole})"
+    );
+    assert!(worst <= TOL, "the applied acceleration is {worst:e} off");
+    assert!(
+        evaluations < 600,
+        "the budget saved no evaluation ({evaluations})"
+    );
+}
+
+/// The near sums and lists are per particle in a fixed order: one thread or two, the same bits.
+#[test]
+fn a_near_field_gives_the_same_bits_on_one_thread_and_two() {
+    let scenes: Vec<Scene> = mixed_ensemble()
+        .into_iter()
+        .map(|s| with_near(s, 1.5))
+        .collect();
+    let run = |threads| {
+        let e = Ensemble::new(scenes.clone()).unwrap();
+        let mut eng = rubblepile::engine::cpu::CpuEngine::with_threads(e, threads).unwrap();
+        eng.advance(300).unwrap();
+        eng.state().unwrap()
+    };
+    let one = run(1);
+    assert!(
+        one.gravity_budget[0].evaluations > 2,
+        "the near scene re-evaluated"
+    );
+    assert_eq!(difference(&run(2), &one), None, "two threads");
+}
+
+/// The GPU engine has no near field: asked for one it refuses by name, and `auto` takes the CPU.
+#[test]
+fn the_gpu_refuses_a_near_field_and_auto_runs_it_on_the_cpu() {
+    let scenes = vec![with_near(mixed_ensemble().remove(0), 1.5)];
+    let e = Ensemble::new(scenes).unwrap();
+    let why = match rubblepile::engine::gpu::GpuEngine::new(
+        e.clone(),
+        rubblepile::engine::gpu::AdapterPolicy::Any,
+    ) {
+        Err(why) => why.to_string(),
+        Ok(_) => panic!("the GPU engine took a near field"),
+    };
+    assert!(
+        why.contains("gravity.near") && why.contains("--engine cpu"),
+        "{why}"
+    );
+    let auto = engine::create_quiet(EngineChoice::Auto, e).unwrap();
+    assert!(auto.label().starts_with("cpu"), "{}", auto.label());
+}
+
 #[test]
 fn p16_shaken_at_0_92_percent_linear_hold_stays_within_the_tolerance() {
     let mut eng = cpu(vec![held_as(p16_aggregate_held(TOL), GravityHold::Linear)]);
@@ -170,6 +301,7 @@ fn energy_audit_collapse_within_the_tolerance_and_the_audit_within_2x() {
         tolerance: TOL,
         max_interval: 1000,
         hold: GravityHold::Constant,
+        near: 0.0,
     });
     let linear = held_as(held.clone(), GravityHold::Linear);
     let steps = 3000;
@@ -227,6 +359,7 @@ fn mixed_ensemble_held(hold: GravityHold) -> Vec<Scene> {
         tolerance: 1e-4,
         max_interval: 40,
         hold,
+        near: 0.0,
     });
     let b = common::scene_from(&cloud(120, 900.0, 6)).unwrap();
     vec![a, b]
@@ -319,7 +452,10 @@ fn resume_between_evaluations(choice: EngineChoice) {
 }
 
 fn resume_between_evaluations_held(choice: EngineChoice, hold: GravityHold) {
-    let scenes = mixed_ensemble_held(hold);
+    resume_between_evaluations_of(choice, hold, mixed_ensemble_held(hold));
+}
+
+fn resume_between_evaluations_of(choice: EngineChoice, hold: GravityHold, scenes: Vec<Scene>) {
     let mut run = engine::create_quiet(choice, Ensemble::new(scenes.clone()).unwrap()).unwrap();
     run.advance(150).unwrap();
     // Step on until the state sits strictly between two evaluations of the budget scene.
@@ -358,6 +494,16 @@ fn resume_between_evaluations_gives_the_same_bits_gpu() {
 #[test]
 fn resume_with_a_linear_hold_gives_the_same_bits_cpu() {
     resume_between_evaluations_held(EngineChoice::Cpu, GravityHold::Linear);
+}
+
+/// The near lists are functions of the saved origins.
+#[test]
+fn resume_with_a_near_field_gives_the_same_bits_cpu() {
+    let scenes = mixed_ensemble()
+        .into_iter()
+        .map(|s| with_near(s, 1.5))
+        .collect();
+    resume_between_evaluations_of(EngineChoice::Cpu, GravityHold::Constant, scenes);
 }
 
 #[test]

@@ -100,6 +100,7 @@ fn shaken_pile(
             tolerance,
             max_interval: 1000,
             hold: GravityHold::Constant,
+            near: 0.0,
         });
     }
     let b = crate::params::scene_bulk(&s, s.gravity.unwrap_or(0.0));

@@ -56,6 +56,7 @@ fn lever_scenario(l: &Lever, settle: u64) -> Result<LeverRun> {
             tolerance: l.gravity_tolerance,
             max_interval: 1000,
             hold: crate::scene::GravityHold::Constant,
+            near: 0.0,
         });
     }
     if !l.lists {

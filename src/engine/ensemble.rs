@@ -251,6 +251,21 @@ impl Ensemble {
                     .is_some_and(|b| b.hold == crate::scene::GravityHold::Linear)
         })
     }
+    /// Scene k's `gravity.near` reach, where it sums its near pairs afresh every step.
+    pub fn near_reach(&self, k: usize) -> Option<f64> {
+        let s = &self.scenes[k];
+        s.gravity?;
+        s.gravity_budget.map(|b| b.near).filter(|&f| f > 0.0)
+    }
+    /// Whether some scene sums its near pairs afresh every step (`gravity.near`).
+    pub fn uses_near_field(&self) -> bool {
+        (0..self.scenes.len()).any(|k| self.near_reach(k).is_some())
+    }
+    /// Whether some scene applies other gravity than its last evaluation's: it extrapolates
+    /// or adds a fresh near sum.
+    pub fn applies_held_apart(&self) -> bool {
+        self.uses_linear_hold() || self.uses_near_field()
+    }
     /// Whether j can touch i at all: not itself, and not both fixed (the GPU twin is `may_touch`
     /// in shaders/contacts.wgsl).
     pub fn may_touch(&self, i: usize, j: usize) -> bool {

@@ -50,6 +50,12 @@ pub const SAFETY: f64 = 0.25;
 /// the tolerance; 0.125 kept it at 0.76-0.94, docs/PERFORMANCE.md).
 pub const SAFETY_LINEAR: f64 = 0.125;
 
+/// A scene that sums its near pairs afresh (`gravity.near`) aims between the two: its held far
+/// field errs less per displacement, so its limits grow longer, and at the constant hold's
+/// target one of some 3000 evaluations over a whole P16 cycle at 23 % of the escape speed
+/// reached 1.04 of the tolerance; this target kept every cycle within 0.50 (docs/PERFORMANCE.md).
+pub const SAFETY_NEAR: f64 = 0.18;
+
 /// Per-scene constants of the budget.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub struct BudgetConstants {
@@ -57,7 +63,7 @@ pub struct BudgetConstants {
     pub q: f64,
     /// d_cap^2.
     pub cap2: f64,
-    /// tol^2, and (SAFETY tol)^2.
+    /// tol^2, and (SAFETY tol)^2 (SAFETY_NEAR with a near field).
     pub tol2: f64,
     pub target2: f64,
     pub max_interval: u64,
@@ -84,7 +90,7 @@ impl BudgetConstants {
         let tol = s.held_tolerance()?;
         let two_kappa = 2.0 * KAPPA;
         let cap = D_CAP_FRACTION * s.min_radius();
-        let target = SAFETY * tol;
+        let target = if b.near > 0.0 { SAFETY_NEAR } else { SAFETY } * tol;
         Some(BudgetConstants {
             q: tol * tol / (two_kappa * two_kappa),
             cap2: cap * cap,

@@ -38,6 +38,9 @@ pub struct GravityBudget {
     pub max_interval: u64,
     /// What is applied between two evaluations.
     pub hold: GravityHold,
+    /// `gravity.near`: pairs closer than this many times r_i + r_j at an evaluation are summed
+    /// afresh every step (0: none).
+    pub near: f64,
 }
 
 /// `gravity.hold`: the acceleration applied between two full evaluations.

@@ -27,6 +27,9 @@ fn impulse_time_limit(scene: &Scene) -> Option<f64> {
         .map(|m| 2.0 * shortest_contact(scene, m) / 3.0)
 }
 
+/// Largest `gravity.near`: beyond it the near sum costs as much as the evaluation it saves.
+pub const MAX_NEAR_REACH: f64 = 8.0;
+
 /// A tolerance asks for held gravity; it excludes impulses and needs gravity on.
 pub(super) fn resolve_gravity_budget(
     ck: &Checker,
@@ -58,7 +61,28 @@ pub(super) fn resolve_gravity_budget(
             ))
         }
     };
+    if g.near != 0.0 && !(g.near.is_finite() && (1.0..=MAX_NEAR_REACH).contains(&g.near)) {
+        return Err(ck.err(
+            "gravity.near",
+            format!(
+                "must be 0 (hold the whole field) or a reach between 1 and {MAX_NEAR_REACH} times r_i + r_j, got {}; 1.5 sums some 15 neighbours a particle afresh in a pile",
+                g.near
+            ),
+        ));
+    }
+    if g.near != 0.0 && hold == GravityHold::Linear {
+        return Err(ck.err(
+            "gravity.near",
+            "is set with gravity.hold \"linear\": the near field holds the far part constant (extrapolated, it broke the tolerance over whole P16 cycles, docs/PERFORMANCE.md); remove \"near\" or \"hold\"",
+        ));
+    }
     if g.tolerance == 0.0 {
+        if g.near != 0.0 {
+            return Err(ck.err(
+                "gravity.near",
+                "is set but gravity.tolerance is 0 (the exact sum every step holds nothing); set a tolerance or remove \"near\"",
+            ));
+        }
         if hold == GravityHold::Linear {
             return Err(ck.err(
                 "gravity.hold",
@@ -86,6 +110,7 @@ pub(super) fn resolve_gravity_budget(
         tolerance: g.tolerance,
         max_interval: g.max_interval,
         hold,
+        near: g.near,
     }))
 }
 

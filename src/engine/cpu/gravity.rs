@@ -270,7 +270,8 @@ fn lanes<const TIDAL: bool>(
 /// The realised error of scene k's held gravity in `st`: max and rms over its particles of
 /// |held - exact| / rms |held|, where `held` is what the engine applies, the scene's own method
 /// (the direct sum or its tree) at the positions its last evaluation saw (and, where it
-/// extrapolates, the one before), and `exact` the exact sum at the current positions. O(N^2):
+/// extrapolates, the one before; where it has a near field, less the near sum there and with
+/// the near sum here), and `exact` the exact sum at the current positions. O(N^2):
 /// for tests and the bench.
 pub fn realised_error(e: &Ensemble, st: &crate::engine::EngineState, k: usize) -> (f64, f64) {
     let r = e.scene_range(k);
@@ -286,13 +287,34 @@ pub fn realised_error(e: &Ensemble, st: &crate::engine::EngineState, k: usize) -
             _ => r.clone().map(|i| acceleration(e, origin, i)).collect(),
         }
     };
-    let mut held = field_at(&st.gravity_origin);
+    // With `gravity.near` the near pairs listed at the last evaluation are summed afresh and
+    // only the rest is held (src/engine/cpu/near_gravity.rs).
+    let near = e.near_reach(k).map(|reach| {
+        let workers = super::workers::Workers::new(1);
+        super::near_gravity::NearList::build(e, &st.gravity_origin, k, reach, &workers)
+    });
+    let g = e.scenes[k].gravity.unwrap_or(0.0);
+    let far_at = |origin: &[DVec3]| -> Vec<DVec3> {
+        let mut field = field_at(origin);
+        if let Some(list) = &near {
+            for (a, i) in field.iter_mut().zip(r.clone()) {
+                *a -= list.acceleration(origin, g, i);
+            }
+        }
+        field
+    };
+    let mut held = far_at(&st.gravity_origin);
     let weight = crate::engine::gravity_budget::BudgetConstants::of(e, k)
         .and_then(|c| st.gravity_budget[k].slope_weight(&c, st.step));
     if let Some(w) = weight {
-        let before = field_at(&st.gravity_origin_prev);
+        let before = far_at(&st.gravity_origin_prev);
         for (a1, a0) in held.iter_mut().zip(before) {
             *a1 = *a1 + (*a1 - a0) * w;
+        }
+    }
+    if let Some(list) = &near {
+        for (a, i) in held.iter_mut().zip(r.clone()) {
+            *a += list.acceleration(&st.pos, g, i);
         }
     }
     let (mut held2, mut max_err, mut err2) = (0.0, 0.0f64, 0.0);

@@ -6,6 +6,7 @@ pub mod contacts;
 pub mod gravity;
 pub mod grid;
 pub mod integrate;
+pub mod near_gravity;
 pub mod neighbours;
 pub mod scene_major;
 pub mod workers;
@@ -18,6 +19,7 @@ use contacts::{Evaluated, HalfContact, HalfCount, HalfFriction, LowerLinks, Part
 use glam::DVec3;
 use grid::Grid;
 use integrate::Predicted;
+use near_gravity::{NearList, NearScratch};
 use neighbours::NeighbourLists;
 use workers::Workers;
 
@@ -39,11 +41,19 @@ pub struct CpuEngine {
     grid: Grid,
     lists: NeighbourLists,
     pred: Predicted,
-    /// Each particle's gravity from its scene's last evaluation; for scenes that extrapolate
-    /// (`gravity.hold` "linear"), the evaluation before it, and what a step applies.
+    /// Each particle's gravity from its scene's last evaluation (less the near sum there, for
+    /// scenes with `gravity.near`); for scenes that extrapolate (`gravity.hold` "linear"), the
+    /// evaluation before it; and, where some scene applies other gravity than it evaluated
+    /// (`held_apart`), what a step applies.
     grav: Vec<DVec3>,
     grav_prev: Vec<DVec3>,
     grav_applied: Vec<DVec3>,
+    held_apart: bool,
+    /// Per scene with `gravity.near`, the near pairs its last evaluation listed, and their sum
+    /// at the current positions.
+    near: Vec<Option<NearList>>,
+    near_now: Vec<DVec3>,
+    near_scratch: NearScratch,
     /// Gravity works on blocks of LANES particles within one scene; `blocks` holds their starts.
     columns: gravity::Columns,
     blocks: Vec<usize>,
@@ -120,11 +130,7 @@ impl CpuEngine {
         workers.install(|| eng.evaluate())?;
         let impulses = eng.e.gravity_impulses();
         for i in 0..eng.e.len() {
-            let grav = if eng.e.uses_linear_hold() {
-                &eng.grav_applied
-            } else {
-                &eng.grav
-            };
+            let grav = applied(eng.held_apart, &eng.grav, &eng.grav_applied);
             integrate::take_forces(&eng.e, &mut eng.st, &eng.sums[i], grav, impulses, i);
         }
         if let Some(i) = eng.sums.iter().position(|c| c.overflow > 0) {
@@ -158,7 +164,11 @@ impl CpuEngine {
             pred: Predicted::new(n),
             grav: vec![DVec3::ZERO; n],
             grav_prev: vec![DVec3::ZERO; if e.uses_linear_hold() { n } else { 0 }],
-            grav_applied: vec![DVec3::ZERO; if e.uses_linear_hold() { n } else { 0 }],
+            grav_applied: vec![DVec3::ZERO; if e.applies_held_apart() { n } else { 0 }],
+            held_apart: e.applies_held_apart(),
+            near: vec![None; e.scenes.len()],
+            near_now: vec![DVec3::ZERO; if e.uses_near_field() { n } else { 0 }],
+            near_scratch: NearScratch::default(),
             new_slots: st.slots.clone(),
             new_len: slot_len.clone(),
             slot_len,
@@ -200,7 +210,7 @@ impl CpuEngine {
             }
             self.compute_gravity();
         }
-        self.extrapolate_gravity();
+        self.applied_gravity();
         let e = &self.e;
         let pos = &self.st.pos;
         self.lists.mark_stale(e, pos);
@@ -322,6 +332,14 @@ impl CpuEngine {
                 }
             }
         }
+        // Per scene with a near field, its old list's sum here (part of what was applied).
+        for k in 0..scenes.len() {
+            if self.refresh[k] {
+                self.sum_near(k);
+            }
+        }
+        let scenes = &self.e.scenes;
+        let e = &self.e;
         // Per scene that extrapolates, the slope's weight now (the applied gravity the fresh
         // one is measured against).
         let weights: Vec<Option<f64>> = (0..scenes.len())
@@ -363,9 +381,13 @@ impl CpuEngine {
                 if let Some(c) = &self.budget[k] {
                     // How far the applied acceleration had drifted, and the particle with it
                     // (maxima: the order of particles does not matter).
-                    let applied = match weights[k] {
+                    let held = match weights[k] {
                         Some(w) => extrapolated(self.grav[i], self.grav_prev[i], w),
                         None => self.grav[i],
+                    };
+                    let applied = match self.near[k] {
+                        Some(_) => held + self.near_now[i],
+                        None => held,
                     };
                     let (da, dx) = (new - applied, self.st.pos[i] - self.st.gravity_origin[i]);
                     let m = &mut self.measured[k];
@@ -381,10 +403,50 @@ impl CpuEngine {
         }
         for k in 0..e.scenes.len() {
             if let (true, Some(c)) = (self.refresh[k], self.budget[k]) {
+                let near = self.e.near_reach(k);
+                if let Some(reach) = near {
+                    self.relist_near(k, reach);
+                }
                 self.gravity_budget(k, &c);
+                if near.is_some() {
+                    // Hold the far field alone.
+                    for i in self.e.scene_range(k) {
+                        self.grav[i] -= self.near_now[i];
+                    }
+                }
             }
             self.refresh[k] = false;
         }
+    }
+
+    /// Scene k's near sum at the current positions over its list (zero before the first
+    /// list), into `near_now`.
+    fn sum_near(&mut self, k: usize) {
+        let Some(g) = self.e.scenes[k].gravity else {
+            return;
+        };
+        match &self.near[k] {
+            Some(list) => list.accelerations(
+                &self.st.pos,
+                g,
+                &mut self.near_now,
+                &mut self.near_scratch,
+                &self.workers,
+            ),
+            None if self.e.near_reach(k).is_some() => {
+                self.near_now[self.e.scene_range(k)].fill(DVec3::ZERO)
+            }
+            None => {}
+        }
+    }
+
+    /// At scene k's evaluation: list its near pairs here and sum them here.
+    fn relist_near(&mut self, k: usize, reach: f64) {
+        let g = self.e.scenes[k].gravity.unwrap_or(0.0);
+        let list = NearList::build(&self.e, &self.st.pos, k, reach, &self.workers);
+        let (pos, scratch) = (&self.st.pos, &mut self.near_scratch);
+        list.accelerations(pos, g, &mut self.near_now, scratch, &self.workers);
+        self.near[k] = Some(list);
     }
 
     /// After scene k's evaluation: remember where it saw each particle and set how far they may
@@ -404,29 +466,36 @@ impl CpuEngine {
         *b = c.after_evaluation(b, &m, r.len(), self.st.step);
     }
 
-    /// Where some scene extrapolates: the gravity each particle gets at this step (the twin of
-    /// `held_gravity` in shaders/held_gravity.wgsl).
-    fn extrapolate_gravity(&mut self) {
-        if !self.e.uses_linear_hold() {
+    /// Where some scene applies other gravity than it evaluated: the gravity each particle
+    /// gets at this step, extrapolated (the twin of `held_gravity` in
+    /// shaders/held_gravity.wgsl) or the held far field with the near sum here.
+    fn applied_gravity(&mut self) {
+        if !self.held_apart {
             return;
         }
         for k in 0..self.e.scenes.len() {
+            if self.near[k].is_some() {
+                self.sum_near(k);
+            }
             let r = self.e.scene_range(k);
             let w = self.budget[k]
                 .as_ref()
                 .and_then(|c| self.st.gravity_budget[k].slope_weight(c, self.st.step));
-            let (out, a1, a0) = (
-                &mut self.grav_applied[r.clone()],
-                &self.grav[r.clone()],
-                &self.grav_prev[r],
-            );
-            match w {
-                Some(w) => {
-                    for ((o, &a1), &a0) in out.iter_mut().zip(a1).zip(a0) {
+            let (out, a1) = (&mut self.grav_applied[r.clone()], &self.grav[r.clone()]);
+            let near = self.near[k].as_ref().map(|_| &self.near_now[r.clone()]);
+            // A near field holds its far part constant (the scene refuses a linear hold).
+            match (w, near) {
+                (Some(w), _) => {
+                    for ((o, &a1), &a0) in out.iter_mut().zip(a1).zip(&self.grav_prev[r]) {
                         *o = extrapolated(a1, a0, w);
                     }
                 }
-                None => out.copy_from_slice(a1),
+                (None, Some(near)) => {
+                    for ((o, &a1), &an) in out.iter_mut().zip(a1).zip(near) {
+                        *o = a1 + an;
+                    }
+                }
+                (None, None) => out.copy_from_slice(a1),
             }
         }
     }
@@ -514,11 +583,7 @@ impl CpuEngine {
                 &mut self.st,
                 &mut self.pred,
                 &self.sums,
-                if self.e.uses_linear_hold() {
-                    &self.grav_applied
-                } else {
-                    &self.grav
-                },
+                applied(self.held_apart, &self.grav, &self.grav_applied),
                 closing,
                 drifted.then_some(&mut self.next_pos[..]),
             );
@@ -643,6 +708,16 @@ impl Engine for CpuEngine {
     }
     fn list_rebuilds(&self) -> Option<u64> {
         Some(self.lists.rebuilds)
+    }
+}
+
+/// The gravity a step applies: `grav_applied` where some scene applies other gravity than it
+/// evaluated (`held_apart`), else the evaluations themselves.
+fn applied<'a>(held_apart: bool, grav: &'a [DVec3], grav_applied: &'a [DVec3]) -> &'a [DVec3] {
+    if held_apart {
+        grav_applied
+    } else {
+        grav
     }
 }
 

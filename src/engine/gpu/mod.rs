@@ -176,6 +176,12 @@ impl GpuEngine {
                 return Err(EngineError::Gpu(why));
             }
         }
+        if let Some(k) = (0..e.scenes.len()).find(|&k| e.near_reach(k).is_some()) {
+            return Err(EngineError::Gpu(format!(
+                "scene \"{}\" sets gravity.near (near pairs summed afresh every step), which only the CPU engine has; run it with --engine cpu, or remove \"near\"",
+                e.scenes[k].name
+            )));
+        }
         if e.len() >= 1 << 24 {
             return Err(EngineError::Gpu(
                 "more than 16.7 million particles: slot partner ids would not be exact in f32"

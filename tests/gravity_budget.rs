@@ -109,10 +109,15 @@ fn cpu(scenes: Vec<Scene>) -> Box<dyn Engine> {
 
 #[test]
 fn p16_shaken_at_46_percent_stays_within_the_tolerance() {
-    let mut eng = cpu(vec![p16_aggregate(TOL)]);
-    // 46.21 % of the aggregate's escape speed (the quick scene's amplitude).
+    shaken_at_46_percent_within_the_tolerance(p16_aggregate(TOL), "46 %");
+}
+
+/// Shake `s` at 46.21 % of the aggregate's escape speed (the quick scene's amplitude) for 1200
+/// steps: the realised error stays inside the tolerance and the budget saves evaluations.
+fn shaken_at_46_percent_within_the_tolerance(s: Scene, label: &str) {
+    let mut eng = cpu(vec![s]);
     let (max, rms, evals) = shaken_error(eng.as_mut(), 0.343461, 1200, 20);
-    eprintln!("46 %: max {max:.3e}, rms {rms:.3e}, {evals} evaluations in 1200 steps");
+    eprintln!("{label}: max {max:.3e}, rms {rms:.3e}, {evals} evaluations in 1200 steps");
     assert!(
         max <= TOL,
         "max error {max:e} exceeds the tolerance {TOL:e}"
@@ -147,15 +152,7 @@ fn p16_shaken_at_46_percent_linear_hold_stays_within_the_tolerance_with_fewer_ev
 /// whole field held; it pays on a creeping pile, docs/PERFORMANCE.md.)
 #[test]
 fn p16_shaken_at_46_percent_near_field_stays_within_the_tolerance() {
-    let mut eng = cpu(vec![with_near(p16_aggregate(TOL), 1.5)]);
-    let (max, rms, evals) = shaken_error(eng.as_mut(), 0.343461, 1200, 20);
-    eprintln!("46 %, near 1.5: max {max:.3e}, rms {rms:.3e}, {evals} evaluations in 1200 steps");
-    assert!(
-        max <= TOL,
-        "max error {max:e} exceeds the tolerance {TOL:e}"
-    );
-    assert!(rms <= max);
-    assert!(evals < 1200, "the budget saved no evaluation ({evals})");
+    shaken_at_46_percent_within_the_tolerance(with_near(p16_aggregate(TOL), 1.5), "46 %, near 1.5");
 }
 
 /// A gently shaken pile creeps: there the near field holds longer than the whole field held.

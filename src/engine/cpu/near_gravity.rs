@@ -182,15 +182,6 @@ impl NearList {
         }
     }
 
-    /// Pairs on the list, each counted from both sides.
-    pub fn len(&self) -> usize {
-        self.partner.len()
-    }
-
-    pub fn is_empty(&self) -> bool {
-        self.partner.is_empty()
-    }
-
     /// Particle i's partners (ensemble ids), in the list's order.
     pub fn partners(&self, i: usize) -> Vec<usize> {
         let l = self.rank[i - self.scene_start] as usize;

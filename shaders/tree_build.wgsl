@@ -239,7 +239,7 @@ fn cell_run(start: u32, n: u32, l: u32, level: u32) -> vec2<u32> {
     return vec2<u32>(first, a);
 }
 
-const LEAF_SIZE: u32 = 8u;
+const LEAF_SIZE: u32 = 16u;
 const LAST_LEVEL: u32 = 21u;
 // No cell starts at this position (its key equals the one before).
 const NO_LEVEL: u32 = 22u;

@@ -38,8 +38,8 @@ pub const SF_INV_FINE: usize = 28;
 pub const SF_FINE_REACH: usize = 29;
 pub const SF_GRAV_LINEAR: usize = 30;
 /// Tree cells (shaders/tree_build.wgsl): f64 words per cell, and the cell capacity of a scene
-/// of n particles. Inner cells hold at least 9 particles and are disjoint within a level, so
-/// there are at most 21 n / 9 of them, and at most n leaves.
+/// of n particles. Inner cells hold more than a leaf's 16 particles and are disjoint within a
+/// level, so there are at most 21 n / 17 of them, and at most n leaves.
 pub const TREE_CELL_F: usize = 16;
 pub fn tree_cell_capacity(n: usize) -> usize {
     4 * n + 1

@@ -27,7 +27,7 @@ use glam::DVec3;
 use multipole::Quadrupole;
 
 /// Most particles in a leaf (more only where keys coincide at the last level).
-pub const LEAF_SIZE: usize = 8;
+pub const LEAF_SIZE: usize = 16;
 
 /// The tree's settings: the opening angle and whether cells carry a quadrupole.
 #[derive(Debug, Clone, Copy, PartialEq)]

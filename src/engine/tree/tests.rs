@@ -57,22 +57,31 @@ fn direct(c: &Cloud, i: usize) -> DVec3 {
     a
 }
 
-/// (rms, max) of |a_tree - a_direct| / a_rms over the particles, a_rms the rms of |a_direct|
-/// (the measure `gravity.tolerance` uses, docs/MODEL.md sec. 6.3).
-fn errors(c: &Cloud, t: &TreeSettings) -> (f64, f64) {
+/// |a_tree - a_direct| / a_rms for each particle, a_rms the rms of |a_direct| (the measure
+/// `gravity.tolerance` uses, docs/MODEL.md sec. 6.3).
+fn each_error(c: &Cloud, t: &TreeSettings) -> Vec<f64> {
     let mut tree = Tree::default();
     tree.build(&c.bodies());
     let n = c.pos.len() as f64;
     let exact: Vec<DVec3> = (0..c.pos.len()).map(|i| direct(c, i)).collect();
     let a_rms = (exact.iter().map(|a| a.length_squared()).sum::<f64>() / n).sqrt();
-    let (mut sum2, mut most) = (0.0, 0.0f64);
     let field = tree.field(&c.bodies(), t);
-    for (i, exact) in exact.iter().enumerate() {
-        let e = (field[i].0 - *exact).length() / a_rms;
-        sum2 += e * e;
-        most = most.max(e);
-    }
-    ((sum2 / n).sqrt(), most)
+    let each = exact.iter().enumerate();
+    each.map(|(i, exact)| (field[i].0 - *exact).length() / a_rms)
+        .collect()
+}
+
+/// (rms, max) of `each_error` over the particles.
+fn errors(c: &Cloud, t: &TreeSettings) -> (f64, f64) {
+    rms_max(&each_error(c, t))
+}
+
+fn rms_max(e: &[f64]) -> (f64, f64) {
+    let sum2: f64 = e.iter().map(|e| e * e).sum();
+    (
+        (sum2 / e.len() as f64).sqrt(),
+        e.iter().fold(0.0, |m, &e| m.max(e)),
+    )
 }
 
 /// The theta = 0.5 envelope: rms below REBOUND's 3.9e-3, max below 5e-2 (measured 8.8e-3).
@@ -131,21 +140,28 @@ fn the_same_input_gives_the_same_bits() {
 }
 
 /// 40 particles within a micrometre of each other (one key cell at the last level) beside a
-/// cloud: the leaf holds them all, and the errors are no worse than the cloud's alone.
+/// cloud: the leaf holds them all, and the errors are no worse than those of the same cloud
+/// with one particle of the 40's mass at that point (the same field without the shared keys):
+/// the cloud's rms error (the 40 are one position counted 40 times) and the largest error of all.
 #[test]
 fn coincident_keys_stay_in_one_leaf() {
-    let alone = errors(&ball(300, 3000.0, 4), &quad(0.5));
+    let at = DVec3::new(100.0, 200.0, 300.0);
+    let mut one = ball(300, 3000.0, 4);
+    one.pos.push(at);
+    one.radius.push(40.0);
+    one.mass.push(40.0 * one.mass[0]);
     let mut c = ball(300, 3000.0, 4);
     for k in 0..40 {
-        c.pos
-            .push(DVec3::new(100.0, 200.0, 300.0) + DVec3::splat(1e-7 * k as f64));
+        c.pos.push(at + DVec3::splat(1e-7 * k as f64));
         c.radius.push(40.0);
         c.mass.push(c.mass[0]);
     }
-    let with = errors(&c, &quad(0.5));
+    let (alone, with) = (each_error(&one, &quad(0.5)), each_error(&c, &quad(0.5)));
+    let (cloud_alone, cloud_with) = (rms_max(&alone[..300]).0, rms_max(&with[..300]).0);
+    let (most_alone, most_with) = (rms_max(&alone).1, rms_max(&with).1);
     assert!(
-        with.0 <= 1.5 * alone.0 && with.1 <= 1.5 * alone.1,
-        "{alone:?} then {with:?}"
+        cloud_with <= 1.5 * cloud_alone && most_with <= 1.5 * most_alone,
+        "cloud rms {cloud_alone:e} then {cloud_with:e}, largest {most_alone:e} then {most_with:e}"
     );
     let mut tree = Tree::default();
     tree.build(&c.bodies());

@@ -95,7 +95,12 @@ pub(super) fn measure(
             });
         }
         if engines.contains(&super::GPU) {
-            rows.push(gpu_row(n, &exact, quick, log)?);
+            // An adapter too small for the scene (lavapipe's 128 MiB buffers at 10^5) loses
+            // that row, not the table.
+            match gpu_row(n, &exact, quick, log) {
+                Ok(row) => rows.push(row),
+                Err(err) => log(&format!("gpu      tree N = {n:<6} not run: {err:#}")),
+            }
         }
     }
     Ok(rows)

@@ -219,6 +219,20 @@ pub fn u32_bytes(v: impl IntoIterator<Item = u32>) -> Vec<u8> {
 mod tests {
     use super::*;
 
+    /// The GPU's tree build splits cells where the CPU's does: the same leaf size and last
+    /// key level (the two trees must be the same cells for the same bits).
+    #[test]
+    fn the_tree_build_shader_splits_as_the_cpu_tree() {
+        use crate::engine::tree::{morton, LEAF_SIZE};
+        let wgsl = super::super::shaders::TREE_BUILD_MAIN;
+        for line in [
+            format!("const LEAF_SIZE: u32 = {LEAF_SIZE}u;"),
+            format!("const LAST_LEVEL: u32 = {}u;", morton::BITS),
+        ] {
+            assert!(wgsl.contains(&line), "tree_build.wgsl lacks `{line}`");
+        }
+    }
+
     /// Every layout constant appears in shaders/common.wgsl with the same value.
     #[test]
     fn host_layout_matches_the_shader_prelude() {

@@ -87,6 +87,10 @@ const FLAG_TANGENTIAL: u32 = 4u;
 const FLAG_ROLLING: u32 = 8u;
 const FLAG_ROLLING_SPRING: u32 = 16u;
 const FLAG_COHESION: u32 = 32u;
+// The scene's tree keeps its cells between evaluations and builds them anew at every
+// TREE_REBUILD_EVERY-th (src/engine/tree/mod.rs).
+const FLAG_KEEPS_CELLS: u32 = 64u;
+const TREE_REBUILD_EVERY: u32 = 16u;
 
 // Grid: GRID_DIM cells per axis per level, wrapped, one or two levels per scene (fine, then
 // coarse; src/engine/grid_levels.rs). The host writes the ensemble's sizes into these three

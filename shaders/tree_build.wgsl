@@ -14,6 +14,10 @@
 //   cells    per position: the cells that start there, and each particle's leaf.
 //   moments  per position, once per level from the deepest up: each cell's moments from its
 //            members (a leaf) or its children in octant order.
+// A scene that keeps its cells (FLAG_KEEPS_CELLS: a tree held within a tolerance) runs the stages
+// before moments only at every TREE_REBUILD_EVERY-th of its evaluations; at the others its
+// cells, their order and their sorted ids stay as the last build left them (no other stage
+// writes a scene's part of these buffers) and only the moments are taken again (Tree::refit).
 
 @group(0) @binding(0) var<storage, read> pos: array<vec4<f64>>;
 @group(0) @binding(1) var<storage, read> body: array<vec4<f64>>;
@@ -34,6 +38,10 @@
 @group(0) @binding(12) var<storage, read_write> tree_cell_u: array<vec4<u32>>;
 @group(0) @binding(13) var<storage, read_write> tree_cell_f: array<f64>;
 @group(0) @binding(14) var<storage, read_write> tree_leaf_of: array<u32>;
+// The scenes' budgets (their evaluation counts), and where a scene that keeps its cells had its
+// particles when they were last built (one element when no scene keeps them).
+@group(0) @binding(15) var<storage, read> grav_budget: array<f64>;
+@group(0) @binding(16) var<storage, read_write> tree_origin: array<vec4<f64>>;
 
 // The step this dispatch completes, and the stage's argument (merge: run width; moments: level).
 struct TreePass {
@@ -46,14 +54,27 @@ override WG: u32 = 64u;
 override BUDGET: bool = false;
 const SCAN_WG: u32 = 256u;
 
-// Whether scene k's tree is built at this step (tree_due.wgsl).
+// Whether scene k's tree cells are built at this step: at each of its evaluations
+// (tree_due.wgsl), or where it keeps its cells at every TREE_REBUILD_EVERY-th, counted before
+// this one (tree::rebuilds_at).
 fn builds(k: u32) -> bool {
-    return tree_evaluates(k, tp.step);
+    if (!tree_evaluates(k, tp.step)) {
+        return false;
+    }
+    if ((scene_u[SCENE_U_STRIDE * k + SU_FLAGS] & FLAG_KEEPS_CELLS) == 0u) {
+        return true;
+    }
+    return u32(grav_budget[BUDGET_STRIDE * k + B_EVALUATIONS]) % TREE_REBUILD_EVERY == 0u;
 }
 
-// Whether p is a particle (or sorted position) of a scene whose tree is built at this step.
+// Whether p is a particle (or sorted position) of a scene whose tree cells are built at this step.
 fn builds_at(p: u32) -> bool {
     return p < arrayLength(&body_scene) && builds(body_scene[p]);
+}
+
+// Whether p belongs to a scene whose tree evaluates at this step (its moments are taken).
+fn evaluates_at(p: u32) -> bool {
+    return p < arrayLength(&body_scene) && tree_evaluates(body_scene[p], tp.step);
 }
 
 fn scene_start(k: u32) -> u32 {
@@ -139,6 +160,9 @@ fn keys(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
     }
     tree_out[i] = vec4<u32>(hi, lo, i - scene_start(k), 0u);
+    if ((scene_u[SCENE_U_STRIDE * k + SU_FLAGS] & FLAG_KEEPS_CELLS) != 0u) {
+        tree_origin[i] = pos[i];
+    }
 }
 
 fn precedes(a: vec4<u32>, b: vec4<u32>) -> bool {
@@ -358,7 +382,7 @@ fn point_quadrupole(m: f64, x: vec3<f64>, q: ptr<function, array<f64, 6>>) {
 @compute @workgroup_size(WG)
 fn moments(@builtin(global_invocation_id) gid: vec3<u32>) {
     let p = gid.x;
-    if (!builds_at(p)) {
+    if (!evaluates_at(p)) {
         return;
     }
     let level = tp.arg;

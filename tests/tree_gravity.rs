@@ -100,6 +100,7 @@ fn assert_same_bits(cpu: &EngineState, gpu: &EngineState, what: &str) {
         &cpu.gravity_budget,
         &gpu.gravity_budget,
     );
+    first(what, "tree_origin", &cpu.tree_origin, &gpu.tree_origin);
 }
 
 /// The GPU engine (f64 forces) against the CPU engine, bit for bit: the accelerations the
@@ -159,6 +160,59 @@ fn a_gpu_tree_ensemble_gives_the_cpus_bits() {
         pile(200, 1000.0, 3, serde_json::json!({ "method": "direct" })),
     ];
     assert_gpu_matches_cpu(Ensemble::new(scenes).unwrap(), 200, "ensemble");
+}
+
+/// A tree held within a tolerance keeps its cells and refits them, building them again at every
+/// REBUILD_EVERY-th evaluation: over more evaluations than that the GPU gives the CPU's bits,
+/// and a state taken between two builds (its cells built before its last evaluation, some
+/// particles since moved across cell boundaries) resumes, through a checkpoint, on either engine
+/// to the bits of the run that went on.
+#[test]
+fn kept_tree_cells_refit_rebuild_and_resume_as_the_cpu_does() {
+    use rubblepile::engine::tree::REBUILD_EVERY;
+    use rubblepile::io::checkpoint;
+    let kept = serde_json::json!({ "method": "tree", "tolerance": 1e-3, "max_interval": 3 });
+    let e = Ensemble::new(vec![pile(600, 1400.0, 1, kept)]).unwrap();
+    assert!(e.scenes[0].keeps_tree_cells());
+    // Some metres per 10 steps, so that cells built at the start and at step 10 differ.
+    let stir: Vec<glam::DVec3> = (0..e.len())
+        .map(|i| {
+            let t = i as f64;
+            5.0 * glam::DVec3::new(t.sin(), (1.3 * t).cos(), (2.1 * t).sin())
+        })
+        .collect();
+    let mut cpu = CpuEngine::new(e.clone()).unwrap();
+    cpu.set_velocities(&stir).unwrap();
+    cpu.advance(10).unwrap();
+    let mid = checkpoint::decode(&checkpoint::encode(&cpu.state().unwrap())).unwrap();
+    assert!(mid.gravity_budget[0].evaluations < REBUILD_EVERY);
+    assert_ne!(
+        mid.tree_origin, mid.gravity_origin,
+        "cells built before the last evaluation"
+    );
+    cpu.advance(20).unwrap();
+    let end = cpu.state().unwrap();
+    assert!(
+        end.gravity_budget[0].evaluations > REBUILD_EVERY + 1,
+        "a build and refits after it"
+    );
+    assert_ne!(
+        end.tree_origin, mid.tree_origin,
+        "the cells were built again"
+    );
+    let mut resumed = CpuEngine::new(e.clone()).unwrap();
+    resumed.set_state(&mid).unwrap();
+    resumed.advance(20).unwrap();
+    assert_same_bits(&end, &resumed.state().unwrap(), "CPU, resumed");
+    let Some(mut gpu) = common::gpu(e, Precision::F64) else {
+        return;
+    };
+    gpu.set_velocities(&stir).unwrap();
+    gpu.advance(30).unwrap();
+    assert_same_bits(&end, &gpu.state().unwrap(), "GPU");
+    gpu.set_state(&mid).unwrap();
+    gpu.advance(20).unwrap();
+    assert_same_bits(&end, &gpu.state().unwrap(), "GPU, resumed");
 }
 
 /// Hard cases for the GPU's build: a knot of particles closer than the keys resolve (one leaf

@@ -251,6 +251,10 @@ impl Ensemble {
                     .is_some_and(|b| b.hold == crate::scene::GravityHold::Linear)
         })
     }
+    /// Whether some scene's tree keeps its cells between evaluations (`Scene::keeps_tree_cells`).
+    pub fn uses_kept_tree_cells(&self) -> bool {
+        self.scenes.iter().any(|s| s.keeps_tree_cells())
+    }
     /// Scene k's `gravity.near` reach, where it sums its near pairs afresh every step.
     pub fn near_reach(&self, k: usize) -> Option<f64> {
         let s = &self.scenes[k];
@@ -354,6 +358,11 @@ impl Ensemble {
                 Vec::new()
             },
             gravity_origin_prev: if self.uses_linear_hold() {
+                vec![DVec3::ZERO; n]
+            } else {
+                Vec::new()
+            },
+            tree_origin: if self.uses_kept_tree_cells() {
                 vec![DVec3::ZERO; n]
             } else {
                 Vec::new()

@@ -64,6 +64,11 @@ pub struct EngineState {
     /// Where the evaluation before the last saw each particle, for the scenes that extrapolate
     /// (`gravity.hold` "linear"; zero elsewhere). Empty when no scene does.
     pub gravity_origin_prev: Vec<DVec3>,
+    /// Where each particle was when its scene's tree cells were last built, for the scenes
+    /// whose trees keep their cells between evaluations (zero elsewhere): held gravity is the
+    /// walk of those cells at `gravity_origin`. Empty when no scene keeps them.
+    #[serde(default)]
+    pub tree_origin: Vec<DVec3>,
 }
 
 /// The part of the state that says how the particles move: velocities and spins, and the
@@ -95,6 +100,7 @@ impl EngineState {
             && self.slots.len() == e.total_slots()
             && self.gravity_origin.len() == if e.uses_gravity_budget() { n } else { 0 }
             && self.gravity_origin_prev.len() == if e.uses_linear_hold() { n } else { 0 }
+            && self.tree_origin.len() == if e.uses_kept_tree_cells() { n } else { 0 }
             && self.gravity_budget.len()
                 == if e.uses_gravity_budget() {
                     e.scenes.len()

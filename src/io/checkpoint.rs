@@ -12,10 +12,14 @@ use std::path::Path;
 /// Version 1; version 2 appends the gravity budget (written only where a scene has a tolerance,
 /// so runs without one write the same bytes as before); version 3 adds what an extrapolated
 /// hold needs (the evaluation before the last: its step, the evaluations since the last change
-/// from outside, and where it saw the particles), written only where a scene extrapolates.
+/// from outside, and where it saw the particles), written only where a scene extrapolates;
+/// version 4 follows its magic with a flags word (bit 0: the version 3 fields are present) and
+/// appends where the kept tree cells were built (`EngineState::tree_origin`), written only where
+/// a scene's tree keeps its cells.
 const MAGIC: &[u8; 8] = b"RPCKPT01";
 const MAGIC_BUDGET: &[u8; 8] = b"RPCKPT02";
 const MAGIC_LINEAR: &[u8; 8] = b"RPCKPT03";
+const MAGIC_TREE: &[u8; 8] = b"RPCKPT04";
 
 /// FNV-1a, 64 bit: enough to catch truncation and bit rot; not a security measure.
 pub fn checksum(bytes: &[u8]) -> u64 {
@@ -101,11 +105,16 @@ pub fn encode(st: &EngineState) -> Vec<u8> {
     ));
     let budget = !st.gravity_budget.is_empty();
     let linear = budget && !st.gravity_origin_prev.is_empty();
-    w.0.extend_from_slice(match (budget, linear) {
-        (_, true) => MAGIC_LINEAR,
-        (true, false) => MAGIC_BUDGET,
-        (false, _) => MAGIC,
+    let tree = budget && !st.tree_origin.is_empty();
+    w.0.extend_from_slice(match (budget, linear, tree) {
+        (_, _, true) => MAGIC_TREE,
+        (_, true, false) => MAGIC_LINEAR,
+        (true, false, false) => MAGIC_BUDGET,
+        (false, _, _) => MAGIC,
     });
+    if tree {
+        w.u64(u64::from(linear));
+    }
     w.u64(st.step);
     for v in [&st.pos, &st.vel, &st.spin, &st.acc, &st.spin_acc] {
         w.v3s(v);
@@ -141,6 +150,9 @@ pub fn encode(st: &EngineState) -> Vec<u8> {
         if linear {
             w.v3s(&st.gravity_origin_prev);
         }
+        if tree {
+            w.v3s(&st.tree_origin);
+        }
     }
     let sum = checksum(&w.0);
     w.u64(sum);
@@ -149,7 +161,7 @@ pub fn encode(st: &EngineState) -> Vec<u8> {
 
 pub fn decode(bytes: &[u8]) -> Result<EngineState, CheckpointError> {
     let known = |m: &[u8]| {
-        [MAGIC, MAGIC_BUDGET, MAGIC_LINEAR]
+        [MAGIC, MAGIC_BUDGET, MAGIC_LINEAR, MAGIC_TREE]
             .iter()
             .any(|k| m == &k[..])
     };
@@ -157,13 +169,17 @@ pub fn decode(bytes: &[u8]) -> Result<EngineState, CheckpointError> {
         return Err(CheckpointError::NotACheckpoint);
     }
     let budget = &bytes[..8] != MAGIC;
-    let linear = &bytes[..8] == MAGIC_LINEAR;
+    let tree = &bytes[..8] == MAGIC_TREE;
+    let mut linear = &bytes[..8] == MAGIC_LINEAR;
     let (body, tail) = bytes.split_at(bytes.len() - 8);
     let stored = u64::from_le_bytes(tail.try_into().expect("8 bytes"));
     if checksum(body) != stored {
         return Err(CheckpointError::Checksum);
     }
     let mut r = Reader(&body[8..]);
+    if tree {
+        linear = r.u64()? & 1 != 0;
+    }
     let step = r.u64()?;
     let (pos, vel, spin, acc, spin_acc) = (r.v3s()?, r.v3s()?, r.v3s()?, r.v3s()?, r.v3s()?);
     let ns = r.len()?;
@@ -189,7 +205,7 @@ pub fn decode(bytes: &[u8]) -> Result<EngineState, CheckpointError> {
         .map(|_| r.u64().map(|v| v as u32))
         .collect::<Result<_, _>>()?;
     let (mut gravity_origin, mut gravity_budget) = (Vec::new(), Vec::new());
-    let mut gravity_origin_prev = Vec::new();
+    let (mut gravity_origin_prev, mut tree_origin) = (Vec::new(), Vec::new());
     if budget {
         gravity_origin = r.v3s()?;
         let scenes = r.len()?;
@@ -210,6 +226,9 @@ pub fn decode(bytes: &[u8]) -> Result<EngineState, CheckpointError> {
         if linear {
             gravity_origin_prev = r.v3s()?;
         }
+        if tree {
+            tree_origin = r.v3s()?;
+        }
     }
     Ok(EngineState {
         step,
@@ -225,6 +244,7 @@ pub fn decode(bytes: &[u8]) -> Result<EngineState, CheckpointError> {
         gravity_origin,
         gravity_budget,
         gravity_origin_prev,
+        tree_origin,
     })
 }
 

@@ -116,6 +116,17 @@ impl Scene {
     pub fn species_index(&self, name: &str) -> Option<u32> {
         species_index(&self.species, name)
     }
+    /// Whether the scene's tree keeps its cells from one gravity evaluation to the next and
+    /// takes only their moments again (a tree with a tolerance and a constant hold;
+    /// docs/MODEL.md sec. 6.4): the change an evaluation measures is then the field's, not a
+    /// new tree's different error.
+    pub fn keeps_tree_cells(&self) -> bool {
+        self.gravity.is_some()
+            && matches!(self.gravity_method, GravityMethod::Tree(_))
+            && self
+                .gravity_budget
+                .is_some_and(|b| b.hold == GravityHold::Constant)
+    }
     /// The part of `gravity.tolerance` that held gravity may use: all of it with the direct
     /// sum; with a tree what the tree leaves, its measured error at load with the sample's
     /// margin (at most `TREE_SHARE` of the tolerance; `TREE_SHARE` itself where nothing was

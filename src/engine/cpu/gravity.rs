@@ -271,7 +271,8 @@ fn lanes<const TIDAL: bool>(
 /// |held - exact| / rms |held|, where `held` is what the engine applies, the scene's own method
 /// (the direct sum or its tree) at the positions its last evaluation saw (and, where it
 /// extrapolates, the one before; where it has a near field, less the near sum there and with
-/// the near sum here), and `exact` the exact sum at the current positions. O(N^2):
+/// the near sum here; where its tree keeps its cells, those built at `tree_origin`), and
+/// `exact` the exact sum at the current positions. O(N^2):
 /// for tests and the bench.
 pub fn realised_error(e: &Ensemble, st: &crate::engine::EngineState, k: usize) -> (f64, f64) {
     let r = e.scene_range(k);
@@ -281,7 +282,16 @@ pub fn realised_error(e: &Ensemble, st: &crate::engine::EngineState, k: usize) -
             (GravityMethod::Tree(t), Some(g)) => {
                 let b = crate::engine::tree::Bodies::of_scene(e, origin, k);
                 let mut tree = crate::engine::tree::Tree::default();
-                tree.build(&b);
+                if e.scenes[k].keeps_tree_cells() {
+                    tree.build(&crate::engine::tree::Bodies::of_scene(
+                        e,
+                        &st.tree_origin,
+                        k,
+                    ));
+                    tree.refit(&b);
+                } else {
+                    tree.build(&b);
+                }
                 tree.field(&b, &t).iter().map(|f| f.0 * g).collect()
             }
             _ => r.clone().map(|i| acceleration(e, origin, i)).collect(),

@@ -300,11 +300,23 @@ impl CpuEngine {
         self.columns.fill(e, &self.st.pos);
         let pos = &self.st.pos;
         let bodies = |k: usize| crate::engine::tree::Bodies::of_scene(e, pos, k);
+        let mut built = Vec::new();
         for (k, scene) in scenes.iter().enumerate() {
             let on = self.refresh[k] && scene.gravity.is_some();
             if let (true, GravityMethod::Tree(t)) = (on, scene.gravity_method) {
                 let tree = &mut self.trees[k];
-                tree.build(&bodies(k));
+                // A scene that keeps its cells builds them only at every REBUILD_EVERY-th
+                // evaluation (counted before this one), and otherwise refits them.
+                let keeps = scene.keeps_tree_cells();
+                let evaluations = self.st.gravity_budget.get(k).map_or(0, |b| b.evaluations);
+                if keeps && tree.is_built() && !crate::engine::tree::rebuilds_at(evaluations) {
+                    tree.refit(&bodies(k));
+                } else {
+                    tree.build(&bodies(k));
+                    if keeps {
+                        built.push(k);
+                    }
+                }
                 // One walk per leaf, the leaves over the threads; then each particle's result
                 // to its place.
                 let leaves = tree.leaves();
@@ -331,6 +343,10 @@ impl CpuEngine {
                     }
                 }
             }
+        }
+        for k in built {
+            let r = e.scene_range(k);
+            self.st.tree_origin[r.clone()].copy_from_slice(&self.st.pos[r]);
         }
         // Per scene with a near field, its old list's sum here (part of what was applied).
         for k in 0..scenes.len() {
@@ -464,6 +480,22 @@ impl CpuEngine {
         }
         let b = &mut self.st.gravity_budget[k];
         *b = c.after_evaluation(b, &m, r.len(), self.st.step);
+    }
+
+    /// The kept tree cells of `state` built again where they were built (their evaluation
+    /// counted as the first, so the build runs): the scenes that keep them evaluate at
+    /// `tree_origin`; the held gravity taken next refits those cells. The GPU's twin is
+    /// GpuEngine::rebuild_kept_cells.
+    fn rebuild_kept_cells(&mut self, state: &crate::engine::EngineState) {
+        let keeps: Vec<bool> = self.e.scenes.iter().map(|s| s.keeps_tree_cells()).collect();
+        self.st.pos.clone_from(&state.gravity_origin);
+        for k in (0..keeps.len()).filter(|&k| keeps[k]) {
+            let r = self.e.scene_range(k);
+            self.st.pos[r.clone()].copy_from_slice(&state.tree_origin[r]);
+            self.st.gravity_budget[k].evaluations = 0;
+        }
+        self.refresh = keeps;
+        self.compute_gravity();
     }
 
     /// Where some scene applies other gravity than it evaluated: the gravity each particle
@@ -651,6 +683,9 @@ impl Engine for CpuEngine {
                 fresh.compute_gravity();
             }
             if fresh.e.uses_gravity_budget() {
+                if fresh.e.uses_kept_tree_cells() {
+                    fresh.rebuild_kept_cells(state);
+                }
                 // Held gravity is a function of where the last evaluation saw the particles:
                 // take it there again, then restore the state's own positions and budget.
                 fresh.refresh = fresh.budget.iter().map(Option::is_some).collect();

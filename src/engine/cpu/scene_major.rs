@@ -78,12 +78,14 @@ impl SceneMajor {
     fn split(&self, st: &EngineState) -> Vec<EngineState> {
         let budgets = !st.gravity_budget.is_empty();
         let linear = !st.gravity_origin_prev.is_empty();
+        let kept = !st.tree_origin.is_empty();
         self.groups
             .iter()
             .map(|g| {
                 let p = g.particles.clone();
                 let own = budgets && g.engine.ensemble().uses_gravity_budget();
                 let own_linear = linear && g.engine.ensemble().uses_linear_hold();
+                let own_kept = kept && g.engine.ensemble().uses_kept_tree_cells();
                 EngineState {
                     step: st.step,
                     pos: st.pos[p.clone()].to_vec(),
@@ -106,7 +108,12 @@ impl SceneMajor {
                         Vec::new()
                     },
                     gravity_origin_prev: if own_linear {
-                        st.gravity_origin_prev[p].to_vec()
+                        st.gravity_origin_prev[p.clone()].to_vec()
+                    } else {
+                        Vec::new()
+                    },
+                    tree_origin: if own_kept {
+                        st.tree_origin[p].to_vec()
                     } else {
                         Vec::new()
                     },
@@ -184,6 +191,7 @@ impl Engine for SceneMajor {
     fn state(&mut self) -> Result<EngineState, EngineError> {
         let budgets = self.e.uses_gravity_budget();
         let linear = self.e.uses_linear_hold();
+        let kept = self.e.uses_kept_tree_cells();
         let mut st = EngineState {
             step: self.step_count(),
             pos: Vec::new(),
@@ -198,6 +206,7 @@ impl Engine for SceneMajor {
             gravity_origin: Vec::new(),
             gravity_budget: Vec::new(),
             gravity_origin_prev: Vec::new(),
+            tree_origin: Vec::new(),
         };
         for g in &mut self.groups {
             let s = g.engine.state()?;
@@ -226,6 +235,12 @@ impl Engine for SceneMajor {
                     .extend(std::iter::repeat_n(DVec3::ZERO, g.particles.len()));
             } else {
                 st.gravity_origin_prev.extend(s.gravity_origin_prev);
+            }
+            if kept && s.tree_origin.is_empty() {
+                st.tree_origin
+                    .extend(std::iter::repeat_n(DVec3::ZERO, g.particles.len()));
+            } else {
+                st.tree_origin.extend(s.tree_origin);
             }
         }
         Ok(st)

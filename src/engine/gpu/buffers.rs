@@ -71,6 +71,9 @@ pub struct Buffers {
     pub tree_cell_f: wgpu::Buffer,
     pub tree_leaf_of: wgpu::Buffer,
     pub tree_dispatch: wgpu::Buffer,
+    /// Where each particle was when its scene's kept tree cells were last built (one element
+    /// when no scene keeps them).
+    pub tree_origin: wgpu::Buffer,
     /// One persistent readback buffer big enough for the whole state.
     pub staging: wgpu::Buffer,
 }
@@ -170,6 +173,7 @@ impl Buffers {
             "tree_cell_f" => &self.tree_cell_f,
             "tree_leaf_of" => &self.tree_leaf_of,
             "tree_dispatch" => &self.tree_dispatch,
+            "tree_origin" => &self.tree_origin,
             _ => return None,
         })
     }
@@ -184,9 +188,11 @@ impl Buffers {
         let n = e.len() as u64;
         let budget = e.uses_gravity_budget() as u64;
         let linear = e.uses_linear_hold() as u64;
+        let kept = e.uses_kept_tree_cells() as u64;
         let state_bytes = 3 * n * VEC4_F64
             + budget * (n * VEC4_F64 + (e.scenes.len() * layout::BUDGET_STRIDE * 8) as u64)
             + linear * n * VEC4_F64
+            + kept * n * VEC4_F64
             + 2 * n * VEC4_F64
             + Self::slot_bytes(e, p)
             + n * 8
@@ -299,6 +305,11 @@ impl Buffers {
             ),
             grav_prev: storage(device, "grav_prev", (linear * n).max(1) * 4 * r),
             grav_origin_prev: storage(device, "grav_origin_prev", (linear * n).max(1) * VEC4_F64),
+            tree_origin: storage(
+                device,
+                "tree_origin",
+                (e.uses_kept_tree_cells() as u64 * n).max(1) * VEC4_F64,
+            ),
             staging: device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some("staging"),
                 size: Self::staging_bytes(e, p),
@@ -348,12 +359,20 @@ impl Buffers {
         if e.uses_linear_hold() {
             queue.write_buffer(&self.grav_origin_prev, 0, &vec4s(&st.gravity_origin_prev));
         }
+        if e.uses_kept_tree_cells() {
+            queue.write_buffer(&self.tree_origin, 0, &vec4s(&st.tree_origin));
+        }
     }
 
     /// Each scene's budget state from `st` (the due step is derived from the last evaluation).
     pub fn upload_gravity_budget(&self, queue: &wgpu::Queue, e: &Ensemble, st: &EngineState) {
+        self.upload_budgets(queue, e, &st.gravity_budget);
+    }
+
+    /// Each scene's budget state (`budgets` in scene order).
+    pub fn upload_budgets(&self, queue: &wgpu::Queue, e: &Ensemble, budgets: &[SceneBudget]) {
         let words = (0..e.scenes.len()).flat_map(|k| {
-            let b = st.gravity_budget[k];
+            let b = budgets[k];
             let most = BudgetConstants::of(e, k).map_or(0, |c| c.max_interval);
             [
                 b.limit2,
@@ -371,8 +390,19 @@ impl Buffers {
 
     /// Make the coming gravity dispatch at `step` evaluate every scene with a budget.
     pub fn request_gravity_refresh(&self, queue: &wgpu::Queue, e: &Ensemble, step: u64) {
+        self.request_gravity_refresh_of(queue, e, step, |_| true);
+    }
+
+    /// The same for the scenes `which` takes alone (the others' flags name no step).
+    pub fn request_gravity_refresh_of(
+        &self,
+        queue: &wgpu::Queue,
+        e: &Ensemble,
+        step: u64,
+        which: impl Fn(usize) -> bool,
+    ) {
         if e.uses_gravity_budget() {
-            let at = vec![step as u32; e.scenes.len()];
+            let at = (0..e.scenes.len()).map(|k| if which(k) { step as u32 } else { u32::MAX });
             queue.write_buffer(&self.refresh_at, 0, &u32_bytes(at));
         }
     }

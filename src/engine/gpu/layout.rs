@@ -68,6 +68,7 @@ pub const FLAG_TANGENTIAL: u32 = 4;
 pub const FLAG_ROLLING: u32 = 8;
 pub const FLAG_ROLLING_SPRING: u32 = 16;
 pub const FLAG_COHESION: u32 = 32;
+pub const FLAG_KEEPS_CELLS: u32 = 64;
 
 pub const SLOT_VEC4: usize = 3;
 pub const CONTACT_VEC4: usize = 3;
@@ -127,6 +128,9 @@ pub fn scene_flags(e: &Ensemble, k: usize) -> u32 {
         if m.has_cohesion() {
             f |= FLAG_COHESION;
         }
+    }
+    if s.keeps_tree_cells() {
+        f |= FLAG_KEEPS_CELLS;
     }
     f
 }
@@ -287,6 +291,11 @@ mod tests {
             ("FLAG_ROLLING", FLAG_ROLLING),
             ("FLAG_ROLLING_SPRING", FLAG_ROLLING_SPRING),
             ("FLAG_COHESION", FLAG_COHESION),
+            ("FLAG_KEEPS_CELLS", FLAG_KEEPS_CELLS),
+            (
+                "TREE_REBUILD_EVERY",
+                crate::engine::tree::REBUILD_EVERY as u32,
+            ),
             ("SLOT_VEC4", SLOT_VEC4 as u32),
             ("CONTACT_VEC4", CONTACT_VEC4 as u32),
             ("LIST_PER_SLOT", LIST_PER_SLOT as u32),

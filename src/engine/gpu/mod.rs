@@ -257,6 +257,33 @@ impl GpuEngine {
         self.precision
     }
 
+    /// The kept tree cells of `st` built again where they were built (the twin of the first
+    /// pass of CpuEngine::set_state): the scenes that keep them evaluate at `tree_origin`, with
+    /// their evaluation count at zero so that the build runs; the held gravity that follows
+    /// refits those cells.
+    fn rebuild_kept_cells(&mut self, st: &EngineState) {
+        let e = &self.ensemble;
+        let keeps = |k: usize| e.scenes[k].keeps_tree_cells();
+        let mut pos = st.gravity_origin.clone();
+        let mut budgets = st.gravity_budget.clone();
+        for k in (0..e.scenes.len()).filter(|&k| keeps(k)) {
+            let r = e.scene_range(k);
+            pos[r.clone()].copy_from_slice(&st.tree_origin[r]);
+            budgets[k].evaluations = 0;
+        }
+        self.buffers.upload_budgets(&self.queue, e, &budgets);
+        self.buffers
+            .request_gravity_refresh_of(&self.queue, e, st.step, keeps);
+        self.queue
+            .write_buffer(&self.buffers.pos, 0, &buffers::vec4s(&pos));
+        let mut enc = self.device.create_command_encoder(&Default::default());
+        {
+            let mut pass = enc.begin_compute_pass(&Default::default());
+            self.kernels.record_gravity(&mut pass, self.step);
+        }
+        self.queue.submit([enc.finish()]);
+    }
+
     /// Upload a state; with `evaluate`, compute its forces first (a dry run: histories dropped).
     fn start_from(&mut self, st: &EngineState, evaluate: bool) -> Result<(), EngineError> {
         self.buffers
@@ -294,6 +321,9 @@ impl GpuEngine {
             // Held gravity is a function of where the last evaluation saw the particles: take
             // it there again (a linear hold first where the evaluation before saw them: the
             // second moves it to grav_prev), then restore the state's own positions and budget.
+            if self.ensemble.uses_kept_tree_cells() {
+                self.rebuild_kept_cells(st);
+            }
             self.buffers
                 .request_gravity_refresh(&self.queue, &self.ensemble, st.step);
             let origins = if self.ensemble.uses_linear_hold() {
@@ -378,6 +408,11 @@ impl Engine for GpuEngine {
         } else {
             Vec::new()
         };
+        let tree_origin = if self.ensemble.uses_kept_tree_cells() {
+            buffers::decode_vec4s(&self.read(&[(&b.tree_origin, n * 32)])?[0])
+        } else {
+            Vec::new()
+        };
         let (acc, spin_acc) = buffers::decode_accelerations(&r[3]);
         let mut slots = buffers::decode_slots(self.precision, &r[4]);
         slots.truncate(self.ensemble.total_slots());
@@ -398,6 +433,7 @@ impl Engine for GpuEngine {
             gravity_origin,
             gravity_budget,
             gravity_origin_prev,
+            tree_origin,
         })
     }
 

@@ -29,6 +29,18 @@ use multipole::Quadrupole;
 /// Most particles in a leaf (more only where keys coincide at the last level).
 pub const LEAF_SIZE: usize = 16;
 
+/// A scene whose tree keeps its cells (`Scene::keeps_tree_cells`) builds them at every
+/// REBUILD_EVERY-th evaluation and refits them at the others. A build's cells differ from the
+/// last build's wherever a particle crossed an octant boundary, and so does the tree's error
+/// there: on a settling 10^5 pile at theta 0.35 that change alone reached 1e-4 of the rms
+/// acceleration, some five times what the field itself had changed (docs/PERFORMANCE.md).
+pub const REBUILD_EVERY: u64 = 16;
+
+/// Whether a kept tree builds its cells at the evaluation after `evaluations` others.
+pub fn rebuilds_at(evaluations: u64) -> bool {
+    evaluations.is_multiple_of(REBUILD_EVERY)
+}
+
 /// The tree's settings: the opening angle and whether cells carry a quadrupole.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct TreeSettings {
@@ -153,6 +165,32 @@ impl Tree {
         self.leaves.clear();
         let leaves = self.cells.iter().enumerate().filter(|(_, c)| c.leaf);
         self.leaves.extend(leaves.map(|(k, _)| k as u32));
+        self.pack_opening();
+    }
+
+    /// Keep the cells (which particles each holds) and take their moments again at the bodies'
+    /// positions now, deepest first: the build's arithmetic, so a refit where the tree was built
+    /// gives the build's bits. Between two builds a particle may have left its cell's octant;
+    /// the walk's test reads the refitted extents, so the error stays bounded as for a build.
+    pub fn refit(&mut self, b: &Bodies) {
+        let mut children = Vec::with_capacity(8);
+        for at in (0..self.cells.len()).rev() {
+            children.clear();
+            if !self.cells[at].leaf {
+                // The children follow their parent, each after the subtree of the one before.
+                let mut k = at + 1;
+                while k < self.cells[at].next as usize {
+                    children.push(k);
+                    k = self.cells[k].next as usize;
+                }
+            }
+            self.moments(b, at, &children);
+        }
+        self.pack_opening();
+    }
+
+    /// The walk's copy of what its test reads of each cell.
+    fn pack_opening(&mut self) {
         self.opening.clear();
         self.opening.extend(self.cells.iter().map(|c| Opening {
             centre: c.centre,
@@ -161,6 +199,11 @@ impl Tree {
             next: c.next,
             leaf: c.leaf,
         }));
+    }
+
+    /// Whether the tree has cells (a refit needs a build before it).
+    pub fn is_built(&self) -> bool {
+        !self.cells.is_empty()
     }
 
     /// Append the cell of order[lo..hi] at `level` and its subtree; returns its index.

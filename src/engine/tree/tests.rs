@@ -62,10 +62,14 @@ fn direct(c: &Cloud, i: usize) -> DVec3 {
 fn each_error(c: &Cloud, t: &TreeSettings) -> Vec<f64> {
     let mut tree = Tree::default();
     tree.build(&c.bodies());
+    each_error_of(c, &tree.field(&c.bodies(), t))
+}
+
+/// `each_error` of a field a tree gave for c.
+fn each_error_of(c: &Cloud, field: &[(DVec3, f64)]) -> Vec<f64> {
     let n = c.pos.len() as f64;
     let exact: Vec<DVec3> = (0..c.pos.len()).map(|i| direct(c, i)).collect();
     let a_rms = (exact.iter().map(|a| a.length_squared()).sum::<f64>() / n).sqrt();
-    let field = tree.field(&c.bodies(), t);
     let each = exact.iter().enumerate();
     each.map(|(i, exact)| (field[i].0 - *exact).length() / a_rms)
         .collect()
@@ -223,4 +227,43 @@ fn the_lane_pair_potential_gives_the_direct_sums_bits() {
         let want = crate::engine::diagnostics::pair_potential(1.0, 1.0, 7.5e9, d.0[l], s.0[l]);
         assert_eq!(got.0[l].to_bits(), want.to_bits(), "lane {l}");
     }
+}
+
+/// A refit takes the build's moments again: where the tree was built it gives the build's bits,
+/// and after every particle has moved up to 60 m (some into other cells' octants) the refitted
+/// cells err as little as a new build's, because the walk's test reads the refitted extents.
+/// Cells left as they were would err far more.
+#[test]
+fn a_refit_keeps_the_builds_bits_in_place_and_its_accuracy_after_motion() {
+    let c = ball(2000, 2000.0, 11);
+    let t = quad(0.5);
+    let mut tree = Tree::default();
+    tree.build(&c.bodies());
+    let built = tree.field(&c.bodies(), &t);
+    tree.refit(&c.bodies());
+    assert_eq!(tree.field(&c.bodies(), &t), built, "a refit in place");
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+    let mut step = || 60.0 * rng.random_range(-1.0..1.0);
+    let moved = Cloud {
+        pos: c
+            .pos
+            .iter()
+            .map(|p| *p + DVec3::new(step(), step(), step()))
+            .collect(),
+        mass: c.mass.clone(),
+        radius: c.radius.clone(),
+    };
+    let stale = rms_max(&each_error_of(&moved, &tree.field(&moved.bodies(), &t)));
+    tree.refit(&moved.bodies());
+    let refitted = rms_max(&each_error_of(&moved, &tree.field(&moved.bodies(), &t)));
+    let rebuilt = errors(&moved, &t);
+    eprintln!("rms, max: refitted {refitted:?}, rebuilt {rebuilt:?}, stale {stale:?}");
+    assert!(
+        refitted.0 <= 1.5 * rebuilt.0 && refitted.1 <= 1.5 * rebuilt.1,
+        "refitted {refitted:?} against rebuilt {rebuilt:?}"
+    );
+    assert!(
+        stale.0 > 3.0 * rebuilt.0,
+        "stale {stale:?}: the test can tell"
+    );
 }

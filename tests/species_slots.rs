@@ -133,3 +133,30 @@ fn the_scene_loop_design_refuses_slots_per_species() {
         "{err}"
     );
 }
+
+/// A scene without contacts keeps no contact histories: its particles get no slots on either
+/// engine (the GPU's slot buffers shrink to one slot, so a gravity-only 10^5 cloud fits a
+/// software adapter's buffer limit), and the GPU steps it to the CPU's state bit for bit.
+#[test]
+fn a_scene_without_contacts_keeps_no_slots() {
+    let json = json!({
+        "name": "cloud", "dt": 10.0, "gravity": { "G": 6.674e-11 }, "contact": { "enabled": false },
+        "species": [ { "name": "small", "count": 300, "radius": 40.0, "density": 3000.0 },
+                     { "name": "large", "count": 300, "radius": 80.0, "density": 3000.0 } ],
+        "particles": { "generator": "random_cube", "side": 20000.0, "seed": 7 }
+    })
+    .to_string();
+    let scene = common::scene_from(&json).unwrap();
+    assert_eq!(scene.total_slots(), 0);
+    let e = Ensemble::new(vec![scene]).unwrap();
+    assert_eq!(e.total_slots(), 0);
+    let mut cpu = CpuEngine::new(e.clone()).unwrap();
+    cpu.advance(20).unwrap();
+    let st = cpu.state().unwrap();
+    assert!(st.slots.is_empty());
+    let Some(mut gpu) = common::gpu(e, Precision::F64) else {
+        return;
+    };
+    gpu.advance(20).unwrap();
+    assert_eq!(gpu.state().unwrap(), st, "the GPU's state is the CPU's");
+}

@@ -199,14 +199,15 @@ impl Ensemble {
     /// differ.
     pub fn slot_words(&self) -> String {
         if self.uniform_slots() {
-            format!("{} contact slots each", self.max_slots)
+            format!("{} contact slots each", self.slot_count(0))
         } else {
             format!("{} contact slots in all (by species)", self.total_slots())
         }
     }
-    /// Whether every particle has the same number of slots (what the scene-loop design holds).
+    /// Whether every particle has the same number of slots (what the scene-loop design holds;
+    /// a scene without contacts has none).
     pub fn uniform_slots(&self) -> bool {
-        self.total_slots() == self.len() * self.max_slots
+        (0..self.len()).all(|i| self.slot_count(i) == self.slot_count(0))
     }
     /// Where particle i's Verlet list starts (i = particles: the end); see `LIST_PER_SLOT`.
     pub fn list_start(&self, i: usize) -> usize {

@@ -254,7 +254,13 @@ pub fn resolve(cfg: &SceneConfig, dir: &Path, file: &str) -> Result<Scene, Confi
             ),
         ));
     }
-    let species = resolve_species(&ck, cfg)?;
+    let mut species = resolve_species(&ck, cfg)?;
+    if material.is_none() {
+        // Nothing touches in a scene without contacts: it keeps no contact histories.
+        for s in &mut species {
+            s.slots = 0;
+        }
+    }
     check_protocol(&ck, &cfg.protocol)?;
     if cfg.output.sample_every == 0 {
         return Err(ck.err("output.sample_every", "must be at least 1 step"));

@@ -178,9 +178,10 @@ impl Buffers {
         })
     }
 
-    /// Bytes of one contact-slot buffer, the largest storage buffer (two are made).
+    /// Bytes of one contact-slot buffer, the largest storage buffer (two are made); one slot
+    /// where no scene has contacts (a binding is never smaller than its type).
     pub fn slot_bytes(e: &Ensemble, p: Precision) -> u64 {
-        (e.total_slots() * SLOT_VEC4) as u64 * 4 * p.bytes() as u64
+        (e.total_slots().max(1) * SLOT_VEC4) as u64 * 4 * p.bytes() as u64
     }
 
     /// Bytes of the readback staging buffer: the whole state, or the grid for the tests.

@@ -152,7 +152,7 @@ impl GpuEngine {
                 s.name
             ))
         } else if !e.uniform_slots() {
-            Some("the scene-loop GPU design gives every particle the same contact slots; a species with its own max_contacts needs the dispatch design (--engine gpu)".into())
+            Some("the scene-loop GPU design gives every particle the same contact slots; a species with its own max_contacts, or scenes with and without contacts in one ensemble (one without keeps none), need the dispatch design (--engine gpu)".into())
         } else if e.uses_gravity_budget() {
             Some("the scene-loop GPU design evaluates gravity every step; gravity.tolerance needs the dispatch design (--engine gpu)".into())
         } else if e.gravity_split > 1 {

@@ -154,6 +154,12 @@ fn a_scene_without_contacts_keeps_no_slots() {
     cpu.advance(20).unwrap();
     let st = cpu.state().unwrap();
     assert!(st.slots.is_empty());
+    // An earlier version's checkpoint kept 24 empty slots a particle here.
+    let earlier = rubblepile::engine::EngineState {
+        slots: vec![rubblepile::engine::Slot::EMPTY; 24 * e.len()],
+        ..st.clone()
+    };
+    assert_eq!(earlier.upgraded(&e), st);
     let Some(mut gpu) = common::gpu(e, Precision::F64) else {
         return;
     };

@@ -200,6 +200,15 @@ fn kept_tree_cells_refit_rebuild_and_resume_as_the_cpu_does() {
         end.tree_origin, mid.tree_origin,
         "the cells were built again"
     );
+    // A checkpoint of an earlier version has no tree_origin: its cells were built at its last
+    // evaluation, which is where a state just after a build has them.
+    let loaded = CpuEngine::new(e.clone()).unwrap().state().unwrap();
+    assert_eq!(loaded.tree_origin, loaded.gravity_origin);
+    let earlier = EngineState {
+        tree_origin: Vec::new(),
+        ..loaded.clone()
+    };
+    assert_eq!(earlier.upgraded(&e), loaded);
     let mut resumed = CpuEngine::new(e.clone()).unwrap();
     resumed.set_state(&mid).unwrap();
     resumed.advance(20).unwrap();

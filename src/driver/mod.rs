@@ -160,7 +160,7 @@ pub fn run(req: RunRequest) -> Result<RunOutcome> {
     let mut series;
     let mut skip_sample_at = None;
     if resume {
-        let st = load_latest_checkpoint(&dir)?;
+        let st = load_latest_checkpoint(&dir)?.upgraded(&ensemble);
         eng.set_state(&st)?;
         series::truncate_series(&dir.series(), st.step)?;
         series = std::fs::OpenOptions::new()

@@ -82,6 +82,23 @@ pub struct Motion {
 }
 
 impl EngineState {
+    /// A state read from an earlier version's checkpoint, fitted to what this version keeps:
+    /// a tree that now keeps its cells had built them at its last evaluation (so they are
+    /// built at `gravity_origin` again, which gives that evaluation's bits), and an ensemble
+    /// without contacts, which now keeps no slots, drops its empty ones. Anything else is left
+    /// for `check_shape` to refuse.
+    pub fn upgraded(mut self, e: &Ensemble) -> EngineState {
+        let n = e.len();
+        if e.uses_kept_tree_cells() && self.tree_origin.is_empty() && self.gravity_origin.len() == n
+        {
+            self.tree_origin = self.gravity_origin.clone();
+        }
+        if e.total_slots() == 0 && self.slots.iter().all(|s| *s == Slot::EMPTY) {
+            self.slots.clear();
+        }
+        self
+    }
+
     /// A state restored from a file must fit the ensemble it is loaded into.
     pub fn check_shape(&self, e: &Ensemble) -> Result<(), EngineError> {
         let n = e.len();

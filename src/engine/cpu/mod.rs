@@ -58,7 +58,8 @@ pub struct CpuEngine {
     columns: gravity::Columns,
     blocks: Vec<usize>,
     grav_blocks: Vec<([DVec3; gravity::LANES], [f64; gravity::LANES])>,
-    /// Per scene, its gravity tree (empty for the direct sum), rebuilt at each evaluation, and
+    /// Per scene, its gravity tree (empty for the direct sum), built at each evaluation (refitted
+    /// between builds where the scene keeps its cells, `Scene::keeps_tree_cells`), and
     /// the field it gives (by scene-local id); per leaf, the walk's output.
     trees: Vec<crate::engine::tree::Tree>,
     tree_field: Vec<Vec<(DVec3, f64)>>,

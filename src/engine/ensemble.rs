@@ -199,7 +199,10 @@ impl Ensemble {
     /// differ.
     pub fn slot_words(&self) -> String {
         if self.uniform_slots() {
-            format!("{} contact slots each", self.slot_count(0))
+            format!(
+                "{} contact slots each",
+                self.total_slots() / self.len().max(1)
+            )
         } else {
             format!("{} contact slots in all (by species)", self.total_slots())
         }

@@ -99,6 +99,20 @@ impl EngineState {
         self
     }
 
+    /// The pass that builds a restored state's kept tree cells again (each engine's
+    /// `rebuild_kept_cells`): the positions of its last evaluation with the particles of every
+    /// scene that keeps its cells at `tree_origin` instead, and the budgets with those scenes'
+    /// evaluation counts at zero, so that their trees build.
+    pub fn kept_cells_pass(&self, e: &Ensemble) -> (Vec<DVec3>, Vec<gravity_budget::SceneBudget>) {
+        let (mut pos, mut budgets) = (self.gravity_origin.clone(), self.gravity_budget.clone());
+        for k in (0..e.scenes.len()).filter(|&k| e.scenes[k].keeps_tree_cells()) {
+            let r = e.scene_range(k);
+            pos[r.clone()].copy_from_slice(&self.tree_origin[r]);
+            budgets[k].evaluations = 0;
+        }
+        (pos, budgets)
+    }
+
     /// A state restored from a file must fit the ensemble it is loaded into.
     pub fn check_shape(&self, e: &Ensemble) -> Result<(), EngineError> {
         let n = e.len();

@@ -488,14 +488,8 @@ impl CpuEngine {
     /// `tree_origin`; the held gravity taken next refits those cells. The GPU's twin is
     /// GpuEngine::rebuild_kept_cells.
     fn rebuild_kept_cells(&mut self, state: &crate::engine::EngineState) {
-        let keeps: Vec<bool> = self.e.scenes.iter().map(|s| s.keeps_tree_cells()).collect();
-        self.st.pos.clone_from(&state.gravity_origin);
-        for k in (0..keeps.len()).filter(|&k| keeps[k]) {
-            let r = self.e.scene_range(k);
-            self.st.pos[r.clone()].copy_from_slice(&state.tree_origin[r]);
-            self.st.gravity_budget[k].evaluations = 0;
-        }
-        self.refresh = keeps;
+        (self.st.pos, self.st.gravity_budget) = state.kept_cells_pass(&self.e);
+        self.refresh = self.e.scenes.iter().map(|s| s.keeps_tree_cells()).collect();
         self.compute_gravity();
     }
 

@@ -263,17 +263,12 @@ impl GpuEngine {
     /// refits those cells.
     fn rebuild_kept_cells(&mut self, st: &EngineState) {
         let e = &self.ensemble;
-        let keeps = |k: usize| e.scenes[k].keeps_tree_cells();
-        let mut pos = st.gravity_origin.clone();
-        let mut budgets = st.gravity_budget.clone();
-        for k in (0..e.scenes.len()).filter(|&k| keeps(k)) {
-            let r = e.scene_range(k);
-            pos[r.clone()].copy_from_slice(&st.tree_origin[r]);
-            budgets[k].evaluations = 0;
-        }
+        let (pos, budgets) = st.kept_cells_pass(e);
         self.buffers.upload_budgets(&self.queue, e, &budgets);
         self.buffers
-            .request_gravity_refresh_of(&self.queue, e, st.step, keeps);
+            .request_gravity_refresh_of(&self.queue, e, st.step, |k| {
+                e.scenes[k].keeps_tree_cells()
+            });
         self.queue
             .write_buffer(&self.buffers.pos, 0, &buffers::vec4s(&pos));
         let mut enc = self.device.create_command_encoder(&Default::default());

@@ -119,6 +119,60 @@ fn pair_potential_lanes(m: f64, d: F, s: F) -> F {
     s.le(d).select(apart, inside)
 }
 
+/// The walk's opening test for one leaf's members: a cell is taken whole when the nearest any
+/// member can be to its centre, reach = |g - c| - b_g, exceeds c's extent over theta
+/// (reach^2 > b_c^2 / theta^2), is positive, and leaves no member touching any of the cell's
+/// (reach - b_c > s_g + s_c). The GPU's walk evaluates exactly that, square root first.
+struct OpeningTest {
+    centre: DVec3,
+    b_max: f64,
+    s_max: f64,
+    inv_theta: f64,
+    inv_theta2: f64,
+}
+
+impl OpeningTest {
+    fn new(group: &Cell, t: &TreeSettings) -> Self {
+        let inv_theta2 = 1.0 / (t.theta * t.theta);
+        OpeningTest {
+            centre: group.centre,
+            b_max: group.b_max,
+            s_max: group.s_max,
+            inv_theta: inv_theta2.sqrt(),
+            inv_theta2,
+        }
+    }
+
+    /// The exact test, as the GPU computes it.
+    #[inline(always)]
+    fn exact(&self, c: &Opening) -> bool {
+        let reach = (self.centre - c.centre).length() - self.b_max;
+        reach > 0.0
+            && reach * reach > c.b_max * c.b_max * self.inv_theta2
+            && reach - c.b_max > self.s_max + c.s_max
+    }
+
+    /// The exact test's answer, decided without its square root wherever the squared distance
+    /// is more than a relative 1e-9 from the edge it is compared with, |g - c| = b_g +
+    /// max(b_c / theta, b_c + s_g + s_c) (the three conditions in one, as b_c > 0): rounding in
+    /// either form is some 1e-16 relative, so the two agree there, and the exact test decides
+    /// the rest. The square root and the branches that hang on it were a third of the walk.
+    #[inline(always)]
+    fn takes_whole(&self, c: &Opening) -> bool {
+        let gap = self.centre - c.centre;
+        let d2 = gap.dot(gap);
+        let edge = self.b_max + (c.b_max * self.inv_theta).max(c.b_max + self.s_max + c.s_max);
+        let edge2 = edge * edge;
+        if d2 > edge2 * (1.0 + 1e-9) {
+            true
+        } else if d2 < edge2 * (1.0 - 1e-9) {
+            false
+        } else {
+            self.exact(c)
+        }
+    }
+}
+
 /// Up to LANES members of a leaf and their sums so far.
 struct MemberLanes {
     len: usize,
@@ -291,16 +345,11 @@ impl Tree {
     #[inline(always)]
     fn walk<'t>(&'t self, leaf: usize, t: &TreeSettings, mut act: impl FnMut(Act<'t>)) {
         let group = &self.cells[self.leaves[leaf] as usize];
-        let inv_theta2 = 1.0 / (t.theta * t.theta);
+        let test = OpeningTest::new(group, t);
         let mut at = 0;
         while at < self.opening.len() {
             let c = &self.opening[at];
-            // The nearest any member can be to c's centre.
-            let reach = (group.centre - c.centre).length() - group.b_max;
-            let whole = reach > 0.0
-                && reach * reach > c.b_max * c.b_max * inv_theta2
-                && reach - c.b_max > group.s_max + c.s_max;
-            if whole {
+            if test.takes_whole(c) {
                 act(Act::Far(&self.cells[at]));
                 at = c.next as usize;
             } else if c.leaf {
@@ -361,6 +410,7 @@ impl Tree {
         out: &mut Vec<(u32, DVec3, f64)>,
     ) {
         let mut groups = self.member_lanes(b, leaf);
+        let members = self.members(leaf);
         for act in &self.acts(leaf, t) {
             match *act {
                 Act::Far(c) => {
@@ -373,18 +423,28 @@ impl Tree {
                     }
                 }
                 Act::Near(others) => {
+                    // The sums stay in registers through the partners (kept in the group, the
+                    // choice below was compiled to a masked store and reload per partner).
+                    let own = std::ptr::eq(others, members);
                     for g in &mut groups {
+                        let (mut acc, mut tidal) = (g.acc, g.tidal);
                         for &j in others {
-                            // A member's own term is left out (not added as zero: the sum
-                            // keeps the bits of the scalar loop that skips it).
                             let other = M::from_fn(|l| g.id[l] != j);
                             let j = j as usize;
                             let rho = V::splat(b.pos[j]) - g.pos;
                             let d = rho.dot(rho).sqrt().max(g.radius + F::splat(b.radius[j]));
                             let w = F::splat(b.mass[j]) / (d * d * d);
-                            g.acc = other.select_v(g.acc + rho * w, g.acc);
-                            g.tidal = other.select(g.tidal + w, g.tidal);
+                            if own {
+                                // A member's own term is left out (not added as zero: the
+                                // sum keeps the bits of the scalar loop that skips it).
+                                acc = other.select_v(acc + rho * w, acc);
+                                tidal = other.select(tidal + w, tidal);
+                            } else {
+                                acc = acc + rho * w;
+                                tidal = tidal + w;
+                            }
                         }
+                        (g.acc, g.tidal) = (acc, tidal);
                     }
                 }
             }
@@ -458,6 +518,7 @@ impl Tree {
     #[inline(always)]
     fn leaf_potential_lanes(&self, b: &Bodies, leaf: usize, t: &TreeSettings) -> f64 {
         let groups = self.member_lanes(b, leaf);
+        let members = self.members(leaf);
         let mut phi: Vec<F> = vec![F::splat(0.0); groups.len()];
         for act in &self.acts(leaf, t) {
             match *act {
@@ -469,15 +530,23 @@ impl Tree {
                     }
                 }
                 Act::Near(others) => {
+                    // As in leaf_field: the sum in a register, the own leaf's lanes masked.
+                    let own = std::ptr::eq(others, members);
                     for (g, phi) in groups.iter().zip(&mut phi) {
+                        let mut sum = *phi;
                         for &j in others {
                             let other = M::from_fn(|l| g.id[l] != j);
                             let j = j as usize;
                             let d = (g.pos - V::splat(b.pos[j])).length();
                             let s = g.radius + F::splat(b.radius[j]);
                             let term = pair_potential_lanes(b.mass[j], d, s);
-                            *phi = other.select(*phi + term, *phi);
+                            sum = if own {
+                                other.select(sum + term, sum)
+                            } else {
+                                sum + term
+                            };
                         }
+                        *phi = sum;
                     }
                 }
             }

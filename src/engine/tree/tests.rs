@@ -267,3 +267,65 @@ fn a_refit_keeps_the_builds_bits_in_place_and_its_accuracy_after_motion() {
         "stale {stale:?}: the test can tell"
     );
 }
+
+/// The walk's opening test without its square root decides as the exact test does: on random
+/// cells, and on cells placed at the edge itself, within a few rounding steps either side, where
+/// only the exact test can say.
+#[test]
+fn the_opening_test_without_its_square_root_decides_as_the_exact_one() {
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let (mut whole, mut open, mut at_edge) = (0, 0, 0);
+    for k in 0..200_000 {
+        let theta = [0.3, 0.35, 0.5, 0.7][k % 4];
+        let t = TreeSettings {
+            theta,
+            quadrupole: true,
+        };
+        let group = Cell {
+            centre: DVec3::new(
+                rng.random_range(-1e3..1e3),
+                rng.random_range(-1e3..1e3),
+                rng.random_range(-1e3..1e3),
+            ),
+            b_max: rng.random_range(40.0..400.0),
+            s_max: rng.random_range(40.0..80.0),
+            ..Cell::default()
+        };
+        let test = OpeningTest::new(&group, &t);
+        let (b_max, s_max) = (rng.random_range(40.0..3000.0), rng.random_range(40.0..80.0));
+        let dir = DVec3::new(
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+            rng.random_range(-1.0..1.0),
+        )
+        .normalize();
+        let edge = group.b_max + (b_max / theta).max(b_max + group.s_max + s_max);
+        // Half the cells within a relative 1e-15 of the edge, the rest anywhere up to 3 edges.
+        let distance = if k % 2 == 0 {
+            edge * (1.0 + rng.random_range(-1e-15..1e-15))
+        } else {
+            edge * rng.random_range(0.0..3.0)
+        };
+        let c = Opening {
+            centre: group.centre + dir * distance,
+            b_max,
+            s_max,
+            ..Opening::default()
+        };
+        let exact = test.exact(&c);
+        assert_eq!(test.takes_whole(&c), exact, "cell {k}: {c:?} for {theta}");
+        let gap = group.centre - c.centre;
+        let d2 = gap.dot(gap);
+        at_edge += usize::from((d2 / (edge * edge) - 1.0).abs() <= 1e-9);
+        (whole, open) = if exact {
+            (whole + 1, open)
+        } else {
+            (whole, open + 1)
+        };
+    }
+    // Both answers occur, and the edge cases (which the exact test decides) are many.
+    assert!(
+        whole > 50_000 && open > 50_000 && at_edge > 90_000,
+        "{whole} {open} {at_edge}"
+    );
+}

@@ -4,6 +4,7 @@
 //! table. The exact sum costs N per particle, so large scenes are measured on a sample.
 
 use super::{Bodies, Tree, TreeSettings};
+use crate::physics::lanes::{each, F, LANES, M, V};
 use glam::DVec3;
 use rayon::prelude::*;
 
@@ -20,7 +21,9 @@ pub fn sample(n: usize) -> Vec<u32> {
     (0..n).step_by(stride).map(|i| i as u32).collect()
 }
 
-/// The exact acceleration over G of particle i: the direct sum's softened law, j in order.
+/// The exact acceleration over G of particle i: the direct sum's softened law, j in order (the
+/// scalar form that `exact_lanes` must match bit for bit).
+#[cfg(test)]
 fn exact(b: &Bodies, i: usize) -> DVec3 {
     let (ri, si) = (b.pos[i], b.radius[i]);
     let mut a = DVec3::ZERO;
@@ -34,6 +37,40 @@ fn exact(b: &Bodies, i: usize) -> DVec3 {
     a
 }
 
+/// `exact` for up to LANES particles at once, the last repeated in the empty lanes (each lane
+/// the scalar sum's bits: the same terms in the same order, a particle's own left out), compiled
+/// for AVX2 where the processor has it.
+fn exact_lanes(b: &Bodies, ids: &[u32]) -> Vec<DVec3> {
+    #[cfg(target_arch = "x86_64")]
+    if std::arch::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor has the feature the function is compiled for.
+        return unsafe { exact_lanes_avx2(b, ids) };
+    }
+    exact_lanes_any(b, ids)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn exact_lanes_avx2(b: &Bodies, ids: &[u32]) -> Vec<DVec3> {
+    exact_lanes_any(b, ids)
+}
+
+#[inline(always)]
+fn exact_lanes_any(b: &Bodies, ids: &[u32]) -> Vec<DVec3> {
+    let id = each!(l => ids[l.min(ids.len() - 1)] as usize);
+    let pos = V::from_fn(|l| b.pos[id[l]]);
+    let radius = F::from_fn(|l| b.radius[id[l]]);
+    let mut a = V::ZERO;
+    for j in 0..b.pos.len() {
+        let other = M::from_fn(|l| id[l] != j);
+        let rho = V::splat(b.pos[j]) - pos;
+        let d = rho.length().max(radius + F::splat(b.radius[j]));
+        let w = F::splat(b.mass[j]) / (d * d * d);
+        a = other.select_v(a + rho * w, a);
+    }
+    (0..ids.len()).map(|l| a.lane(l)).collect()
+}
+
 /// Exact accelerations of a sample, and their rms: the scale errors are measured against.
 pub struct Reference {
     sample: Vec<u32>,
@@ -43,7 +80,10 @@ pub struct Reference {
 
 impl Reference {
     pub fn new(b: &Bodies, sample: Vec<u32>) -> Reference {
-        let exact: Vec<DVec3> = sample.par_iter().map(|&i| exact(b, i as usize)).collect();
+        let exact: Vec<DVec3> = sample
+            .par_chunks(LANES)
+            .flat_map_iter(|ids| exact_lanes(b, ids))
+            .collect();
         let sum2: f64 = exact.iter().map(|a| a.length_squared()).sum();
         let rms = (sum2 / exact.len().max(1) as f64).sqrt();
         Reference { sample, exact, rms }
@@ -94,6 +134,35 @@ impl Reference {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Four sampled particles at a time give each one the scalar sum's bits, short groups too.
+    #[test]
+    fn the_lane_sums_are_the_scalar_sums_bits() {
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+        let n = 301;
+        let pos: Vec<DVec3> = (0..n)
+            .map(|_| DVec3::new(rng.random(), rng.random(), rng.random()) * 2000.0)
+            .collect();
+        let radius: Vec<f64> = (0..n).map(|i| [40.0, 80.0][i % 2]).collect();
+        let mass: Vec<f64> = (0..n).map(|_| rng.random_range(1e9..1e10)).collect();
+        let b = Bodies {
+            pos: &pos,
+            mass: &mass,
+            radius: &radius,
+        };
+        for ids in [&[0u32, 1, 2, 3][..], &[7, 150, 300], &[299], &[4, 5, 6, 8]] {
+            let lanes = exact_lanes(&b, ids);
+            assert_eq!(lanes.len(), ids.len());
+            for (&i, a) in ids.iter().zip(&lanes) {
+                let e = exact(&b, i as usize);
+                assert_eq!(
+                    a.to_array().map(f64::to_bits),
+                    e.to_array().map(f64::to_bits)
+                );
+            }
+        }
+    }
 
     #[test]
     fn a_sample_stays_within_the_pair_budget_and_covers_small_scenes() {

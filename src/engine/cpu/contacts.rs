@@ -9,6 +9,7 @@
 //! is proportional to the contacts that exist.
 
 use super::neighbours::NeighbourLists;
+use super::workers::Workers;
 use crate::engine::ensemble::DEEP_OVERLAP;
 use crate::engine::{EngineError, Ensemble, Slot, NO_PARTNER};
 use crate::physics::lanes::{each, F, LANES, V};
@@ -184,9 +185,12 @@ fn pair_pass_lanes(
     None
 }
 
-/// A block of pair results: the contacts, and their friction parts (empty when no scene has
-/// friction).
-pub type Halves<'a> = (&'a mut [HalfContact], &'a mut [HalfFriction]);
+/// A block of pair results: the contacts with their partners apart (`link_lower` reads only
+/// those), and their friction parts (empty when no scene has friction).
+pub type Halves<'a> = (
+    (&'a mut [HalfContact], &'a mut [u32]),
+    &'a mut [HalfFriction],
+);
 
 /// Finds a pair's history in p's old slots. The slots are sorted by partner and p's pairs come
 /// in partner order, so one walk along them serves all of p's pairs.
@@ -252,10 +256,13 @@ impl<'a> Batch<'a> {
     /// Evaluate the waiting pairs (a short batch repeats its first pair in the empty lanes, whose
     /// results are dropped) and store their results.
     #[inline(always)]
-    fn flush(&mut self, c: &ContactInputs, (half, friction): &mut Halves) {
+    fn flush(&mut self, c: &ContactInputs, ((half, partner), friction): &mut Halves) {
         let Some(pc) = self.pc.filter(|_| self.len > 0) else {
             return;
         };
+        for l in 0..self.len {
+            partner[self.at[l]] = self.n[l] as u32;
+        }
         let len = self.len;
         let lane = |l: usize| if l < len { l } else { 0 };
         let (p, n) = (each!(l => self.p[lane(l)]), each!(l => self.n[lane(l)]));
@@ -331,38 +338,51 @@ impl LowerLinks {
     }
 }
 
-/// Particle p's own results in `half`.
-fn own_of<'a>(
-    c: &ContactInputs,
-    half: &'a [HalfContact],
-    counts: &[HalfCount],
-    p: usize,
-) -> &'a [HalfContact] {
-    let start = c.lists.pair_start(p);
-    &half[start..start + counts[p].kept as usize]
-}
-
-/// Between the passes: link every kept pair to its higher particle. Scanning p in order makes
-/// each particle's links sorted by partner id.
+/// Between the passes: link every kept pair to its higher particle, from the partners the
+/// first pass kept (`partner`, at the same places as its results). The higher particles go in
+/// blocks over the workers; each block scans the lower particles in order, which makes each
+/// particle's links sorted by partner id, and passes over those whose last partner lies below
+/// the block.
 pub fn link_lower(
     c: &ContactInputs,
-    half: &[HalfContact],
+    partner: &[u32],
     counts: &[HalfCount],
     links: &mut LowerLinks,
+    workers: &Workers,
+    parallel: bool,
 ) {
     let e = c.e;
-    links.total.fill(0);
-    for p in 0..counts.len() {
-        let start = c.lists.pair_start(p);
-        for (s, h) in (start..).zip(own_of(c, half, counts, p)) {
-            let n = h.partner as usize;
-            let t = links.total[n] as usize;
-            if t < e.slot_count(n) {
-                links.at[e.slot_start[n] + t] = s as u32;
+    let (at, total) = (&mut links.at[..], &mut links.total[..]);
+    workers.for_ragged_blocks(
+        parallel,
+        at,
+        |n| e.slot_start[n],
+        total,
+        |lo, at, total| {
+            let hi = lo + total.len();
+            let base = e.slot_start[lo];
+            total.fill(0);
+            for p in 0..hi.saturating_sub(1) {
+                let start = c.lists.pair_start(p);
+                let own = &partner[start..start + counts[p].kept as usize];
+                if own.last().is_none_or(|&n| (n as usize) < lo) {
+                    continue;
+                }
+                for (s, &n) in (start..).zip(own) {
+                    let n = n as usize;
+                    if n < lo || n >= hi {
+                        continue;
+                    }
+                    let t = total[n - lo] as usize;
+                    if t < e.slot_count(n) {
+                        at[e.slot_start[n] - base + t] = s as u32;
+                    }
+                    total[n - lo] += 1;
+                }
             }
-            links.total[n] += 1;
-        }
-    }
+            None
+        },
+    );
 }
 
 /// What the first pass and the links hold, for the second.

@@ -77,6 +77,8 @@ pub struct CpuEngine {
     slot_len: Vec<u32>,
     /// Pairs evaluated by their lower id (room for each candidate pair) and their counts.
     half: Vec<HalfContact>,
+    /// The partner of each of `half`'s pairs, apart for `link_lower`.
+    half_partner: Vec<u32>,
     /// The friction parts of `half` (empty when every scene is frictionless).
     half_friction: Vec<HalfFriction>,
     half_counts: Vec<HalfCount>,
@@ -174,6 +176,7 @@ impl CpuEngine {
             new_len: slot_len.clone(),
             slot_len,
             half: Vec::new(),
+            half_partner: Vec::new(),
             half_friction: Vec::new(),
             half_counts: vec![HalfCount::default(); n],
             links: LowerLinks::new(&e),
@@ -242,14 +245,26 @@ impl CpuEngine {
             self.half_friction
                 .resize(candidates, HalfFriction::default());
         }
+        self.half_partner.resize(candidates, 0);
         let pairs = self.workers.for_ragged_split(
             parallel,
-            (&mut self.half[..], &mut self.half_friction[..]),
+            (
+                (&mut self.half[..], &mut self.half_partner[..]),
+                &mut self.half_friction[..],
+            ),
             |p| self.lists.pair_start(p),
             &mut self.half_counts,
             |first, half, counts| pair_pass(&inputs, first, half, counts),
         );
-        link_lower(&inputs, &self.half, &self.half_counts, &mut self.links);
+        let (counts, links) = (&self.half_counts, &mut self.links);
+        link_lower(
+            &inputs,
+            &self.half_partner,
+            counts,
+            links,
+            &self.workers,
+            parallel,
+        );
         let pairs_done = Evaluated {
             half: &self.half,
             friction: &self.half_friction,

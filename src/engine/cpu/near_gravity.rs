@@ -35,12 +35,11 @@ pub struct NearList {
     radius: Vec<f64>,
 }
 
-/// What a step's near sum works in: the positions in the grid's order by axis, and the sums.
+/// What a step's near sum works in: each particle's (x, y, z, radius) in the grid's order, one
+/// 32-byte record that a single load brings (four gathers did), and the sums.
 #[derive(Debug, Clone, Default)]
 pub struct NearScratch {
-    x: Vec<f64>,
-    y: Vec<f64>,
-    z: Vec<f64>,
+    xyzr: Vec<[f64; 4]>,
     sums: Vec<DVec3>,
 }
 
@@ -241,87 +240,104 @@ impl NearList {
         workers: &Workers,
     ) {
         let n = self.order.len();
-        for (c, axis) in [(&mut s.x, 0), (&mut s.y, 1), (&mut s.z, 2)] {
-            c.clear();
-            c.extend((0..n).map(|l| pos[self.id(l)][axis]));
-        }
-        s.sums.resize(n, DVec3::ZERO);
-        let xyz = [&s.x[..], &s.y[..], &s.z[..]];
+        let blocks = |b: usize| (b * BLOCK).min(n);
         let mut none = vec![(); n.div_ceil(BLOCK)];
-        let done = workers.for_ragged_blocks(
-            true,
-            &mut s.sums[..],
-            |b| (b * BLOCK).min(n),
-            &mut none,
-            |b0, block, _| {
-                self.sums(g, xyz, b0 * BLOCK, block);
-                None
-            },
-        );
-        debug_assert!(done.is_none(), "near sums cannot fail");
-        for (l, &a) in s.sums.iter().enumerate() {
-            out[self.id(l)] = a;
-        }
+        // The records in the list's order, the sums, and the sums by id, each over the threads.
+        s.xyzr.resize(n, [0.0; 4]);
+        workers.for_ragged_blocks(true, &mut s.xyzr[..], blocks, &mut none, |b0, block, _| {
+            for (l, r) in (b0 * BLOCK..).zip(block) {
+                let p = pos[self.id(l)];
+                *r = [p.x, p.y, p.z, self.radius[l]];
+            }
+            None
+        });
+        s.sums.resize(n, DVec3::ZERO);
+        let xyzr = &s.xyzr[..];
+        workers.for_ragged_blocks(true, &mut s.sums[..], blocks, &mut none, |b0, block, _| {
+            self.sums(g, xyzr, b0 * BLOCK, block);
+            None
+        });
+        let sums = &s.sums[..];
+        let scene = &mut out[self.scene_start..self.scene_start + n];
+        workers.for_ragged_blocks(true, scene, blocks, &mut none, |b0, block, _| {
+            for (i, a) in (b0 * BLOCK..).zip(block) {
+                *a = sums[self.rank[i] as usize];
+            }
+            None
+        });
     }
 
-    /// The sums of the list's particles from `l0` into `out`, positions by axis in `xyz`;
-    /// four partners at a time on AVX2 (no FMA: the same operations, the same bits).
-    fn sums(&self, g: f64, xyz: [&[f64]; 3], l0: usize, out: &mut [DVec3]) {
+    /// The sums of the list's particles from `l0` into `out`, their records in `xyzr`; four
+    /// partners at a time on AVX2 (no FMA: the same operations, the same bits).
+    fn sums(&self, g: f64, xyzr: &[[f64; 4]], l0: usize, out: &mut [DVec3]) {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor has the feature the function is compiled for.
-            return unsafe { self.sums_avx2(g, xyz, l0, out) };
+            return unsafe { self.sums_avx2(g, xyzr, l0, out) };
         }
         for (q, o) in out.iter_mut().enumerate() {
             let l = l0 + q;
-            *o = self.summed(g, l, self.start[l] as usize, [0.0; 4], |m, c| xyz[c][m]);
+            *o = self.summed(g, l, self.start[l] as usize, [0.0; 4], |m, c| xyzr[m][c]);
         }
     }
 
-    /// Four partners at a time: their positions, radii and masses gathered, the term's
-    /// operations four wide, and the four products added to the sum in partner order; the
-    /// last few as `summed`.
+    /// Four partners at a time: their records loaded and turned into four lanes of x, y, z and
+    /// radius (one load a record, where x, y, z and the radius were four gathers), their masses
+    /// gathered, the term's operations four wide, and the four products added to the sum in
+    /// partner order; the last few as `summed`.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn sums_avx2(&self, g: f64, xyz: [&[f64]; 3], l0: usize, out: &mut [DVec3]) {
+    fn sums_avx2(&self, g: f64, xyzr: &[[f64; 4]], l0: usize, out: &mut [DVec3]) {
         use std::arch::x86_64::*;
         let n = self.order.len();
-        // The gathers read x[m] for the partners given: each must be a particle of the list.
-        assert!(xyz.iter().all(|c| c.len() == n) && self.mass.len() == n && n < i32::MAX as usize);
-        assert!(self.radius.len() == n);
+        // The loads read the records and masses of the partners given: each must be a particle
+        // of the list.
+        assert!(xyzr.len() == n && self.mass.len() == n && n < i32::MAX as usize);
         for (q, o) in out.iter_mut().enumerate() {
             let l = l0 + q;
             let (from, to) = (self.start[l] as usize, self.start[l + 1] as usize);
-            assert!(self.partner[from..to].iter().all(|&m| (m as usize) < n));
+            let partners = &self.partner[from..to];
+            assert!(partners.iter().all(|&m| (m as usize) < n));
             let quads = (to - from) / 4;
             let mut a = [0.0f64; 4];
             // SAFETY: every partner index was checked above; the loads are within their slices.
             unsafe {
                 let li = _mm_set1_epi32(l as i32);
-                let own = [0, 1, 2].map(|c| _mm256_set1_pd(xyz[c][l]));
+                let own = [0, 1, 2].map(|c| _mm256_set1_pd(xyzr[l][c]));
                 let r_own = _mm256_set1_pd(self.radius[l]);
                 let one = _mm256_set1_pd(1.0);
                 let zero = _mm256_setzero_pd();
                 let mut sum = _mm256_setzero_pd();
                 for k in 0..quads {
-                    let at = self.partner.as_ptr().add(from + 4 * k);
+                    let at = partners.as_ptr().add(4 * k);
                     let mi = _mm_loadu_si128(at as *const __m128i);
+                    let record = |i: usize| {
+                        _mm256_loadu_pd(xyzr.as_ptr().add(*at.add(i) as usize) as *const f64)
+                    };
+                    let (v0, v1, v2, v3) = (record(0), record(1), record(2), record(3));
+                    // (x, y, z, r) of four partners to x, y, z and r of the four.
+                    let (t0, t1) = (_mm256_unpacklo_pd(v0, v1), _mm256_unpackhi_pd(v0, v1));
+                    let (t2, t3) = (_mm256_unpacklo_pd(v2, v3), _mm256_unpackhi_pd(v2, v3));
+                    let xm = [
+                        _mm256_permute2f128_pd::<0x20>(t0, t2),
+                        _mm256_permute2f128_pd::<0x20>(t1, t3),
+                        _mm256_permute2f128_pd::<0x31>(t0, t2),
+                    ];
+                    let r_m = _mm256_permute2f128_pd::<0x31>(t1, t3);
                     // Lanes whose partner is the higher: rho = x_m - x_l; else x_l - x_m.
                     let higher =
                         _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm_cmpgt_epi32(mi, li)));
                     let mut rho = [zero; 3];
-                    for (c, col) in xyz.iter().enumerate() {
-                        let xm = _mm256_i32gather_pd::<8>(col.as_ptr(), mi);
-                        let up = _mm256_sub_pd(xm, own[c]);
-                        let down = _mm256_sub_pd(own[c], xm);
+                    for c in 0..3 {
+                        let up = _mm256_sub_pd(xm[c], own[c]);
+                        let down = _mm256_sub_pd(own[c], xm[c]);
                         rho[c] = _mm256_blendv_pd(down, up, higher);
                     }
                     let d2 = _mm256_add_pd(
                         _mm256_add_pd(_mm256_mul_pd(rho[0], rho[0]), _mm256_mul_pd(rho[1], rho[1])),
                         _mm256_mul_pd(rho[2], rho[2]),
                     );
-                    let soft =
-                        _mm256_add_pd(r_own, _mm256_i32gather_pd::<8>(self.radius.as_ptr(), mi));
+                    let soft = _mm256_add_pd(r_own, r_m);
                     // max(d, s) as f64::max gives it: d is no NaN unless the positions are.
                     let d = _mm256_max_pd(_mm256_sqrt_pd(d2), soft);
                     let w = _mm256_div_pd(one, _mm256_mul_pd(_mm256_mul_pd(d, d), d));
@@ -344,7 +360,7 @@ impl NearList {
                 }
                 _mm256_storeu_pd(a.as_mut_ptr(), sum);
             }
-            *o = self.summed(g, l, from + 4 * quads, a, |m, c| xyz[c][m]);
+            *o = self.summed(g, l, from + 4 * quads, a, |m, c| xyzr[m][c]);
         }
     }
 }

@@ -186,6 +186,11 @@ enum Cmd {
         /// (CPU engine; about a quarter of an hour on 2 cores).
         #[arg(long, conflicts_with_all = ["per_core", "cycles", "tree", "quick"])]
         large: bool,
+        /// The pile `--large` settles instead: a scene file with tree gravity and a
+        /// gravity.tolerance, e.g. configs/large/settle_relaxed.json (the relaxed pile, a few
+        /// minutes on 2 cores).
+        #[arg(long, requires = "large", value_name = "SCENE")]
+        large_scene: Option<PathBuf>,
     },
     /// Adapters found, the one chosen and why.
     Info,
@@ -266,10 +271,15 @@ fn real_main() -> Result<()> {
             cases,
         } => validate(engine, json, cases),
         Cmd::Bench {
-            json, large: true, ..
+            json,
+            large: true,
+            large_scene,
+            ..
         } => {
-            let row =
-                rubblepile::bench::large_pile::measure(&mut |line: &str| eprintln!("{line}"))?;
+            let path = large_scene.unwrap_or_else(|| rubblepile::bench::large_pile::SCENE.into());
+            let row = rubblepile::bench::large_pile::measure(&path, &mut |line: &str| {
+                eprintln!("{line}")
+            })?;
             print!("{}", rubblepile::bench::large_pile_markdown(&row));
             write_json(json, &row)
         }
@@ -320,6 +330,7 @@ fn real_main() -> Result<()> {
             cycles: false,
             tree: false,
             large: false,
+            large_scene: _,
             tolerance: _,
         } => {
             // Each line with the seconds since the start: where a long bench spends its time.

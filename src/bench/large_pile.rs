@@ -1,7 +1,8 @@
-//! The large-pile row of `rubblepile bench` (`bench --large` alone): a full step of the shipped
-//! 10^5-particle rubble pile (configs/large/shake_bidisperse.json: tree gravity held to its
-//! `gravity.tolerance`, contacts with a Verlet skin) on the CPU engine, amortised over a settle
-//! of the pile, beside one step of the same pile with the exact direct sum, in one run.
+//! The large-pile row of `rubblepile bench` (`bench --large` alone): a full step of a shipped
+//! 10^5-particle rubble pile (configs/large/shake_bidisperse.json unless `--large-scene` names
+//! another: tree gravity held to its `gravity.tolerance`, contacts with a Verlet skin) on the
+//! CPU engine, amortised over a settle of the pile, beside one step of the same pile with the
+//! exact direct sum, in one run.
 
 use crate::engine::cpu::CpuEngine;
 use crate::engine::{Engine, Ensemble};
@@ -9,7 +10,7 @@ use anyhow::{Context, Result};
 use std::path::Path;
 use std::time::Instant;
 
-/// The scene the row steps (its particle file lies beside it).
+/// The scene the row steps unless told another (its particle file lies beside it).
 pub const SCENE: &str = "configs/large/shake_bidisperse.json";
 
 /// Steps of the settle the step is amortised over: long enough for the held gravity's
@@ -20,6 +21,8 @@ const CHUNK: u64 = 200;
 
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct LargePileRow {
+    /// The scene file settled.
+    pub scene: String,
     pub particles: usize,
     /// Contacts at the end of the settle.
     pub contacts: u64,
@@ -37,35 +40,40 @@ pub struct LargePileRow {
     pub start_seconds: f64,
 }
 
-/// The scene at `SCENE`, or (`exact`) the same with the exact direct sum every step.
-fn scene(exact: bool) -> Result<crate::scene::Scene> {
-    let path = Path::new(SCENE);
+/// The scene at `path`, or (`exact`) the same with the exact direct sum every step.
+fn scene(path: &Path, exact: bool) -> Result<crate::scene::Scene> {
+    let name = path.display().to_string();
     let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read {SCENE} (run the bench from the repository)"))?;
+        .with_context(|| format!("cannot read {name} (run the bench from the repository)"))?;
     let mut v: serde_json::Value = serde_json::from_str(&text)?;
     if exact {
         let g = v["gravity"]
             .as_object_mut()
-            .context("the scene has no gravity")?;
-        for key in ["tolerance", "theta", "max_interval"] {
+            .with_context(|| format!("{name}: the scene has no gravity"))?;
+        for key in ["tolerance", "theta", "max_interval", "near"] {
             g.remove(key);
         }
         g.insert("method".into(), "direct".into());
     }
-    let cfg = crate::config::parse_scene(&v.to_string(), SCENE)?;
+    let cfg = crate::config::parse_scene(&v.to_string(), &name)?;
     Ok(crate::scene::resolve(
         &cfg,
         path.parent().unwrap_or(Path::new(".")),
-        SCENE,
+        &name,
     )?)
 }
 
-pub fn measure(log: &mut impl FnMut(&str)) -> Result<LargePileRow> {
+/// The row for the scene at `path` (`SCENE` for the bench's own).
+pub fn measure(path: &Path, log: &mut impl FnMut(&str)) -> Result<LargePileRow> {
+    let name = path.display().to_string();
     let t0 = Instant::now();
-    let s = scene(false)?;
+    let s = scene(path, false)?;
     let (crate::scene::GravityMethod::Tree(t), Some(b)) = (s.gravity_method, s.gravity_budget)
     else {
-        anyhow::bail!("{SCENE}: the bench expects tree gravity with a gravity.tolerance");
+        anyhow::bail!(
+            "{name}: the large-pile bench needs tree gravity with a tolerance: set \
+             gravity.method to \"tree\" and gravity.tolerance (e.g. 1e-3)"
+        );
     };
     let mut eng = CpuEngine::new(Ensemble::new(vec![s.clone()])?)?;
     let start_seconds = t0.elapsed().as_secs_f64();
@@ -94,7 +102,7 @@ pub fn measure(log: &mut impl FnMut(&str)) -> Result<LargePileRow> {
         1e3 * seconds_per_step
     ));
     // The same pile with the exact sum (the engine's start evaluates it once; one step timed).
-    let exact = scene(true)?;
+    let exact = scene(path, true)?;
     let mut direct = CpuEngine::new(Ensemble::new(vec![exact])?)?;
     let t2 = Instant::now();
     direct.advance(1)?;
@@ -104,6 +112,7 @@ pub fn measure(log: &mut impl FnMut(&str)) -> Result<LargePileRow> {
         direct_seconds_per_step / seconds_per_step
     ));
     Ok(LargePileRow {
+        scene: name,
         particles: s.particles.len(),
         contacts,
         theta: t.theta,

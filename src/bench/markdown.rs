@@ -193,8 +193,8 @@ pub fn tree_markdown(rows: &[super::tree::TreeRow]) -> String {
 /// The 10^5-particle pile's step with its tolerance beside the direct sum's.
 pub fn large_pile_markdown(x: &super::large_pile::LargePileRow) -> String {
     format!(
-        "\nThe shipped 10^5-particle pile ({}, CPU engine, all threads): {} particles, {} contacts; tree gravity at theta {} chosen by gravity.tolerance {:e}; ready to step {:.1} s after reading the scene.\n\n| case | steps | gravity evaluations | ms/step | against the direct sum |\n|---|---|---|---|---|\n| tree, tolerance {:e}, amortised over a settle | {} | {} | {:.1} | {:.0}x faster |\n| exact direct sum every step | 1 | 1 | {:.0} | 1x |\n",
-        super::large_pile::SCENE,
+        "\nA shipped 10^5-particle pile ({}, CPU engine, all threads): {} particles, {} contacts; tree gravity at theta {} chosen by gravity.tolerance {:e}; ready to step {:.1} s after reading the scene.\n\n| case | steps | gravity evaluations | ms/step | against the direct sum |\n|---|---|---|---|---|\n| tree, tolerance {:e}, amortised over a settle | {} | {} | {:.1} | {:.0}x faster |\n| exact direct sum every step | 1 | 1 | {:.0} | 1x |\n",
+        x.scene,
         x.particles,
         x.contacts,
         x.theta,

@@ -423,7 +423,10 @@ pub fn run(quick: bool, mut log: impl FnMut(&str)) -> Result<Report> {
     let large_pile = if quick {
         None
     } else {
-        Some(large_pile::measure(&mut log)?)
+        Some(large_pile::measure(
+            std::path::Path::new(large_pile::SCENE),
+            &mut log,
+        )?)
     };
     Ok(Report {
         machine: machine(),

@@ -2,6 +2,7 @@
 //! `shaders/integrate.wgsl`. Fixed particles never move.
 
 use super::contacts::ParticleContacts;
+use super::workers::{Blocks, Workers};
 use crate::engine::{EngineState, Ensemble};
 use glam::DVec3;
 
@@ -53,14 +54,20 @@ pub fn kick_drift(e: &Ensemble, st: &mut EngineState, p: &mut Predicted) {
     }
 }
 
+/// Particles from this many on end their steps over the threads (a block's work outweighs its
+/// hand-over: some 20 ns a particle).
+const PARALLEL_FINISH_MIN: usize = 4096;
+
 /// The end of a step for every particle, in one pass: the new accelerations from the contact
 /// sums (and gravity), then `kick`, `charge_dissipation` and, at a block end, the closing gravity
 /// impulse, each the twin of its GPU kernel; per particle the operations and their order are
 /// those of the separate passes, so are the bits. With `next_pos`, the next step's `kick_drift`
 /// follows in the same pass (the GPU's `kick_kick_drift`): the predicted velocities are
 /// overwritten and the drifted positions go to `next_pos`, so that the state stays this step's
-/// until the caller, finding no error, takes them. Returns the lowest particle with a slot
-/// overflow and the lowest with a non-finite state.
+/// until the caller, finding no error, takes them. Each particle's end is its own, so blocks of
+/// particles go over the workers. Returns the lowest particle with a slot overflow and the
+/// lowest with a non-finite state.
+#[allow(clippy::too_many_arguments)]
 pub fn finish_step(
     e: &Ensemble,
     st: &mut EngineState,
@@ -69,71 +76,215 @@ pub fn finish_step(
     grav: &[DVec3],
     closing_impulse: bool,
     next_pos: Option<&mut [DVec3]>,
+    workers: &Workers,
+) -> (Option<usize>, Option<usize>) {
+    let n = e.len();
+    let kind = StepKind {
+        impulses: e.gravity_impulses(),
+        closing: closing_impulse,
+    };
+    debug_assert!(
+        kind.impulses || !kind.closing,
+        "a closing impulse without r-RESPA"
+    );
+    let input = StepIn {
+        pos: &st.pos[..n],
+        sums: &sums[..n],
+        grav: &grav[..n],
+    };
+    let out = StepOut {
+        acc: &mut st.acc[..n],
+        spin_acc: &mut st.spin_acc[..n],
+        vel: &mut st.vel[..n],
+        spin: &mut st.spin[..n],
+        dissipated: &mut st.dissipated[..n],
+        peak: &mut st.peak_overlap[..n],
+        overflows: &mut st.overflow[..n],
+        vel_half: &mut p.vel_half[..n],
+        spin_half: &mut p.spin_half[..n],
+        vel_pred: &mut p.vel_pred[..n],
+        spin_pred: &mut p.spin_pred[..n],
+        next: next_pos.map_or(&mut [][..], |next| &mut next[..n]),
+    };
+    let found = workers.map_blocks(n >= PARALLEL_FINISH_MIN, out, n, |first, out| {
+        finish_block(e, &input, kind, first, out)
+    });
+    found
+        .into_iter()
+        .fold((None, None), |(o, f), (bo, bf)| (o.or(bo), f.or(bf)))
+}
+
+/// What kind of step ends: gravity kicked apart (r-RESPA), and a block's closing impulse.
+#[derive(Clone, Copy)]
+struct StepKind {
+    impulses: bool,
+    closing: bool,
+}
+
+/// What the end of a step reads, by particle.
+struct StepIn<'a> {
+    pos: &'a [DVec3],
+    sums: &'a [ParticleContacts],
+    grav: &'a [DVec3],
+}
+
+/// What the end of a step writes, by particle, for a run of particles: the slices split alike
+/// for the workers. `next` (the next step's drifted positions) is empty where the step's end
+/// does not drift.
+struct StepOut<'a> {
+    acc: &'a mut [DVec3],
+    spin_acc: &'a mut [DVec3],
+    vel: &'a mut [DVec3],
+    spin: &'a mut [DVec3],
+    dissipated: &'a mut [f64],
+    peak: &'a mut [f64],
+    overflows: &'a mut [u32],
+    vel_half: &'a mut [DVec3],
+    spin_half: &'a mut [DVec3],
+    vel_pred: &'a mut [DVec3],
+    spin_pred: &'a mut [DVec3],
+    next: &'a mut [DVec3],
+}
+
+impl<'a> StepOut<'a> {
+    /// Particles `lo..hi` of the run, borrowed.
+    fn part(&mut self, lo: usize, hi: usize) -> StepOut<'_> {
+        let next = if self.next.is_empty() {
+            &mut [][..]
+        } else {
+            &mut self.next[lo..hi]
+        };
+        StepOut {
+            acc: &mut self.acc[lo..hi],
+            spin_acc: &mut self.spin_acc[lo..hi],
+            vel: &mut self.vel[lo..hi],
+            spin: &mut self.spin[lo..hi],
+            dissipated: &mut self.dissipated[lo..hi],
+            peak: &mut self.peak[lo..hi],
+            overflows: &mut self.overflows[lo..hi],
+            vel_half: &mut self.vel_half[lo..hi],
+            spin_half: &mut self.spin_half[lo..hi],
+            vel_pred: &mut self.vel_pred[lo..hi],
+            spin_pred: &mut self.spin_pred[lo..hi],
+            next,
+        }
+    }
+}
+
+impl Blocks for StepOut<'_> {
+    fn is_empty(&self) -> bool {
+        self.acc.is_empty()
+    }
+    fn range(self, start: usize, end: usize) -> Self {
+        self.split_at(end).0.split_at(start).1
+    }
+    fn split_at(self, mid: usize) -> (Self, Self) {
+        let (acc, acc_) = self.acc.split_at_mut(mid);
+        let (spin_acc, spin_acc_) = self.spin_acc.split_at_mut(mid);
+        let (vel, vel_) = self.vel.split_at_mut(mid);
+        let (spin, spin_) = self.spin.split_at_mut(mid);
+        let (dissipated, dissipated_) = self.dissipated.split_at_mut(mid);
+        let (peak, peak_) = self.peak.split_at_mut(mid);
+        let (overflows, overflows_) = self.overflows.split_at_mut(mid);
+        let (vel_half, vel_half_) = self.vel_half.split_at_mut(mid);
+        let (spin_half, spin_half_) = self.spin_half.split_at_mut(mid);
+        let (vel_pred, vel_pred_) = self.vel_pred.split_at_mut(mid);
+        let (spin_pred, spin_pred_) = self.spin_pred.split_at_mut(mid);
+        let drifts = !self.next.is_empty();
+        let (next, next_) = self.next.split_at_mut(if drifts { mid } else { 0 });
+        (
+            StepOut {
+                acc,
+                spin_acc,
+                vel,
+                spin,
+                dissipated,
+                peak,
+                overflows,
+                vel_half,
+                spin_half,
+                vel_pred,
+                spin_pred,
+                next,
+            },
+            StepOut {
+                acc: acc_,
+                spin_acc: spin_acc_,
+                vel: vel_,
+                spin: spin_,
+                dissipated: dissipated_,
+                peak: peak_,
+                overflows: overflows_,
+                vel_half: vel_half_,
+                spin_half: spin_half_,
+                vel_pred: vel_pred_,
+                spin_pred: spin_pred_,
+                next: next_,
+            },
+        )
+    }
+}
+
+/// The end of the step for particles `first..` (as many as `out` holds).
+fn finish_block(
+    e: &Ensemble,
+    input: &StepIn,
+    kind: StepKind,
+    first: usize,
+    out: StepOut,
 ) -> (Option<usize>, Option<usize>) {
     #[cfg(target_arch = "x86_64")]
     if std::arch::is_x86_feature_detected!("avx2") {
         // SAFETY: the processor has the feature the function is compiled for.
-        return unsafe { finish_step_avx2(e, st, p, sums, grav, closing_impulse, next_pos) };
+        return unsafe { finish_block_avx2(e, input, kind, first, out) };
     }
-    finish_step_any(e, st, p, sums, grav, closing_impulse, next_pos)
+    finish_block_any(e, input, kind, first, out)
 }
 
-/// `finish_step` compiled for AVX2 (no FMA: the same operations, so the same bits).
+/// `finish_block` compiled for AVX2 (no FMA: the same operations, so the same bits).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-fn finish_step_avx2(
+fn finish_block_avx2(
     e: &Ensemble,
-    st: &mut EngineState,
-    p: &mut Predicted,
-    sums: &[ParticleContacts],
-    grav: &[DVec3],
-    closing_impulse: bool,
-    next_pos: Option<&mut [DVec3]>,
+    input: &StepIn,
+    kind: StepKind,
+    first: usize,
+    out: StepOut,
 ) -> (Option<usize>, Option<usize>) {
-    finish_step_any(e, st, p, sums, grav, closing_impulse, next_pos)
+    finish_block_any(e, input, kind, first, out)
 }
 
-/// One scene's particles at a time, through a loop made for the step's kind (gravity kicked
-/// apart or not, a closing impulse or not, the next drift or not) so that it has no branch on
-/// them.
+/// The block's particles scene by scene, through a loop made for the step's kind (gravity
+/// kicked apart or not, a closing impulse or not, the next drift or not) so that it has no
+/// branch on them.
 #[inline(always)]
-fn finish_step_any(
+fn finish_block_any(
     e: &Ensemble,
-    st: &mut EngineState,
-    p: &mut Predicted,
-    sums: &[ParticleContacts],
-    grav: &[DVec3],
-    closing_impulse: bool,
-    mut next_pos: Option<&mut [DVec3]>,
+    input: &StepIn,
+    kind: StepKind,
+    first: usize,
+    mut out: StepOut,
 ) -> (Option<usize>, Option<usize>) {
-    let impulses = e.gravity_impulses();
-    debug_assert!(
-        impulses || !closing_impulse,
-        "a closing impulse without r-RESPA"
-    );
+    let end = first + out.acc.len();
+    if end == first {
+        return (None, None);
+    }
+    let drifts = !out.next.is_empty();
     let (mut overflow, mut non_finite) = (None, None);
-    for k in 0..e.scenes.len() {
+    for k in e.scene_of[first] as usize..=e.scene_of[end - 1] as usize {
         let r = e.scene_range(k);
-        let next = next_pos.as_deref_mut().map(|n| &mut n[r.clone()]);
-        let found = match (impulses, closing_impulse, next) {
-            (false, _, Some(next)) => {
-                finish_scene::<false, false, true>(e, st, p, sums, grav, k, next)
-            }
-            (false, _, None) => {
-                finish_scene::<false, false, false>(e, st, p, sums, grav, k, &mut [])
-            }
-            (true, false, Some(next)) => {
-                finish_scene::<true, false, true>(e, st, p, sums, grav, k, next)
-            }
-            (true, false, None) => {
-                finish_scene::<true, false, false>(e, st, p, sums, grav, k, &mut [])
-            }
-            (true, true, Some(next)) => {
-                finish_scene::<true, true, true>(e, st, p, sums, grav, k, next)
-            }
-            (true, true, None) => {
-                finish_scene::<true, true, false>(e, st, p, sums, grav, k, &mut [])
-            }
+        let (lo, hi) = (r.start.max(first), r.end.min(end));
+        if lo >= hi {
+            continue;
+        }
+        let part = out.part(lo - first, hi - first);
+        let found = match (kind.impulses, kind.closing, drifts) {
+            (false, _, true) => finish_run::<false, false, true>(e, input, k, lo, part),
+            (false, _, false) => finish_run::<false, false, false>(e, input, k, lo, part),
+            (true, false, true) => finish_run::<true, false, true>(e, input, k, lo, part),
+            (true, false, false) => finish_run::<true, false, false>(e, input, k, lo, part),
+            (true, true, true) => finish_run::<true, true, true>(e, input, k, lo, part),
+            (true, true, false) => finish_run::<true, true, false>(e, input, k, lo, part),
         };
         overflow = overflow.or(found.0);
         non_finite = non_finite.or(found.1);
@@ -141,40 +292,53 @@ fn finish_step_any(
     (overflow, non_finite)
 }
 
-/// `finish_step` for scene k: IMPULSES, gravity is kicked apart (r-RESPA); CLOSING, this step
-/// ends a block with a gravity half-impulse; NEXT, the next step's drift goes to `next`.
+/// The end of the step for the particles `lo..` of scene k that `out` holds: IMPULSES, gravity
+/// is kicked apart (r-RESPA); CLOSING, this step ends a block with a gravity half-impulse; NEXT,
+/// the next step's drift goes to `out.next`.
 #[inline(always)]
-fn finish_scene<const IMPULSES: bool, const CLOSING: bool, const NEXT: bool>(
+fn finish_run<const IMPULSES: bool, const CLOSING: bool, const NEXT: bool>(
     e: &Ensemble,
-    st: &mut EngineState,
-    p: &mut Predicted,
-    sums: &[ParticleContacts],
-    grav: &[DVec3],
+    input: &StepIn,
     k: usize,
-    next: &mut [DVec3],
+    lo: usize,
+    out: StepOut,
 ) -> (Option<usize>, Option<usize>) {
     let (h, dt, t) = (0.5 * e.dt, e.dt, e.impulse_time());
     let (mut overflow, mut non_finite) = (None, None);
-    let r = e.scene_range(k);
     let ext = e.scenes[k].external_acceleration;
     // Slices of one length: the loop indexes them without bounds checks.
-    let m = r.len();
-    let (c, grav) = (&sums[r.clone()], &grav[r.clone()]);
+    let m = out.acc.len();
+    let r = lo..lo + m;
+    let (c, grav, pos) = (
+        &input.sums[r.clone()],
+        &input.grav[r.clone()],
+        &input.pos[r.clone()],
+    );
     let (inv_mass, inv_inertia) = (&e.inv_mass[r.clone()], &e.inv_inertia[r.clone()]);
-    let (vel_half, spin_half) = (&mut p.vel_half[r.clone()], &mut p.spin_half[r.clone()]);
-    let (vel_pred, spin_pred) = (&mut p.vel_pred[r.clone()], &mut p.spin_pred[r.clone()]);
+    let StepOut {
+        acc,
+        spin_acc,
+        vel,
+        spin,
+        dissipated,
+        peak,
+        overflows,
+        vel_half,
+        spin_half,
+        vel_pred,
+        spin_pred,
+        next,
+    } = out;
+    let (acc, spin_acc, vel, spin) = (
+        &mut acc[..m],
+        &mut spin_acc[..m],
+        &mut vel[..m],
+        &mut spin[..m],
+    );
+    let (dissipated, peak, overflows) = (&mut dissipated[..m], &mut peak[..m], &mut overflows[..m]);
+    let (vel_half, spin_half) = (&mut vel_half[..m], &mut spin_half[..m]);
+    let (vel_pred, spin_pred) = (&mut vel_pred[..m], &mut spin_pred[..m]);
     let next = if NEXT { &mut next[..m] } else { next };
-    let (acc, spin_acc) = (&mut st.acc[r.clone()], &mut st.spin_acc[r.clone()]);
-    let (vel, spin, pos) = (
-        &mut st.vel[r.clone()],
-        &mut st.spin[r.clone()],
-        &st.pos[r.clone()],
-    );
-    let (dissipated, peak) = (
-        &mut st.dissipated[r.clone()],
-        &mut st.peak_overlap[r.clone()],
-    );
-    let overflows = &mut st.overflow[r.clone()];
     // Each value is computed into a local and stored once: reading back what was just
     // stored as three scalars stalls the processor's store forwarding.
     for l in 0..m {
@@ -199,7 +363,7 @@ fn finish_scene<const IMPULSES: bool, const CLOSING: bool, const NEXT: bool>(
             }
             (vel[l], spin[l]) = (v, w);
             if !all_finite([pos[l], v, w]) {
-                non_finite.get_or_insert(r.start + l);
+                non_finite.get_or_insert(lo + l);
             }
             if NEXT {
                 // w + h * +0 is w: w, a sum with +0, holds no -0.
@@ -217,7 +381,7 @@ fn finish_scene<const IMPULSES: bool, const CLOSING: bool, const NEXT: bool>(
         peak[l] = peak[l].max(c.peak_overlap);
         if c.overflow > 0 {
             overflows[l] += 1;
-            overflow.get_or_insert(r.start + l);
+            overflow.get_or_insert(lo + l);
         }
         // kick: v_{n+1} = v_{n+1/2} + dt/2 a_{n+1}.
         let (mut v, w) = if free {
@@ -237,7 +401,7 @@ fn finish_scene<const IMPULSES: bool, const CLOSING: bool, const NEXT: bool>(
         }
         (vel[l], spin[l]) = (v, w);
         if !all_finite([pos[l], v, w]) {
-            non_finite.get_or_insert(r.start + l);
+            non_finite.get_or_insert(lo + l);
         }
         // The next step's kick_drift, on the values just made.
         if NEXT {
@@ -253,7 +417,6 @@ fn finish_scene<const IMPULSES: bool, const CLOSING: bool, const NEXT: bool>(
     }
     (overflow, non_finite)
 }
-
 /// Whether every component is finite, without a branch per component: x - x is 0 for a finite x
 /// and NaN for an infinite or NaN one, and a sum holding a NaN is NaN.
 #[inline]
@@ -342,6 +505,7 @@ mod tests {
             1 => -0.0,
             _ => scale * rng.random_range(-1.0..1.0),
         };
+        let workers = Workers::new(1);
         for interval in [1, 4] {
             let mut s = scene.clone();
             s.gravity_interval = interval;
@@ -368,8 +532,9 @@ mod tests {
                         let (mut st, mut p) = (st.clone(), p.clone());
                         let mut next = vec![DVec3::ZERO; n];
                         let next_pos = with_next.then_some(&mut next[..]);
-                        let found =
-                            finish_step(&e, &mut st, &mut p, sums, &grav, closing, next_pos);
+                        let found = finish_step(
+                            &e, &mut st, &mut p, sums, &grav, closing, next_pos, &workers,
+                        );
                         let d: Vec<u64> = st.dissipated.iter().map(|d| d.to_bits()).collect();
                         let peak: Vec<u64> = st.peak_overlap.iter().map(|d| d.to_bits()).collect();
                         let vectors = [

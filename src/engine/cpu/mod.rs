@@ -628,6 +628,7 @@ impl CpuEngine {
                 applied(self.held_apart, &self.grav, &self.grav_applied),
                 closing,
                 drifted.then_some(&mut self.next_pos[..]),
+                &self.workers,
             );
             forces?;
             if let Some(i) = overflow {

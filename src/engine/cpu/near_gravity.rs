@@ -23,7 +23,9 @@ const CELLS_PER_PARTICLE: usize = 8;
 
 /// One scene's near pairs, in the grid's order: `order[l]` is the scene-local id of particle l,
 /// `rank` the inverse. Particle l's partners are `partner[start[l]..start[l + 1]]`, in
-/// increasing l; `mass` and `radius` are by l.
+/// increasing l, the higher ones from `first_higher[l]`; `pairs` holds every pair once as
+/// (lower, higher), in that order, particle l's from `pair_start[l]`. `mass` and `radius` are by
+/// l.
 #[derive(Debug, Clone, Default)]
 pub struct NearList {
     scene_start: usize,
@@ -31,16 +33,20 @@ pub struct NearList {
     rank: Vec<u32>,
     start: Vec<u32>,
     partner: Vec<u32>,
+    first_higher: Vec<u32>,
+    pairs: Vec<[u32; 2]>,
+    pair_start: Vec<u32>,
     mass: Vec<f64>,
     radius: Vec<f64>,
 }
 
 /// What a step's near sum works in: each particle's (x, y, z, radius) in the grid's order, one
-/// 32-byte record that a single load brings (four gathers did), and the sums.
+/// 32-byte record that a single load brings (four gathers did), and the sums over G as
+/// (x, y, z, 0), one 32-byte store each.
 #[derive(Debug, Clone, Default)]
 pub struct NearScratch {
     xyzr: Vec<[f64; 4]>,
-    sums: Vec<DVec3>,
+    sums: Vec<[f64; 4]>,
 }
 
 /// The scene's cells: side, lower corner, cells per axis.
@@ -97,6 +103,7 @@ impl NearList {
             return NearList {
                 scene_start,
                 start: vec![0],
+                pair_start: vec![0],
                 ..Default::default()
             };
         }
@@ -167,7 +174,21 @@ impl NearList {
             }
             partner.extend_from_slice(&partners);
         }
+        // Each pair once, from its lower member.
+        let (mut first_higher, mut pair_start) = (Vec::with_capacity(n), Vec::with_capacity(n + 1));
+        let mut pairs = Vec::with_capacity(partner.len() / 2);
+        for l in 0..n {
+            let own = &partner[start[l] as usize..start[l + 1] as usize];
+            let lower = own.partition_point(|&m| (m as usize) < l);
+            first_higher.push(start[l] + lower as u32);
+            pair_start.push(pairs.len() as u32);
+            pairs.extend(own[lower..].iter().map(|&m| [l as u32, m]));
+        }
+        pair_start.push(pairs.len() as u32);
         NearList {
+            first_higher,
+            pairs,
+            pair_start,
             mass: order
                 .iter()
                 .map(|&l| e.mass[scene_start + l as usize])
@@ -251,118 +272,196 @@ impl NearList {
             }
             None
         });
-        s.sums.resize(n, DVec3::ZERO);
+        s.sums.resize(n, [0.0; 4]);
         let xyzr = &s.xyzr[..];
         workers.for_ragged_blocks(true, &mut s.sums[..], blocks, &mut none, |b0, block, _| {
-            self.sums(g, xyzr, b0 * BLOCK, block);
+            self.sums(xyzr, b0 * BLOCK, block);
             None
         });
         let sums = &s.sums[..];
         let scene = &mut out[self.scene_start..self.scene_start + n];
         workers.for_ragged_blocks(true, scene, blocks, &mut none, |b0, block, _| {
             for (i, a) in (b0 * BLOCK..).zip(block) {
-                *a = sums[self.rank[i] as usize];
+                let sum = sums[self.rank[i] as usize];
+                *a = DVec3::new(sum[0], sum[1], sum[2]) * g;
             }
             None
         });
     }
 
-    /// The sums of the list's particles from `l0` into `out`, their records in `xyzr`; four
-    /// partners at a time on AVX2 (no FMA: the same operations, the same bits).
-    fn sums(&self, g: f64, xyzr: &[[f64; 4]], l0: usize, out: &mut [DVec3]) {
-        #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the processor has the feature the function is compiled for.
-            return unsafe { self.sums_avx2(g, xyzr, l0, out) };
-        }
-        for (q, o) in out.iter_mut().enumerate() {
-            let l = l0 + q;
-            *o = self.summed(g, l, self.start[l] as usize, [0.0; 4], |m, c| xyzr[m][c]);
+    /// The sums over G of the list's particles `l0..l0 + out.len()` into `out`, their records in
+    /// `xyzr`. Each pair's term is taken once and added to both members: every particle's sum
+    /// is still its partners' products in increasing partner order (the lower partners' come
+    /// from the pairs of earlier particles, then its own pairs follow), so it has the bits of
+    /// `summed`, whatever the block. The pairs with their lower member below the block come
+    /// first, each added to its higher member alone; pairs whose higher member lies past the
+    /// block add to the lower one alone (that block takes them from its side).
+    fn sums(&self, xyzr: &[[f64; 4]], l0: usize, out: &mut [[f64; 4]]) {
+        let l1 = l0 + out.len();
+        out.fill([0.0; 4]);
+        let own = &self.pairs[self.pair_start[l0] as usize..self.pair_start[l1] as usize];
+        for pairs in [&self.pairs_from_below(l0, l1)[..], own] {
+            #[cfg(target_arch = "x86_64")]
+            if std::arch::is_x86_feature_detected!("avx2") {
+                // SAFETY: the processor has the feature the function is compiled for.
+                unsafe { self.pair_sums_avx2(xyzr, l0, pairs, out) };
+                continue;
+            }
+            self.pair_sums(xyzr, l0, pairs, out);
         }
     }
 
-    /// Four partners at a time: their records loaded and turned into four lanes of x, y, z and
-    /// radius (one load a record, where x, y, z and the radius were four gathers), their masses
-    /// gathered, the term's operations four wide, and the four products added to the sum in
-    /// partner order; the last few as `summed`.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    fn sums_avx2(&self, g: f64, xyzr: &[[f64; 4]], l0: usize, out: &mut [DVec3]) {
-        use std::arch::x86_64::*;
-        let n = self.order.len();
-        // The loads read the records and masses of the partners given: each must be a particle
-        // of the list.
-        assert!(xyzr.len() == n && self.mass.len() == n && n < i32::MAX as usize);
-        for (q, o) in out.iter_mut().enumerate() {
-            let l = l0 + q;
-            let (from, to) = (self.start[l] as usize, self.start[l + 1] as usize);
-            let partners = &self.partner[from..to];
-            assert!(partners.iter().all(|&m| (m as usize) < n));
-            let quads = (to - from) / 4;
-            let mut a = [0.0f64; 4];
-            // SAFETY: every partner index was checked above; the loads are within their slices.
-            unsafe {
-                let li = _mm_set1_epi32(l as i32);
-                let own = [0, 1, 2].map(|c| _mm256_set1_pd(xyzr[l][c]));
-                let r_own = _mm256_set1_pd(self.radius[l]);
-                let one = _mm256_set1_pd(1.0);
-                let zero = _mm256_setzero_pd();
-                let mut sum = _mm256_setzero_pd();
-                for k in 0..quads {
-                    let at = partners.as_ptr().add(4 * k);
-                    let mi = _mm_loadu_si128(at as *const __m128i);
-                    let record = |i: usize| {
-                        _mm256_loadu_pd(xyzr.as_ptr().add(*at.add(i) as usize) as *const f64)
-                    };
-                    let (v0, v1, v2, v3) = (record(0), record(1), record(2), record(3));
-                    // (x, y, z, r) of four partners to x, y, z and r of the four.
-                    let (t0, t1) = (_mm256_unpacklo_pd(v0, v1), _mm256_unpackhi_pd(v0, v1));
-                    let (t2, t3) = (_mm256_unpacklo_pd(v2, v3), _mm256_unpackhi_pd(v2, v3));
-                    let xm = [
-                        _mm256_permute2f128_pd::<0x20>(t0, t2),
-                        _mm256_permute2f128_pd::<0x20>(t1, t3),
-                        _mm256_permute2f128_pd::<0x31>(t0, t2),
-                    ];
-                    let r_m = _mm256_permute2f128_pd::<0x31>(t1, t3);
-                    // Lanes whose partner is the higher: rho = x_m - x_l; else x_l - x_m.
-                    let higher =
-                        _mm256_castsi256_pd(_mm256_cvtepi32_epi64(_mm_cmpgt_epi32(mi, li)));
-                    let mut rho = [zero; 3];
-                    for c in 0..3 {
-                        let up = _mm256_sub_pd(xm[c], own[c]);
-                        let down = _mm256_sub_pd(own[c], xm[c]);
-                        rho[c] = _mm256_blendv_pd(down, up, higher);
-                    }
-                    let d2 = _mm256_add_pd(
-                        _mm256_add_pd(_mm256_mul_pd(rho[0], rho[0]), _mm256_mul_pd(rho[1], rho[1])),
-                        _mm256_mul_pd(rho[2], rho[2]),
-                    );
-                    let soft = _mm256_add_pd(r_own, r_m);
-                    // max(d, s) as f64::max gives it: d is no NaN unless the positions are.
-                    let d = _mm256_max_pd(_mm256_sqrt_pd(d2), soft);
-                    let w = _mm256_div_pd(one, _mm256_mul_pd(_mm256_mul_pd(d, d), d));
-                    let mass = _mm256_i32gather_pd::<8>(self.mass.as_ptr(), mi);
-                    let sm = _mm256_blendv_pd(_mm256_sub_pd(zero, mass), mass, higher);
-                    let (tx, ty, tz) = (
-                        _mm256_mul_pd(_mm256_mul_pd(rho[0], w), sm),
-                        _mm256_mul_pd(_mm256_mul_pd(rho[1], w), sm),
-                        _mm256_mul_pd(_mm256_mul_pd(rho[2], w), sm),
-                    );
-                    // The four (x, y, z, 0) products, added in partner order.
-                    let lo_xy = _mm256_unpacklo_pd(tx, ty);
-                    let hi_xy = _mm256_unpackhi_pd(tx, ty);
-                    let lo_z = _mm256_unpacklo_pd(tz, zero);
-                    let hi_z = _mm256_unpackhi_pd(tz, zero);
-                    sum = _mm256_add_pd(sum, _mm256_permute2f128_pd::<0x20>(lo_xy, lo_z));
-                    sum = _mm256_add_pd(sum, _mm256_permute2f128_pd::<0x20>(hi_xy, hi_z));
-                    sum = _mm256_add_pd(sum, _mm256_permute2f128_pd::<0x31>(lo_xy, lo_z));
-                    sum = _mm256_add_pd(sum, _mm256_permute2f128_pd::<0x31>(hi_xy, hi_z));
+    /// The pairs (l, m) with l below `l0` and m in `l0..l1`, by m and then l.
+    fn pairs_from_below(&self, l0: usize, l1: usize) -> Vec<[u32; 2]> {
+        let mut pairs = Vec::new();
+        for m in l0..l1 {
+            let lower = &self.partner[self.start[m] as usize..self.first_higher[m] as usize];
+            // Most particles have none: the first partner ends the scan.
+            let below = lower.iter().take_while(|&&l| (l as usize) < l0);
+            pairs.extend(below.map(|&l| [l, m as u32]));
+        }
+        pairs
+    }
+
+    /// `pairs` (in order) added to those of their members' sums that lie in the block from `l0`
+    /// (`out`), one by one.
+    fn pair_sums(&self, xyzr: &[[f64; 4]], l0: usize, pairs: &[[u32; 2]], out: &mut [[f64; 4]]) {
+        for &[p, n] in pairs {
+            let (p, n) = (p as usize, n as usize);
+            let t = pair_term(sub(xyzr[n], xyzr[p]), self.radius[p] + self.radius[n]);
+            let (sp, sn) = (self.mass[n], -self.mass[p]);
+            if let Some(o) = out.get_mut(p.wrapping_sub(l0)) {
+                for c in 0..4 {
+                    o[c] += t[c] * sp;
                 }
-                _mm256_storeu_pd(a.as_mut_ptr(), sum);
             }
-            *o = self.summed(g, l, from + 4 * quads, a, |m, c| xyzr[m][c]);
+            if let Some(o) = out.get_mut(n.wrapping_sub(l0)) {
+                for c in 0..4 {
+                    o[c] += t[c] * sn;
+                }
+            }
         }
     }
+
+    /// `pair_sums` four pairs at a time: the eight records loaded and turned into lanes of x, y,
+    /// z and radius, the masses gathered, the term four wide, and the eight products added in
+    /// pair order; the last few as `pair_sums` (no FMA: the same operations, the same bits).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn pair_sums_avx2(
+        &self,
+        xyzr: &[[f64; 4]],
+        l0: usize,
+        pairs: &[[u32; 2]],
+        out: &mut [[f64; 4]],
+    ) {
+        use std::arch::x86_64::*;
+        let n = self.order.len();
+        // The loads read the records and masses of the pairs' members: `build` makes every pair
+        // (l, m) with l < m < n, and `sums` hands over only those (checked here in debug
+        // builds; a pass over the pairs at every step cost a tenth of the sums). The sums are
+        // read and written only for members in the block.
+        assert!(xyzr.len() == n && self.mass.len() == n && n < i32::MAX as usize);
+        debug_assert!(pairs.iter().all(|&[p, m]| p < m && (m as usize) < n));
+        let quads = pairs.len() / 4;
+        // SAFETY: the indices are in bounds as said above.
+        unsafe {
+            let one = _mm256_set1_pd(1.0);
+            let zero = _mm256_setzero_pd();
+            // (x, y, z, r) of four particles to x, y, z and r of the four.
+            let lanes = |ids: [usize; 4]| {
+                let record = |i: usize| _mm256_loadu_pd(xyzr.as_ptr().add(ids[i]) as *const f64);
+                let (v0, v1, v2, v3) = (record(0), record(1), record(2), record(3));
+                let (t0, t1) = (_mm256_unpacklo_pd(v0, v1), _mm256_unpackhi_pd(v0, v1));
+                let (t2, t3) = (_mm256_unpacklo_pd(v2, v3), _mm256_unpackhi_pd(v2, v3));
+                [
+                    _mm256_permute2f128_pd::<0x20>(t0, t2),
+                    _mm256_permute2f128_pd::<0x20>(t1, t3),
+                    _mm256_permute2f128_pd::<0x31>(t0, t2),
+                    _mm256_permute2f128_pd::<0x31>(t1, t3),
+                ]
+            };
+            // Lanes of x, y, z to the four (x, y, z, 0).
+            let records = |x: __m256d, y: __m256d, z: __m256d| {
+                let (lo_xy, hi_xy) = (_mm256_unpacklo_pd(x, y), _mm256_unpackhi_pd(x, y));
+                let (lo_z, hi_z) = (_mm256_unpacklo_pd(z, zero), _mm256_unpackhi_pd(z, zero));
+                [
+                    _mm256_permute2f128_pd::<0x20>(lo_xy, lo_z),
+                    _mm256_permute2f128_pd::<0x20>(hi_xy, hi_z),
+                    _mm256_permute2f128_pd::<0x31>(lo_xy, lo_z),
+                    _mm256_permute2f128_pd::<0x31>(hi_xy, hi_z),
+                ]
+            };
+            let base = out.as_mut_ptr() as *mut f64;
+            let add = |l: usize, v: __m256d| {
+                let at = base.add(4 * l);
+                _mm256_storeu_pd(at, _mm256_add_pd(_mm256_loadu_pd(at), v));
+            };
+            let len = out.len();
+            // The lower member's sum stays in a register through its run of pairs: no pair of
+            // the run adds to it as the higher member (those pairs came before the run).
+            let (mut held, mut sum) = (None, zero);
+            for k in 0..quads {
+                let q = &pairs[4 * k..4 * k + 4];
+                let (p, m) = (
+                    std::array::from_fn(|i| q[i][0] as usize),
+                    std::array::from_fn(|i| q[i][1] as usize),
+                );
+                let (xp, xm) = (lanes(p), lanes(m));
+                let rho = [0, 1, 2].map(|c| _mm256_sub_pd(xm[c], xp[c]));
+                let d2 = _mm256_add_pd(
+                    _mm256_add_pd(_mm256_mul_pd(rho[0], rho[0]), _mm256_mul_pd(rho[1], rho[1])),
+                    _mm256_mul_pd(rho[2], rho[2]),
+                );
+                // max(d, s) as f64::max gives it: d is no NaN unless the positions are.
+                let d = _mm256_max_pd(_mm256_sqrt_pd(d2), _mm256_add_pd(xp[3], xm[3]));
+                let w = _mm256_div_pd(one, _mm256_mul_pd(_mm256_mul_pd(d, d), d));
+                let t = rho.map(|r| _mm256_mul_pd(r, w));
+                let index = |i: [usize; 4]| {
+                    _mm_setr_epi32(i[0] as i32, i[1] as i32, i[2] as i32, i[3] as i32)
+                };
+                let mass_p = _mm256_i32gather_pd::<8>(self.mass.as_ptr(), index(p));
+                let mass_m = _mm256_i32gather_pd::<8>(self.mass.as_ptr(), index(m));
+                let sm = _mm256_sub_pd(zero, mass_p);
+                let to_p = records(
+                    _mm256_mul_pd(t[0], mass_m),
+                    _mm256_mul_pd(t[1], mass_m),
+                    _mm256_mul_pd(t[2], mass_m),
+                );
+                let to_m = records(
+                    _mm256_mul_pd(t[0], sm),
+                    _mm256_mul_pd(t[1], sm),
+                    _mm256_mul_pd(t[2], sm),
+                );
+                for i in 0..4 {
+                    let (lp, lm) = (p[i].wrapping_sub(l0), m[i].wrapping_sub(l0));
+                    if lp < len {
+                        if held != Some(lp) {
+                            if let Some(l) = held {
+                                _mm256_storeu_pd(base.add(4 * l), sum);
+                            }
+                            held = Some(lp);
+                            sum = _mm256_loadu_pd(base.add(4 * lp));
+                        }
+                        sum = _mm256_add_pd(sum, to_p[i]);
+                    }
+                    if lm < len {
+                        add(lm, to_m[i]);
+                    }
+                }
+            }
+            if let Some(l) = held {
+                _mm256_storeu_pd(base.add(4 * l), sum);
+            }
+        }
+        self.pair_sums(xyzr, l0, &pairs[4 * quads..], out);
+    }
+}
+
+/// b - a for two records' positions.
+#[inline(always)]
+fn sub(b: [f64; 4], a: [f64; 4]) -> [f64; 3] {
+    [b[0] - a[0], b[1] - a[1], b[2] - a[2]]
 }
 
 /// t = rho / max(|rho|, s)^3 (x, y, z, 0), in the operations of glam's length.
@@ -434,6 +533,66 @@ mod tests {
             sums.push(out);
         }
         assert_eq!(sums[0], sums[1], "one thread and two give the same bits");
+    }
+
+    /// Blocks cut anywhere, vector unit or not, give every particle its sum's bits: the pairs
+    /// taken once and added to both members keep each particle's partner order.
+    #[test]
+    fn pair_sums_in_any_blocks_are_the_per_particle_sums_bits() {
+        let json = r#"{ "name": "c", "dt": 1.0, "contact": { "enabled": false },
+            "species": [ { "name": "a", "count": 1200, "radius": 40.0, "density": 3000.0 },
+                         { "name": "b", "count": 300, "radius": 80.0, "density": 3000.0 } ],
+            "particles": { "generator": "random_cube", "side": 3000.0, "seed": 7 } }"#;
+        let cfg = crate::config::parse_scene(json, "t").unwrap();
+        let s = crate::scene::resolve(&cfg, std::path::Path::new("."), "t").unwrap();
+        let e = Ensemble::new(vec![s]).unwrap();
+        let pos = e.initial_state().pos;
+        let g = e.scenes[0].gravity.unwrap();
+        let list = NearList::build(&e, &pos, 0, 2.5, &Workers::new(1));
+        assert!(
+            list.pairs.len() > 2000,
+            "the cloud has near pairs ({})",
+            list.pairs.len()
+        );
+        let n = e.len();
+        let xyzr: Vec<[f64; 4]> = (0..n)
+            .map(|l| {
+                let p = pos[list.id(l)];
+                [p.x, p.y, p.z, list.radius[l]]
+            })
+            .collect();
+        for cuts in [
+            vec![0, n],
+            vec![0, 1, 700, 1301, n],
+            vec![0, 333, 334, 1024, n],
+        ] {
+            for vector in [true, false] {
+                let mut out = vec![[f64::NAN; 4]; n];
+                for w in cuts.windows(2) {
+                    let (l0, l1) = (w[0], w[1]);
+                    if vector {
+                        list.sums(&xyzr, l0, &mut out[l0..l1]);
+                    } else {
+                        // The scalar path alone: partners below the block, then the pairs.
+                        let own =
+                            &list.pairs[list.pair_start[l0] as usize..list.pair_start[l1] as usize];
+                        let block = &mut out[l0..l1];
+                        block.fill([0.0; 4]);
+                        list.pair_sums(&xyzr, l0, &list.pairs_from_below(l0, l1), block);
+                        list.pair_sums(&xyzr, l0, own, block);
+                    }
+                }
+                for (l, sum) in out.iter().enumerate() {
+                    let i = list.id(l);
+                    let a = DVec3::new(sum[0], sum[1], sum[2]) * g;
+                    assert_eq!(
+                        a,
+                        list.acceleration(&pos, g, i),
+                        "cuts {cuts:?}, vector {vector}, particle {i}"
+                    );
+                }
+            }
+        }
     }
 
     /// A scene spread far wider than its reach gets wider cells, and still every near pair.

@@ -139,18 +139,13 @@ impl Workers {
     ) -> Option<(usize, EngineError)> {
         let n = r.len();
         let a = a.range(start(0), start(n));
-        match &self.pool {
-            Some(pool) if parallel && n >= 2 * MIN_BLOCK => {
-                let block = n.div_ceil(self.threads * BLOCKS_PER_THREAD).max(MIN_BLOCK);
-                let mut blocks = Vec::with_capacity(n.div_ceil(block));
-                let (mut a, mut r) = (a, r);
-                for first in (0..n).step_by(block) {
-                    let end = (first + block).min(n);
-                    let (ab, a_rest) = a.split_at(start(end) - start(first));
-                    let (rb, r_rest) = r.split_at_mut(end - first);
-                    blocks.push((first, ab, rb));
-                    (a, r) = (a_rest, r_rest);
-                }
+        match (&self.pool, self.block_len(parallel, n)) {
+            (Some(pool), Some(block)) => {
+                let blocks: Vec<_> = cut(a, n, block, start)
+                    .into_iter()
+                    .zip(cut(r, n, block, |i| i))
+                    .map(|((first, ab), (_, rb))| (first, ab, rb))
+                    .collect();
                 pool.install(|| {
                     blocks
                         .into_par_iter()
@@ -161,6 +156,53 @@ impl Workers {
             _ => f(0, a, r),
         }
     }
+
+    /// `f(first, block)` over contiguous blocks of the `n` items of `a`, each holding one entry
+    /// per item; the blocks' results in the items' order.
+    pub fn map_blocks<A: Blocks, R: Send>(
+        &self,
+        parallel: bool,
+        a: A,
+        n: usize,
+        f: impl Fn(usize, A) -> R + Sync,
+    ) -> Vec<R> {
+        match (&self.pool, self.block_len(parallel, n)) {
+            (Some(pool), Some(block)) => {
+                let blocks = cut(a, n, block, |i| i);
+                pool.install(|| {
+                    blocks
+                        .into_par_iter()
+                        .map(|(first, ab)| f(first, ab))
+                        .collect()
+                })
+            }
+            _ => vec![f(0, a)],
+        }
+    }
+
+    /// Items per block when `n` items are to be split (None: one block on the caller's thread).
+    fn block_len(&self, parallel: bool, n: usize) -> Option<usize> {
+        (self.pool.is_some() && parallel && n >= 2 * MIN_BLOCK)
+            .then(|| n.div_ceil(self.threads * BLOCKS_PER_THREAD).max(MIN_BLOCK))
+    }
+}
+
+/// `a`'s `n` items in blocks of `block` (item i's entries from `start(i)`), with each block's
+/// first item.
+fn cut<A: Blocks>(
+    mut a: A,
+    n: usize,
+    block: usize,
+    start: impl Fn(usize) -> usize,
+) -> Vec<(usize, A)> {
+    let mut blocks = Vec::with_capacity(n.div_ceil(block));
+    for first in (0..n).step_by(block) {
+        let end = (first + block).min(n);
+        let (ab, rest) = a.split_at(start(end) - start(first));
+        blocks.push((first, ab));
+        a = rest;
+    }
+    blocks
 }
 
 /// Storage that the workers split into disjoint blocks: a slice, or two slices split alike.

@@ -333,27 +333,27 @@ impl CpuEngine {
                         built.push(k);
                     }
                 }
-                // One walk per leaf, the leaves over the threads; then each particle's result
-                // to its place.
-                let leaves = tree.leaves();
+                // One walk per pack of leaves, the packs over the threads; then each particle's
+                // result to its place.
+                let packs = tree.packs();
                 self.leaf_out
-                    .resize_with(leaves.max(self.leaf_out.len()), Vec::new);
-                let mut none = vec![(); leaves];
+                    .resize_with(packs.max(self.leaf_out.len()), Vec::new);
+                let mut none = vec![(); packs];
                 let tree = &self.trees[k];
                 let walked = self.workers.for_each(
                     true,
-                    &mut self.leaf_out[..leaves],
+                    &mut self.leaf_out[..packs],
                     1,
                     &mut none,
-                    |leaf, out, _| {
-                        tree.leaf_field(&bodies(k), leaf, &t, &mut out[0]);
+                    |pack, out, _| {
+                        tree.pack_field(&bodies(k), pack, &t, &mut out[0]);
                         Ok(())
                     },
                 );
                 debug_assert!(walked.is_ok(), "tree walks cannot fail");
                 let field = &mut self.tree_field[k];
                 field.resize(e.scene_range(k).len(), (DVec3::ZERO, 0.0));
-                for out in &self.leaf_out[..leaves] {
+                for out in &self.leaf_out[..packs] {
                     for &(i, a, tidal) in out {
                         field[i as usize] = (a, tidal);
                     }

@@ -99,21 +99,22 @@ impl Reference {
         if self.rms == 0.0 || !self.rms.is_finite() {
             return 0.0;
         }
-        // Which leaf holds each particle, so that each leaf with sampled members is walked once.
-        let mut leaf_of = vec![u32::MAX; b.pos.len()];
-        for leaf in 0..tree.leaves() {
-            for &j in tree.members(leaf) {
-                leaf_of[j as usize] = leaf as u32;
+        // Which pack of leaves holds each particle, so that each pack with sampled members is
+        // walked once.
+        let mut pack_of = vec![u32::MAX; b.pos.len()];
+        for pack in 0..tree.packs() {
+            for &j in tree.pack_members(pack) {
+                pack_of[j as usize] = pack as u32;
             }
         }
-        let mut leaves: Vec<u32> = self.sample.iter().map(|&i| leaf_of[i as usize]).collect();
-        leaves.sort_unstable();
-        leaves.dedup();
-        let walked: Vec<(u32, DVec3)> = leaves
+        let mut packs: Vec<u32> = self.sample.iter().map(|&i| pack_of[i as usize]).collect();
+        packs.sort_unstable();
+        packs.dedup();
+        let walked: Vec<(u32, DVec3)> = packs
             .par_iter()
-            .flat_map_iter(|&leaf| {
+            .flat_map_iter(|&pack| {
                 let mut out = Vec::new();
-                tree.leaf_field(b, leaf as usize, settings, &mut out);
+                tree.pack_field(b, pack as usize, settings, &mut out);
                 out.into_iter().map(|(i, a, _)| (i, a))
             })
             .collect();

@@ -36,6 +36,14 @@ pub const LEAF_SIZE: usize = 16;
 /// acceleration, some five times what the field itself had changed (docs/PERFORMANCE.md).
 pub const REBUILD_EVERY: u64 = 16;
 
+/// Leaves that walk together: consecutive leaves in storage order, at most this many members in
+/// all (or one leaf, however many it holds). A leaf holds some 6 members on average, so alone it
+/// fills one group of LANES and a little of a second; a pack fills its groups, and each leaf
+/// keeps its own walk (the sizes measured: docs/PERFORMANCE.md).
+pub const PACK_MEMBERS: usize = 32;
+// A pack's leaves are the bits of a u32.
+const _: () = assert!(PACK_MEMBERS <= 32);
+
 /// Whether a kept tree builds its cells at the evaluation after `evaluations` others.
 pub fn rebuilds_at(evaluations: u64) -> bool {
     evaluations.is_multiple_of(REBUILD_EVERY)
@@ -77,6 +85,8 @@ pub struct Tree {
     keys: Vec<u64>,
     /// Indices of the leaf cells, in storage order.
     leaves: Vec<u32>,
+    /// Where each pack of leaves starts in `leaves` (and, last, the number of leaves).
+    packs: Vec<u32>,
 }
 
 /// A cell as the walk's opening test sees it (a copy of `Cell`'s fields).
@@ -176,6 +186,10 @@ impl OpeningTest {
 /// Up to LANES members of a leaf and their sums so far.
 struct MemberLanes {
     len: usize,
+    /// Each lane's leaf within the pack, as a bit (bit k: the pack's k-th leaf).
+    leaf: [u32; LANES],
+    /// The members' places in the tree's order: `first..first + len`.
+    first: u32,
     id: [u32; LANES],
     pos: V,
     radius: F,
@@ -183,12 +197,23 @@ struct MemberLanes {
     tidal: F,
 }
 
+impl MemberLanes {
+    /// The lanes an act on the leaves `on` (a bit per leaf of the pack) concerns; None when
+    /// it concerns none.
+    #[inline(always)]
+    fn taking(&self, on: u32) -> Option<M> {
+        let lanes = M::from_fn(|l| self.leaf[l] & on != 0);
+        (0..LANES).any(|l| lanes.get(l)).then_some(lanes)
+    }
+}
+
 /// What acts on a leaf's members, in walk order: a cell taken whole, or another leaf's members
 /// (the group's own leaf included) summed one by one.
 #[derive(Clone, Copy)]
 enum Act<'t> {
     Far(&'t Cell),
-    Near(&'t [u32]),
+    /// A leaf's members, and the place of the first in the tree's order.
+    Near(u32, &'t [u32]),
 }
 
 impl Tree {
@@ -219,6 +244,17 @@ impl Tree {
         self.leaves.clear();
         let leaves = self.cells.iter().enumerate().filter(|(_, c)| c.leaf);
         self.leaves.extend(leaves.map(|(k, _)| k as u32));
+        self.packs.clear();
+        let mut members = 0;
+        for (k, &leaf) in self.leaves.iter().enumerate() {
+            let count = self.cells[leaf as usize].count as usize;
+            if k == 0 || members + count > PACK_MEMBERS {
+                self.packs.push(k as u32);
+                members = 0;
+            }
+            members += count;
+        }
+        self.packs.push(self.leaves.len() as u32);
         self.pack_opening();
     }
 
@@ -339,104 +375,161 @@ impl Tree {
         self.leaves.len()
     }
 
-    /// What acts on the members of leaf `leaf`, in walk order, handed to `act`. A cell is taken
-    /// whole only if it is far from, and cannot touch, every member: the leaf's sphere of radius
-    /// b_max about its centre holds them all.
-    #[inline(always)]
-    fn walk<'t>(&'t self, leaf: usize, t: &TreeSettings, mut act: impl FnMut(Act<'t>)) {
-        let group = &self.cells[self.leaves[leaf] as usize];
-        let test = OpeningTest::new(group, t);
+    #[doc(hidden)]
+    pub fn probe_unpack(&mut self) {
+        self.packs = (0..=self.leaves.len() as u32).collect();
+    }
+
+    /// The packs of leaves that walk together.
+    pub fn packs(&self) -> usize {
+        self.packs.len().saturating_sub(1)
+    }
+
+    /// The leaves of pack `pack`.
+    fn pack(&self, pack: usize) -> &[u32] {
+        &self.leaves[self.packs[pack] as usize..self.packs[pack + 1] as usize]
+    }
+
+    /// What acts on the members of `leaves` (consecutive in storage order, at most
+    /// PACK_MEMBERS), in
+    /// storage order, each act with the leaves it acts on (bit k: `leaves[k]`). Each leaf gets
+    /// the acts of its own walk, in that walk's order: a cell is taken whole only if it is far
+    /// from, and cannot touch, every member of the leaf (its sphere of radius b_max about its
+    /// centre holds them all); a leaf that takes a cell whole, or sums its members, skips the
+    /// cell's subtree, which the leaves that open it go through.
+    fn walk(&self, leaves: &[u32], t: &TreeSettings) -> Vec<(Act<'_>, u32)> {
+        debug_assert!(!leaves.is_empty() && leaves.len() <= PACK_MEMBERS);
+        let tests: Vec<OpeningTest> = leaves
+            .iter()
+            .map(|&leaf| OpeningTest::new(&self.cells[leaf as usize], t))
+            .collect();
+        // The next cell each leaf visits.
+        let mut resume = [0usize; PACK_MEMBERS];
+        let resume = &mut resume[..leaves.len()];
+        let mut acts = Vec::with_capacity(1024);
         let mut at = 0;
         while at < self.opening.len() {
             let c = &self.opening[at];
-            if test.takes_whole(c) {
-                act(Act::Far(&self.cells[at]));
-                at = c.next as usize;
-            } else if c.leaf {
-                let cell = &self.cells[at];
-                act(Act::Near(
-                    &self.order[cell.first as usize..(cell.first + cell.count) as usize],
-                ));
-                at = c.next as usize;
-            } else {
-                at += 1;
+            let (mut far, mut near, mut opened) = (0u32, 0u32, false);
+            for (k, test) in tests.iter().enumerate() {
+                if resume[k] > at {
+                    continue;
+                }
+                if test.takes_whole(c) {
+                    far |= 1 << k;
+                    resume[k] = c.next as usize;
+                } else if c.leaf {
+                    near |= 1 << k;
+                    resume[k] = c.next as usize;
+                } else {
+                    opened = true;
+                }
             }
+            if far != 0 {
+                acts.push((Act::Far(&self.cells[at]), far));
+            }
+            if near != 0 {
+                let cell = &self.cells[at];
+                let members = &self.order[cell.first as usize..(cell.first + cell.count) as usize];
+                acts.push((Act::Near(cell.first, members), near));
+            }
+            at = if opened {
+                at + 1
+            } else {
+                resume.iter().copied().min().unwrap_or(usize::MAX)
+            };
         }
+        acts
     }
 
-    fn members(&self, leaf: usize) -> &[u32] {
-        let c = &self.cells[self.leaves[leaf] as usize];
-        &self.order[c.first as usize..(c.first + c.count) as usize]
+    /// The members of pack `pack`'s leaves, which follow one another in the tree's order.
+    pub fn pack_members(&self, pack: usize) -> &[u32] {
+        let leaves = self.pack(pack);
+        let (first, last) = (
+            &self.cells[leaves[0] as usize],
+            &self.cells[leaves[leaves.len() - 1] as usize],
+        );
+        &self.order[first.first as usize..(last.first + last.count) as usize]
     }
 
     /// Accelerations over G and tidal coefficients (sum of m / d^3, the gravity budget's) of the
-    /// members of leaf `leaf`, as (scene-local id, acceleration, tidal) into `out`.
+    /// members of pack `pack`'s leaves, as (scene-local id, acceleration, tidal) into `out`.
     ///
     /// The members go LANES at a time through every interaction (`physics::lanes`: each lane the
-    /// scalar formula's bits), compiled for AVX2 where the processor has it.
-    pub fn leaf_field(
+    /// scalar formula's bits), the lanes of a leaf that an act does not concern left as they
+    /// were, compiled for AVX2 where the processor has it.
+    pub fn pack_field(
         &self,
         b: &Bodies,
-        leaf: usize,
+        pack: usize,
         t: &TreeSettings,
         out: &mut Vec<(u32, DVec3, f64)>,
     ) {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor has the feature the function is compiled for.
-            return unsafe { self.leaf_field_avx2(b, leaf, t, out) };
+            return unsafe { self.pack_field_avx2(b, pack, t, out) };
         }
-        self.leaf_field_lanes(b, leaf, t, out)
+        self.pack_field_lanes(b, pack, t, out)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn leaf_field_avx2(
+    fn pack_field_avx2(
         &self,
         b: &Bodies,
-        leaf: usize,
+        pack: usize,
         t: &TreeSettings,
         out: &mut Vec<(u32, DVec3, f64)>,
     ) {
-        self.leaf_field_lanes(b, leaf, t, out)
+        self.pack_field_lanes(b, pack, t, out)
     }
 
     #[inline(always)]
-    fn leaf_field_lanes(
+    fn pack_field_lanes(
         &self,
         b: &Bodies,
-        leaf: usize,
+        pack: usize,
         t: &TreeSettings,
         out: &mut Vec<(u32, DVec3, f64)>,
     ) {
-        let mut groups = self.member_lanes(b, leaf);
-        let members = self.members(leaf);
-        for act in &self.acts(leaf, t) {
-            match *act {
+        let leaves = self.pack(pack);
+        let mut groups = self.member_lanes(b, leaves);
+        for &(act, on) in &self.walk(leaves, t) {
+            match act {
                 Act::Far(c) => {
                     let quad = t.quadrupole.then_some(&c.quad);
                     for g in &mut groups {
+                        let Some(lanes) = g.taking(on) else { continue };
                         let r = g.pos - V::splat(c.centre);
                         let (da, dt) = multipole::field_lanes(c.mass, quad, r);
-                        g.acc = g.acc + da;
-                        g.tidal = g.tidal + dt;
+                        if lanes.all() {
+                            g.acc = g.acc + da;
+                            g.tidal = g.tidal + dt;
+                        } else {
+                            g.acc = lanes.select_v(g.acc + da, g.acc);
+                            g.tidal = lanes.select(g.tidal + dt, g.tidal);
+                        }
                     }
                 }
-                Act::Near(others) => {
+                Act::Near(first, others) => {
                     // The sums stay in registers through the partners (kept in the group, the
                     // choice below was compiled to a masked store and reload per partner).
-                    let own = std::ptr::eq(others, members);
                     for g in &mut groups {
+                        let Some(lanes) = g.taking(on) else { continue };
+                        // Whether some lane is a member of `others`: its own term is left out
+                        // (not added as zero: the sum keeps the bits of the scalar loop that
+                        // skips it).
+                        let own =
+                            first < g.first + g.len as u32 && g.first < first + others.len() as u32;
                         let (mut acc, mut tidal) = (g.acc, g.tidal);
                         for &j in others {
-                            let other = M::from_fn(|l| g.id[l] != j);
-                            let j = j as usize;
-                            let rho = V::splat(b.pos[j]) - g.pos;
-                            let d = rho.dot(rho).sqrt().max(g.radius + F::splat(b.radius[j]));
-                            let w = F::splat(b.mass[j]) / (d * d * d);
-                            if own {
-                                // A member's own term is left out (not added as zero: the
-                                // sum keeps the bits of the scalar loop that skips it).
+                            let j_ = j as usize;
+                            let rho = V::splat(b.pos[j_]) - g.pos;
+                            let d = rho.dot(rho).sqrt().max(g.radius + F::splat(b.radius[j_]));
+                            let w = F::splat(b.mass[j_]) / (d * d * d);
+                            if own || !lanes.all() {
+                                let other = lanes.and(M::from_fn(|l| g.id[l] != j));
                                 acc = other.select_v(acc + rho * w, acc);
                                 tidal = other.select(tidal + w, tidal);
                             } else {
@@ -455,16 +548,31 @@ impl Tree {
         }
     }
 
-    /// Leaf `leaf`'s members in groups of up to LANES; a short group repeats its last member in
-    /// the empty lanes, whose results are dropped.
+    /// The members of `leaves` (consecutive in storage order) in groups of up to LANES, each
+    /// lane with its leaf; a short group repeats its last member in the empty lanes, whose
+    /// results are dropped.
     #[inline(always)]
-    fn member_lanes(&self, b: &Bodies, leaf: usize) -> Vec<MemberLanes> {
-        self.members(leaf)
-            .chunks(LANES)
-            .map(|g| {
+    fn member_lanes(&self, b: &Bodies, leaves: &[u32]) -> Vec<MemberLanes> {
+        let cell = |k: usize| &self.cells[leaves[k] as usize];
+        let first = cell(0).first;
+        let last = cell(leaves.len() - 1);
+        let members = &self.order[first as usize..(last.first + last.count) as usize];
+        debug_assert!(
+            (1..leaves.len()).all(|k| cell(k).first == cell(k - 1).first + cell(k - 1).count)
+        );
+        // Each member's leaf bit: the leaves' members follow one another in the tree's order.
+        let mut bits = Vec::with_capacity(members.len());
+        for k in 0..leaves.len() {
+            bits.extend(std::iter::repeat_n(1u32 << k, cell(k).count as usize));
+        }
+        (members.chunks(LANES).zip(bits.chunks(LANES)))
+            .enumerate()
+            .map(|(q, (g, bit))| {
                 let id = each!(l => g[l.min(g.len() - 1)]);
                 MemberLanes {
                     len: g.len(),
+                    leaf: each!(l => bit[l.min(g.len() - 1)]),
+                    first: first + (q * LANES) as u32,
                     id,
                     pos: V::from_fn(|l| b.pos[id[l] as usize]),
                     radius: F::from_fn(|l| b.radius[id[l] as usize]),
@@ -473,15 +581,6 @@ impl Tree {
                 }
             })
             .collect()
-    }
-
-    /// The walk of leaf `leaf` as a list, for the lane loops to run through (a closure would not
-    /// be compiled for their caller's vector instructions).
-    #[inline(always)]
-    fn acts(&self, leaf: usize, t: &TreeSettings) -> Vec<Act<'_>> {
-        let mut acts = Vec::with_capacity(1024);
-        self.walk(leaf, t, |act| acts.push(act));
-        acts
     }
 
     /// The scene's gravitational potential energy over G, sum over pairs of U_ij / G (the
@@ -499,7 +598,7 @@ impl Tree {
     }
 
     /// Half of sum m_i phi_i / G over the members of leaf `leaf`, the members LANES at a time
-    /// as in `leaf_field` (each lane the scalar sum's bits).
+    /// as in `pack_field` (each lane the scalar sum's bits).
     fn leaf_potential(&self, b: &Bodies, leaf: usize, t: &TreeSettings) -> f64 {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
@@ -517,11 +616,12 @@ impl Tree {
 
     #[inline(always)]
     fn leaf_potential_lanes(&self, b: &Bodies, leaf: usize, t: &TreeSettings) -> f64 {
-        let groups = self.member_lanes(b, leaf);
-        let members = self.members(leaf);
+        let alone = &self.leaves[leaf..leaf + 1];
+        let groups = self.member_lanes(b, alone);
+        let own_first = self.cells[alone[0] as usize].first;
         let mut phi: Vec<F> = vec![F::splat(0.0); groups.len()];
-        for act in &self.acts(leaf, t) {
-            match *act {
+        for &(act, _) in &self.walk(alone, t) {
+            match act {
                 Act::Far(c) => {
                     let quad = t.quadrupole.then_some(&c.quad);
                     for (g, phi) in groups.iter().zip(&mut phi) {
@@ -529,9 +629,9 @@ impl Tree {
                         *phi = *phi + multipole::potential_lanes(c.mass, quad, r);
                     }
                 }
-                Act::Near(others) => {
-                    // As in leaf_field: the sum in a register, the own leaf's lanes masked.
-                    let own = std::ptr::eq(others, members);
+                Act::Near(first, others) => {
+                    // As in pack_field: the sum in a register, the own leaf's lanes masked.
+                    let own = first == own_first;
                     for (g, phi) in groups.iter().zip(&mut phi) {
                         let mut sum = *phi;
                         for &j in others {
@@ -562,16 +662,16 @@ impl Tree {
     /// in parallel (each leaf's numbers are the same on any thread, as in the engines).
     pub fn field(&self, b: &Bodies, t: &TreeSettings) -> Vec<(DVec3, f64)> {
         use rayon::prelude::*;
-        let per_leaf: Vec<Vec<(u32, DVec3, f64)>> = (0..self.leaves())
+        let per_pack: Vec<Vec<(u32, DVec3, f64)>> = (0..self.packs())
             .into_par_iter()
-            .map(|leaf| {
+            .map(|pack| {
                 let mut out = Vec::new();
-                self.leaf_field(b, leaf, t, &mut out);
+                self.pack_field(b, pack, t, &mut out);
                 out
             })
             .collect();
         let mut all = vec![(DVec3::ZERO, 0.0); b.pos.len()];
-        for (i, a, tidal) in per_leaf.into_iter().flatten() {
+        for (i, a, tidal) in per_pack.into_iter().flatten() {
             all[i as usize] = (a, tidal);
         }
         all

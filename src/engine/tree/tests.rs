@@ -329,3 +329,41 @@ fn the_opening_test_without_its_square_root_decides_as_the_exact_one() {
         "{whole} {open} {at_edge}"
     );
 }
+
+/// Leaves walked in packs give each member the bits of its leaf walked alone: each leaf keeps
+/// its own acts in its own order, and the lanes of the other leaves are left as they were.
+#[test]
+fn packs_of_leaves_give_each_leaf_walked_alone_its_bits() {
+    for (n, r) in [(3000, 2000.0), (900, 50_000.0)] {
+        let c = ball(n, r, 12);
+        let mut tree = Tree::default();
+        tree.build(&c.bodies());
+        let several = (0..tree.packs())
+            .filter(|&p| tree.pack(p).len() > 1)
+            .count();
+        assert!(several > 10, "packs of several leaves: {several}");
+        for t in [
+            quad(0.35),
+            quad(0.7),
+            TreeSettings {
+                theta: 0.5,
+                quadrupole: false,
+            },
+        ] {
+            let packed = tree.field(&c.bodies(), &t);
+            let mut alone = tree.clone();
+            alone.packs = (0..=alone.leaves() as u32).collect();
+            let bits = |f: &[(DVec3, f64)]| -> Vec<[u64; 4]> {
+                f.iter()
+                    .map(|(a, w)| [a.x.to_bits(), a.y.to_bits(), a.z.to_bits(), w.to_bits()])
+                    .collect()
+            };
+            assert_eq!(
+                bits(&packed),
+                bits(&alone.field(&c.bodies(), &t)),
+                "n {n}, theta {}",
+                t.theta
+            );
+        }
+    }
+}

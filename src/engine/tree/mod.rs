@@ -375,11 +375,6 @@ impl Tree {
         self.leaves.len()
     }
 
-    #[doc(hidden)]
-    pub fn probe_unpack(&mut self) {
-        self.packs = (0..=self.leaves.len() as u32).collect();
-    }
-
     /// The packs of leaves that walk together.
     pub fn packs(&self) -> usize {
         self.packs.len().saturating_sub(1)
@@ -589,59 +584,64 @@ impl Tree {
     /// the sum of m_i phi_i.
     pub fn potential(&self, b: &Bodies, t: &TreeSettings) -> f64 {
         use rayon::prelude::*;
-        // Leaves in parallel, their sums added in leaf order: the same bits on any threads.
-        let per_leaf: Vec<f64> = (0..self.leaves())
+        // Packs in parallel, each leaf's sum added in leaf order: the same bits on any threads.
+        let per_pack: Vec<Vec<f64>> = (0..self.packs())
             .into_par_iter()
-            .map(|leaf| self.leaf_potential(b, leaf, t))
+            .map(|pack| self.pack_potential(b, pack, t))
             .collect();
-        per_leaf.iter().sum()
+        per_pack.iter().flatten().sum()
     }
 
-    /// Half of sum m_i phi_i / G over the members of leaf `leaf`, the members LANES at a time
-    /// as in `pack_field` (each lane the scalar sum's bits).
-    fn leaf_potential(&self, b: &Bodies, leaf: usize, t: &TreeSettings) -> f64 {
+    /// Half of sum m_i phi_i / G over the members of each leaf of pack `pack`, in leaf order,
+    /// the members LANES at a time as in `pack_field` (each lane the scalar sum's bits).
+    fn pack_potential(&self, b: &Bodies, pack: usize, t: &TreeSettings) -> Vec<f64> {
         #[cfg(target_arch = "x86_64")]
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the processor has the feature the function is compiled for.
-            return unsafe { self.leaf_potential_avx2(b, leaf, t) };
+            return unsafe { self.pack_potential_avx2(b, pack, t) };
         }
-        self.leaf_potential_lanes(b, leaf, t)
+        self.pack_potential_lanes(b, pack, t)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    fn leaf_potential_avx2(&self, b: &Bodies, leaf: usize, t: &TreeSettings) -> f64 {
-        self.leaf_potential_lanes(b, leaf, t)
+    fn pack_potential_avx2(&self, b: &Bodies, pack: usize, t: &TreeSettings) -> Vec<f64> {
+        self.pack_potential_lanes(b, pack, t)
     }
 
     #[inline(always)]
-    fn leaf_potential_lanes(&self, b: &Bodies, leaf: usize, t: &TreeSettings) -> f64 {
-        let alone = &self.leaves[leaf..leaf + 1];
-        let groups = self.member_lanes(b, alone);
-        let own_first = self.cells[alone[0] as usize].first;
+    fn pack_potential_lanes(&self, b: &Bodies, pack: usize, t: &TreeSettings) -> Vec<f64> {
+        let leaves = self.pack(pack);
+        let groups = self.member_lanes(b, leaves);
         let mut phi: Vec<F> = vec![F::splat(0.0); groups.len()];
-        for &(act, _) in &self.walk(alone, t) {
+        for &(act, on) in &self.walk(leaves, t) {
             match act {
                 Act::Far(c) => {
                     let quad = t.quadrupole.then_some(&c.quad);
                     for (g, phi) in groups.iter().zip(&mut phi) {
+                        let Some(lanes) = g.taking(on) else { continue };
                         let r = g.pos - V::splat(c.centre);
-                        *phi = *phi + multipole::potential_lanes(c.mass, quad, r);
+                        let term = multipole::potential_lanes(c.mass, quad, r);
+                        *phi = lanes.select(*phi + term, *phi);
                     }
                 }
                 Act::Near(first, others) => {
-                    // As in pack_field: the sum in a register, the own leaf's lanes masked.
-                    let own = first == own_first;
+                    // As in pack_field: the sum in a register, the lanes of other leaves and
+                    // each member's own term left out.
                     for (g, phi) in groups.iter().zip(&mut phi) {
+                        let Some(lanes) = g.taking(on) else { continue };
+                        let own =
+                            first < g.first + g.len as u32 && g.first < first + others.len() as u32;
                         let mut sum = *phi;
                         for &j in others {
-                            let other = M::from_fn(|l| g.id[l] != j);
-                            let j = j as usize;
-                            let d = (g.pos - V::splat(b.pos[j])).length();
-                            let s = g.radius + F::splat(b.radius[j]);
-                            let term = pair_potential_lanes(b.mass[j], d, s);
-                            sum = if own {
-                                other.select(sum + term, sum)
+                            let j_ = j as usize;
+                            let d = (g.pos - V::splat(b.pos[j_])).length();
+                            let s = g.radius + F::splat(b.radius[j_]);
+                            let term = pair_potential_lanes(b.mass[j_], d, s);
+                            sum = if own || !lanes.all() {
+                                lanes
+                                    .and(M::from_fn(|l| g.id[l] != j))
+                                    .select(sum + term, sum)
                             } else {
                                 sum + term
                             };
@@ -651,11 +651,16 @@ impl Tree {
                 }
             }
         }
-        let per_member = groups
-            .iter()
-            .zip(&phi)
-            .flat_map(|(g, phi)| (0..g.len).map(move |l| (g.id[l], phi.0[l])));
-        per_member.map(|(i, p)| 0.5 * b.mass[i as usize] * p).sum()
+        // Each leaf's members follow one another: their sums one leaf at a time.
+        let per_member: Vec<(u32, f64)> = (groups.iter().zip(&phi))
+            .flat_map(|(g, phi)| {
+                (0..g.len).map(move |l| (g.leaf[l], 0.5 * b.mass[g.id[l] as usize] * phi.0[l]))
+            })
+            .collect();
+        per_member
+            .chunk_by(|x, y| x.0 == y.0)
+            .map(|leaf| leaf.iter().map(|x| x.1).sum())
+            .collect()
     }
 
     /// Every particle's (acceleration over G, tidal coefficient), by scene-local id: the leaves

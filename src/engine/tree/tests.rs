@@ -358,6 +358,16 @@ fn packs_of_leaves_give_each_leaf_walked_alone_its_bits() {
                     .map(|(a, w)| [a.x.to_bits(), a.y.to_bits(), a.z.to_bits(), w.to_bits()])
                     .collect()
             };
+            let (phi, phi_alone) = (
+                tree.potential(&c.bodies(), &t),
+                alone.potential(&c.bodies(), &t),
+            );
+            assert_eq!(
+                phi.to_bits(),
+                phi_alone.to_bits(),
+                "n {n}, theta {}",
+                t.theta
+            );
             assert_eq!(
                 bits(&packed),
                 bits(&alone.field(&c.bodies(), &t)),

@@ -109,7 +109,8 @@ fn median_seconds_per_step(eng: &mut dyn Engine, steps: u64, repeats: usize) -> 
     Ok(median(t))
 }
 
-fn scene_from(json: &str) -> Result<Scene> {
+/// The scene a JSON config describes, with paths relative to the working directory.
+pub(crate) fn scene_from(json: &str) -> Result<Scene> {
     let cfg = parse_scene(json, "bench")?;
     Ok(scene::resolve(&cfg, std::path::Path::new("."), "bench")?)
 }

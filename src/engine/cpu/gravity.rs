@@ -348,8 +348,7 @@ mod tests {
             "species": [ { "name": "a", "count": 37, "radius": 40.0, "density": 3000.0 },
                          { "name": "b", "count": 30, "radius": 80.0, "density": 3000.0 } ],
             "particles": { "generator": "random_cube", "side": 1500.0, "seed": 4 } }"#;
-        let cfg = crate::config::parse_scene(json, "t").unwrap();
-        let s = crate::scene::resolve(&cfg, std::path::Path::new("."), "t").unwrap();
+        let s = crate::bench::scene_from(json).unwrap();
         let mut split = s.clone();
         split.gravity_split = 5;
         for e in [

@@ -55,7 +55,7 @@ pub fn kick_drift(e: &Ensemble, st: &mut EngineState, p: &mut Predicted) {
 }
 
 /// Particles from this many on end their steps over the threads (a block's work outweighs its
-/// hand-over: some 20 ns a particle).
+/// hand-over: some 28 ns a particle on one thread).
 const PARALLEL_FINISH_MIN: usize = 4096;
 
 /// The end of a step for every particle, in one pass: the new accelerations from the contact
@@ -144,31 +144,6 @@ struct StepOut<'a> {
     vel_pred: &'a mut [DVec3],
     spin_pred: &'a mut [DVec3],
     next: &'a mut [DVec3],
-}
-
-impl<'a> StepOut<'a> {
-    /// Particles `lo..hi` of the run, borrowed.
-    fn part(&mut self, lo: usize, hi: usize) -> StepOut<'_> {
-        let next = if self.next.is_empty() {
-            &mut [][..]
-        } else {
-            &mut self.next[lo..hi]
-        };
-        StepOut {
-            acc: &mut self.acc[lo..hi],
-            spin_acc: &mut self.spin_acc[lo..hi],
-            vel: &mut self.vel[lo..hi],
-            spin: &mut self.spin[lo..hi],
-            dissipated: &mut self.dissipated[lo..hi],
-            peak: &mut self.peak[lo..hi],
-            overflows: &mut self.overflows[lo..hi],
-            vel_half: &mut self.vel_half[lo..hi],
-            spin_half: &mut self.spin_half[lo..hi],
-            vel_pred: &mut self.vel_pred[lo..hi],
-            spin_pred: &mut self.spin_pred[lo..hi],
-            next,
-        }
-    }
 }
 
 impl Blocks for StepOut<'_> {
@@ -271,13 +246,15 @@ fn finish_block_any(
     }
     let drifts = !out.next.is_empty();
     let (mut overflow, mut non_finite) = (None, None);
+    // The scenes' parts of the block follow one another: each taken off the front in turn.
     for k in e.scene_of[first] as usize..=e.scene_of[end - 1] as usize {
         let r = e.scene_range(k);
         let (lo, hi) = (r.start.max(first), r.end.min(end));
         if lo >= hi {
             continue;
         }
-        let part = out.part(lo - first, hi - first);
+        let part;
+        (part, out) = out.split_at(hi - lo);
         let found = match (kind.impulses, kind.closing, drifts) {
             (false, _, true) => finish_run::<false, false, true>(e, input, k, lo, part),
             (false, _, false) => finish_run::<false, false, false>(e, input, k, lo, part),
@@ -495,8 +472,7 @@ mod tests {
             "species": [ { "name": "a", "count": 40, "radius": 40.0, "density": 3000.0 },
                          { "name": "b", "count": 21, "radius": 80.0, "density": 3000.0 } ],
             "particles": { "generator": "random_cube", "side": 3000.0, "seed": 2 } }"#;
-        let cfg = crate::config::parse_scene(json, "t").unwrap();
-        let mut scene = crate::scene::resolve(&cfg, std::path::Path::new("."), "t").unwrap();
+        let mut scene = crate::bench::scene_from(json).unwrap();
         scene.external_acceleration = DVec3::new(0.0, -0.0, 1e-7);
         let mut rng = ChaCha8Rng::seed_from_u64(9);
         // Components that are often a signed zero.

@@ -484,8 +484,7 @@ mod tests {
             "species": [ { "name": "a", "count": 300, "radius": 40.0, "density": 3000.0 },
                          { "name": "b", "count": 200, "radius": 80.0, "density": 3000.0 } ],
             "particles": { "generator": "random_cube", "side": 3000.0, "seed": 4 } }"#;
-        let cfg = crate::config::parse_scene(json, "t").unwrap();
-        let s = crate::scene::resolve(&cfg, std::path::Path::new("."), "t").unwrap();
+        let s = crate::bench::scene_from(json).unwrap();
         let e = Ensemble::new(vec![s.clone(), s]).unwrap();
         let pos = e.initial_state().pos;
         let g = e.scenes[1].gravity.unwrap();
@@ -543,8 +542,7 @@ mod tests {
             "species": [ { "name": "a", "count": 1200, "radius": 40.0, "density": 3000.0 },
                          { "name": "b", "count": 300, "radius": 80.0, "density": 3000.0 } ],
             "particles": { "generator": "random_cube", "side": 3000.0, "seed": 7 } }"#;
-        let cfg = crate::config::parse_scene(json, "t").unwrap();
-        let s = crate::scene::resolve(&cfg, std::path::Path::new("."), "t").unwrap();
+        let s = crate::bench::scene_from(json).unwrap();
         let e = Ensemble::new(vec![s]).unwrap();
         let pos = e.initial_state().pos;
         let g = e.scenes[0].gravity.unwrap();
@@ -601,8 +599,7 @@ mod tests {
         let json = r#"{ "name": "c", "dt": 1.0, "contact": { "enabled": false },
             "species": [ { "name": "a", "count": 40, "radius": 40.0, "density": 3000.0 } ],
             "particles": { "generator": "random_cube", "side": 2000.0, "seed": 2 } }"#;
-        let cfg = crate::config::parse_scene(json, "t").unwrap();
-        let s = crate::scene::resolve(&cfg, std::path::Path::new("."), "t").unwrap();
+        let s = crate::bench::scene_from(json).unwrap();
         let e = Ensemble::new(vec![s]).unwrap();
         let mut pos = e.initial_state().pos;
         // Two particles close together, one a thousand kilometres off.

@@ -183,7 +183,7 @@ impl OpeningTest {
     }
 }
 
-/// Up to LANES members of a leaf and their sums so far.
+/// Up to LANES members of a pack's leaves and their sums so far.
 struct MemberLanes {
     len: usize,
     /// Each lane's leaf within the pack, as a bit (bit k: the pack's k-th leaf).
@@ -204,6 +204,12 @@ impl MemberLanes {
     fn taking(&self, on: u32) -> Option<M> {
         let lanes = M::from_fn(|l| self.leaf[l] & on != 0);
         (0..LANES).any(|l| lanes.get(l)).then_some(lanes)
+    }
+
+    /// Whether some lane is one of the members at `first..first + count` in the tree's order.
+    #[inline(always)]
+    fn holds_any(&self, first: u32, count: usize) -> bool {
+        first < self.first + self.len as u32 && self.first < first + count as u32
     }
 }
 
@@ -370,7 +376,7 @@ impl Tree {
             (mass, weighted, centre, quad, b_max, s_max);
     }
 
-    /// The leaves in storage order: the groups a walk serves at once.
+    /// The leaves in storage order.
     pub fn leaves(&self) -> usize {
         self.leaves.len()
     }
@@ -386,8 +392,9 @@ impl Tree {
     }
 
     /// What acts on the members of `leaves` (consecutive in storage order, at most
-    /// PACK_MEMBERS), in
-    /// storage order, each act with the leaves it acts on (bit k: `leaves[k]`). Each leaf gets
+    /// PACK_MEMBERS), in storage order, each act with the leaves it acts on (bit k: `leaves[k]`),
+    /// as a list for the lane loops to run through (a closure would not be compiled for their
+    /// caller's vector instructions). Each leaf gets
     /// the acts of its own walk, in that walk's order: a cell is taken whole only if it is far
     /// from, and cannot touch, every member of the leaf (its sphere of radius b_max about its
     /// centre holds them all); a leaf that takes a cell whole, or sums its members, skips the
@@ -437,14 +444,20 @@ impl Tree {
         acts
     }
 
-    /// The members of pack `pack`'s leaves, which follow one another in the tree's order.
+    /// The members of pack `pack`'s leaves.
     pub fn pack_members(&self, pack: usize) -> &[u32] {
-        let leaves = self.pack(pack);
-        let (first, last) = (
-            &self.cells[leaves[0] as usize],
-            &self.cells[leaves[leaves.len() - 1] as usize],
+        self.members_of(self.pack(pack))
+    }
+
+    /// The members of `leaves` (consecutive in storage order), which follow one another in the
+    /// tree's order.
+    fn members_of(&self, leaves: &[u32]) -> &[u32] {
+        let cell = |k: usize| &self.cells[leaves[k] as usize];
+        let last = cell(leaves.len() - 1);
+        debug_assert!(
+            (1..leaves.len()).all(|k| cell(k).first == cell(k - 1).first + cell(k - 1).count)
         );
-        &self.order[first.first as usize..(last.first + last.count) as usize]
+        &self.order[cell(0).first as usize..(last.first + last.count) as usize]
     }
 
     /// Accelerations over G and tidal coefficients (sum of m / d^3, the gravity budget's) of the
@@ -515,8 +528,7 @@ impl Tree {
                         // Whether some lane is a member of `others`: its own term is left out
                         // (not added as zero: the sum keeps the bits of the scalar loop that
                         // skips it).
-                        let own =
-                            first < g.first + g.len as u32 && g.first < first + others.len() as u32;
+                        let own = g.holds_any(first, others.len());
                         let (mut acc, mut tidal) = (g.acc, g.tidal);
                         for &j in others {
                             let j_ = j as usize;
@@ -548,17 +560,15 @@ impl Tree {
     /// results are dropped.
     #[inline(always)]
     fn member_lanes(&self, b: &Bodies, leaves: &[u32]) -> Vec<MemberLanes> {
-        let cell = |k: usize| &self.cells[leaves[k] as usize];
-        let first = cell(0).first;
-        let last = cell(leaves.len() - 1);
-        let members = &self.order[first as usize..(last.first + last.count) as usize];
-        debug_assert!(
-            (1..leaves.len()).all(|k| cell(k).first == cell(k - 1).first + cell(k - 1).count)
-        );
+        let members = self.members_of(leaves);
+        let first = self.cells[leaves[0] as usize].first;
         // Each member's leaf bit: the leaves' members follow one another in the tree's order.
         let mut bits = Vec::with_capacity(members.len());
-        for k in 0..leaves.len() {
-            bits.extend(std::iter::repeat_n(1u32 << k, cell(k).count as usize));
+        for (k, &leaf) in leaves.iter().enumerate() {
+            bits.extend(std::iter::repeat_n(
+                1u32 << k,
+                self.cells[leaf as usize].count as usize,
+            ));
         }
         (members.chunks(LANES).zip(bits.chunks(LANES)))
             .enumerate()
@@ -630,8 +640,7 @@ impl Tree {
                     // each member's own term left out.
                     for (g, phi) in groups.iter().zip(&mut phi) {
                         let Some(lanes) = g.taking(on) else { continue };
-                        let own =
-                            first < g.first + g.len as u32 && g.first < first + others.len() as u32;
+                        let own = g.holds_any(first, others.len());
                         let mut sum = *phi;
                         for &j in others {
                             let j_ = j as usize;
@@ -663,8 +672,8 @@ impl Tree {
             .collect()
     }
 
-    /// Every particle's (acceleration over G, tidal coefficient), by scene-local id: the leaves
-    /// in parallel (each leaf's numbers are the same on any thread, as in the engines).
+    /// Every particle's (acceleration over G, tidal coefficient), by scene-local id: the packs
+    /// in parallel (each pack's numbers are the same on any thread, as in the engines).
     pub fn field(&self, b: &Bodies, t: &TreeSettings) -> Vec<(DVec3, f64)> {
         use rayon::prelude::*;
         let per_pack: Vec<Vec<(u32, DVec3, f64)>> = (0..self.packs())
